@@ -1,0 +1,73 @@
+"""Error norms against the theory, and the acoustic energy (PHYSICS.md §6).
+
+All functions take JAX or numpy arrays and are differentiable.
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from .analytic import theory_pressure
+from .scene import Scene
+
+__all__ = ["eps_pre", "rms_error", "l2_relative", "linf_over_P", "acoustic_energy", "error_mask", "errors"]
+
+
+def eps_pre(p, p_th, P):
+    """The study's Eq. 18 (reading): ``(1/n) sqrt(sum(((p - p_th)/P)^2))`` over n particles.
+
+    Note ε_pre = RMS / (P sqrt(n)): it rises by sqrt of the spacing ratio on a
+    coarser lattice with no change in the RMS error.
+    """
+    n = p.shape[-1]
+    return jnp.sqrt(jnp.sum(((p - p_th) / P) ** 2, axis=-1)) / n
+
+
+def rms_error(p, p_th):
+    """Root-mean-square pressure error (Pa)."""
+    return jnp.sqrt(jnp.mean((p - p_th) ** 2, axis=-1))
+
+
+def l2_relative(p, p_th):
+    """``||p - p_th||_2 / ||p_th||_2`` (dimensionless)."""
+    return jnp.sqrt(jnp.sum((p - p_th) ** 2, axis=-1) / jnp.sum(p_th**2, axis=-1))
+
+
+def linf_over_P(p, p_th, P):
+    """``max|p - p_th| / P`` (dimensionless)."""
+    return jnp.max(jnp.abs(p - p_th), axis=-1) / P
+
+
+def acoustic_energy(p, u, scene: Scene):
+    """``E = sum_j m_j (p_j^2 / (2 rho0^2 c0^2) + |u_j|^2 / 2)`` (J per unit cross-section in 1D).
+
+    ``p``: (..., N) pressure (Pa); ``u``: (..., N, d) velocity (m/s).
+    """
+    m = scene.mass
+    return m * jnp.sum(p**2 / (2 * scene.rho0**2 * scene.c0**2) + 0.5 * jnp.sum(u**2, axis=-1), axis=-1)
+
+
+def error_mask(scene: Scene, x0, is_source) -> np.ndarray:
+    """Boolean (N,) mask of the particles in the error region (by initial
+    position along axis 0), source particles excluded."""
+    x = np.asarray(x0)[:, 0]
+    mask = ~np.asarray(is_source)
+    if scene.error_region is not None:
+        lo, hi = scene.error_region
+        eps = 1e-9 * scene.dx
+        mask &= (x >= lo - eps) & (x <= hi + eps)
+    return mask
+
+
+def errors(scene: Scene, p, x, t, mask) -> dict:
+    """ε_pre, RMS (Pa), relative L2 and L∞/P of the pressure ``p`` (N,) at
+    positions ``x`` (N, d) and time ``t`` against the theory, over ``mask``."""
+    idx = np.nonzero(np.asarray(mask))[0]
+    pm = p[..., idx]
+    pth = theory_pressure(scene, x[..., idx, 0], t)
+    return {
+        "eps_pre": eps_pre(pm, pth, scene.error_P),
+        "rms": rms_error(pm, pth),
+        "l2_rel": l2_relative(pm, pth),
+        "linf": linf_over_P(pm, pth, scene.error_P),
+    }

@@ -1,0 +1,490 @@
+"""The static description of a simulation: :class:`Scene` (PHYSICS.md §1-§5).
+
+A ``Scene`` is a frozen, hashable dataclass: everything that fixes the shape
+and the structure of the compiled program lives here (domain, spacing, kernel,
+integrator, the effects that are on, sources, snapshot times, dtype).  It is
+validated when it is made: a bad field raises ``ValueError`` naming the field,
+the value given and what would be valid, before anything is compiled.
+
+The traced parameters (alpha_Pi, beta_Pi and the time step for a given number
+of steps) have their defaults here but are passed to the solver as
+:class:`jaxsph.solver.Params`, so changing them never recompiles.
+
+Units are SI throughout: metres, seconds, kg/m^3, Pa, rad/s.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .kernels import KERNELS, get_kernel
+
+__all__ = [
+    "Source",
+    "Pulse",
+    "Scene",
+    "propagation",
+    "interference",
+    "pulse",
+    "load_scene",
+    "scene_from_dict",
+    "PRESETS",
+]
+
+_TOL = 1e-9  # relative tolerance used when matching positions to lattice sites
+
+
+def _bad(field_name: str, value: Any, valid: str) -> ValueError:
+    return ValueError(f"{field_name}: got {value!r}; {valid}")
+
+
+def _real(field_name: str, value: Any, *, positive=False, nonneg=False) -> float:
+    """Check that ``value`` is a finite real number (not bool, not str)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _bad(field_name, value, "expected a finite real number")
+    v = float(value)
+    if not math.isfinite(v):
+        raise _bad(field_name, value, "expected a finite real number")
+    if positive and not v > 0:
+        raise _bad(field_name, value, "must be > 0")
+    if nonneg and not v >= 0:
+        raise _bad(field_name, value, "must be >= 0")
+    return v
+
+
+def _choice(field_name: str, value: Any, choices) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise _bad(field_name, value, f"valid values are {sorted(choices)}")
+    return value
+
+
+def _bool(field_name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise _bad(field_name, value, "expected true or false")
+    return value
+
+
+def _interval(field_name: str, value: Any) -> tuple[float, float]:
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise _bad(field_name, value, "expected an interval [lo, hi]")
+    lo = _real(f"{field_name}[0]", value[0])
+    hi = _real(f"{field_name}[1]", value[1])
+    if not lo < hi:
+        raise _bad(field_name, value, "expected lo < hi")
+    return (lo, hi)
+
+
+@dataclass(frozen=True)
+class Source:
+    """A plane-wave source strip ``lo <= x <= hi`` (along axis 0).
+
+    After every update its particles are set to the travelling wave
+    ``p = amplitude * sin(omega t - k s)``, ``k = omega / c0``, where ``s`` is
+    the distance from the strip's inner edge into the field (negative inside
+    the strip); ``u = direction * p / (rho0 c0)`` and ``delta_rho = p / c0^2``.
+
+    Attributes:
+      lo, hi: strip bounds (m).
+      amplitude: P_A (Pa).
+      omega: angular frequency (rad/s).
+      direction: +1 for a right-going wave (inner edge ``hi``), -1 for
+        left-going (inner edge ``lo``).
+    """
+
+    lo: float
+    hi: float
+    amplitude: float
+    omega: float
+    direction: int = 1
+
+    def __post_init__(self):
+        lo, hi = _interval("sources.[lo, hi]", (self.lo, self.hi))
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+        object.__setattr__(self, "amplitude", _real("sources.amplitude", self.amplitude))
+        object.__setattr__(self, "omega", _real("sources.omega", self.omega, positive=True))
+        if isinstance(self.direction, bool) or self.direction not in (1, -1):
+            raise _bad("sources.direction", self.direction, "valid values are +1 (right) and -1 (left)")
+        object.__setattr__(self, "direction", int(self.direction))
+
+    @property
+    def edge(self) -> float:
+        """The inner edge, where ``s = 0`` (m)."""
+        return self.hi if self.direction > 0 else self.lo
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """A smooth compact initial pulse on a periodic domain (PHYSICS.md §4).
+
+    ``p0(x) = amplitude * (1 - xi^2)^6`` for ``|xi| < 1``, ``xi = (x - center)/half_width``,
+    else 0 (C^5 smooth).  ``direction = 0`` starts with ``u = 0`` (two halves
+    travelling each way); ``+1`` / ``-1`` start with ``u = ±p0/(rho0 c0)``
+    (one pulse travelling right / left).
+    """
+
+    center: float
+    half_width: float
+    amplitude: float
+    direction: int = 0
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _real("pulse.center", self.center))
+        object.__setattr__(self, "half_width", _real("pulse.half_width", self.half_width, positive=True))
+        object.__setattr__(self, "amplitude", _real("pulse.amplitude", self.amplitude))
+        if isinstance(self.direction, bool) or self.direction not in (-1, 0, 1):
+            raise _bad("pulse.direction", self.direction, "valid values are -1, 0 and +1")
+        object.__setattr__(self, "direction", int(self.direction))
+
+
+_CHOICES = {
+    "integrator": ("liu", "symplectic"),
+    "dt_scale": ("h", "dx"),
+    "source_drive": ("pu", "p"),
+    "viscosity": ("off", "monaghan"),
+    "dtype": ("float64", "float32"),
+    "pair_path": ("auto", "lattice", "general"),
+}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything static about a run.  Frozen and hashable.
+
+    Attributes (SI units):
+      name: a label.
+      domain: ``((lo, hi),)`` per axis (m); 1D scenes have one axis.  A 1D
+        domain may be given as ``(lo, hi)``.  Particles sit at the lattice
+        sites ``i * dx`` inside it (anchored at x = 0).
+      periodic: pairs wrap around (domain ``[lo, hi)``, length a multiple of dx).
+      dx: particle spacing Δx (m).  h: smoothing length (m), ``dx <= h``.
+      kernel: ``"cubic"``, ``"quintic"`` or ``"gaussian"``.
+      c0: sound speed (m/s).  rho0: rest density (kg/m^3).
+      end_time: T (s).  courant: C.
+      dt_scale: **reading** ``"h"``: Δt = C h / c0 (default); ``"dx"``: Δt = C Δx / c0.
+        Then ``n_steps = round(T/Δt)`` and Δt = T / n_steps.
+      integrator: ``"liu"`` (Liu & Liu leap-frog, default) or ``"symplectic"``
+        (kick-drift Störmer-Verlet).
+      sources: tuple of :class:`Source`.
+      source_drive: **reading** ``"pu"``: sources set p (δρ) and u (default);
+        ``"p"``: sources set p (δρ) only, u evolves by SPH.
+      pulse: an initial :class:`Pulse` (periodic verification scenes) or None.
+      error_region: ``(lo, hi)`` along axis 0 where ε_pre is measured (source
+        particles excluded); None means the whole domain.
+      error_P: the reference pressure P of ε_pre (Pa).
+      viscosity: ``"off"`` (standard SPH, Π = 0) or ``"monaghan"``.
+      alpha, beta: default α_Π, β_Π (traced: overridable per run without recompiling).
+      moving: **reading** True: Lagrangian particles, dx/dt = u (default);
+        False: particles fixed at their sites, kernel gradients computed once.
+      snapshots: times (s) at which the fields are recorded (rounded to the
+        nearest step).
+      dtype: ``"float64"`` (default; needs JAX x64 mode) or ``"float32"``.
+      pair_path: ``"auto"`` (1D lattice fast path where it applies),
+        ``"lattice"`` or ``"general"`` (gather/scatter over pair arrays).
+    """
+
+    name: str = "custom"
+    domain: tuple = ((-10.0, 90.0),)
+    periodic: bool = False
+    dx: float = 0.04
+    h: float = 0.13
+    kernel: str = "cubic"
+    c0: float = 340.0
+    rho0: float = 1.0
+    end_time: float = 0.25
+    courant: float = 0.04
+    dt_scale: str = "h"
+    integrator: str = "liu"
+    sources: tuple = ()
+    source_drive: str = "pu"
+    pulse: Pulse | None = None
+    error_region: tuple | None = None
+    error_P: float = 1.0
+    viscosity: str = "off"
+    alpha: float = 0.0
+    beta: float = 0.0
+    moving: bool = True
+    snapshots: tuple = ()
+    dtype: str = "float64"
+    pair_path: str = "auto"
+
+    # ------------------------------------------------------------------ checks
+    def __post_init__(self):
+        s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if not isinstance(self.name, str):
+            raise _bad("name", self.name, "expected a string")
+        dom = self.domain
+        if isinstance(dom, (tuple, list)) and len(dom) == 2 and not isinstance(dom[0], (tuple, list)):
+            dom = (dom,)
+        if not isinstance(dom, (tuple, list)) or not 1 <= len(dom) <= 3:
+            raise _bad("domain", self.domain, "expected [lo, hi] or one [lo, hi] per axis (1 to 3 axes)")
+        s("domain", tuple(_interval(f"domain[{a}]", d) for a, d in enumerate(dom)))
+        s("periodic", _bool("periodic", self.periodic))
+        s("moving", _bool("moving", self.moving))
+        for k in ("dx", "h", "c0", "rho0", "end_time", "courant", "error_P"):
+            s(k, _real(k, getattr(self, k), positive=True))
+        for k in ("alpha", "beta"):
+            s(k, _real(k, getattr(self, k), nonneg=True))
+        if not isinstance(self.kernel, str) or self.kernel not in KERNELS:
+            raise _bad("kernel", self.kernel, f"valid kernels are {sorted(KERNELS)}")
+        for k, choices in _CHOICES.items():
+            _choice(k, getattr(self, k), choices)
+        if self.dx > self.h:
+            raise _bad("dx", self.dx, f"must be <= h = {self.h} (a particle needs neighbours within its smoothing length)")
+        support = get_kernel(self.kernel).radius(self.h)
+        for a, (lo, hi) in enumerate(self.domain):
+            if hi - lo < 2 * support + self.dx:
+                raise _bad(f"domain[{a}]", (lo, hi), f"must be longer than two kernel supports plus dx ({2 * support + self.dx:g} m)")
+            if self.periodic:
+                n = (hi - lo) / self.dx
+                if abs(n - round(n)) > 1e-6 * max(1.0, n):
+                    raise _bad(f"domain[{a}]", (lo, hi), f"a periodic domain's length must be a multiple of dx = {self.dx}")
+        # sources
+        if not isinstance(self.sources, (tuple, list)):
+            raise _bad("sources", self.sources, "expected a list of sources")
+        srcs = []
+        for src in self.sources:
+            if isinstance(src, dict):
+                src = _from_table(Source, src, "sources")
+            if not isinstance(src, Source):
+                raise _bad("sources", src, "expected Source objects or tables")
+            srcs.append(src)
+        s("sources", tuple(srcs))
+        lo0, hi0 = self.domain[0]
+        if self.sources and self.periodic:
+            raise _bad("sources", "...", "sources on a periodic domain are not supported; use a pulse")
+        for q, src in enumerate(self.sources):
+            if src.lo < lo0 - _TOL or src.hi > hi0 + _TOL:
+                raise _bad(f"sources[{q}]", (src.lo, src.hi), f"the strip must lie inside the domain {(lo0, hi0)}")
+            if src.hi - src.lo < support:
+                raise _bad(f"sources[{q}]", (src.lo, src.hi), f"the strip must be at least one kernel support ({support:g} m) wide")
+            front = src.edge + src.direction * self.c0 * self.end_time
+            if not lo0 <= front <= hi0:
+                raise _bad(
+                    "end_time",
+                    self.end_time,
+                    f"source {q}'s front would be at x = {front:g} m, outside the domain {(lo0, hi0)}; "
+                    f"the largest valid end time is {(hi0 - src.edge if src.direction > 0 else src.edge - lo0) / self.c0:g} s",
+                )
+        if self.pulse is not None:
+            p = self.pulse
+            if isinstance(p, dict):
+                p = _from_table(Pulse, p, "pulse")
+                s("pulse", p)
+            if not isinstance(p, Pulse):
+                raise _bad("pulse", p, "expected a Pulse or a table")
+            if not self.periodic:
+                raise _bad("pulse", p, "an initial pulse needs periodic = true (its theory wraps around)")
+            if not (lo0 <= p.center - p.half_width and p.center + p.half_width <= hi0):
+                raise _bad("pulse", p, f"the pulse must lie inside the domain {(lo0, hi0)}")
+            if 2 * p.half_width > hi0 - lo0:
+                raise _bad("pulse.half_width", p.half_width, "the pulse must be shorter than the domain")
+        if not self.sources and self.pulse is None:
+            raise _bad("sources", (), "a scene needs at least one source or an initial pulse")
+        # error region
+        if self.error_region is not None:
+            er = _interval("error_region", self.error_region)
+            if er[0] < lo0 - _TOL or er[1] > hi0 + _TOL:
+                raise _bad("error_region", er, f"must lie inside the domain {(lo0, hi0)}")
+            s("error_region", er)
+        # snapshots
+        if not isinstance(self.snapshots, (tuple, list)):
+            raise _bad("snapshots", self.snapshots, "expected a list of times")
+        snaps = tuple(_real("snapshots", t, nonneg=True) for t in self.snapshots)
+        for t in snaps:
+            if t > self.end_time * (1 + 1e-12):
+                raise _bad("snapshots", t, f"snapshot times must lie in [0, end_time = {self.end_time}]")
+        if list(snaps) != sorted(set(snaps)):
+            raise _bad("snapshots", snaps, "snapshot times must be increasing and distinct")
+        s("snapshots", snaps)
+
+    # -------------------------------------------------------------- derived
+    @property
+    def dim(self) -> int:
+        """Number of space dimensions d."""
+        return len(self.domain)
+
+    @property
+    def kernel_obj(self):
+        return get_kernel(self.kernel)
+
+    @property
+    def mass(self) -> float:
+        """Particle mass ``m = rho0 * dx^d`` (kg/m^(3-d))."""
+        return self.rho0 * self.dx**self.dim
+
+    @property
+    def n_steps(self) -> int:
+        """Number of time steps, ``round(T / (C * scale / c0))`` (at least 1)."""
+        scale = self.h if self.dt_scale == "h" else self.dx
+        return max(1, int(round(self.end_time / (self.courant * scale / self.c0))))
+
+    @property
+    def dt(self) -> float:
+        """Time step Δt = T / n_steps (s)."""
+        return self.end_time / self.n_steps
+
+    def courant_for(self, dt: float) -> float:
+        scale = self.h if self.dt_scale == "h" else self.dx
+        return dt * self.c0 / scale
+
+    @property
+    def amplitude_scale(self) -> float:
+        """The largest amplitude the scene drives (Pa): sum of source amplitudes or the pulse's."""
+        a = sum(abs(s.amplitude) for s in self.sources)
+        if self.pulse is not None:
+            a += abs(self.pulse.amplitude)
+        return a
+
+    @property
+    def snapshot_steps(self) -> tuple[int, ...]:
+        """Step index of each snapshot, ``round(t / dt)``."""
+        return tuple(int(round(t / self.dt)) for t in self.snapshots)
+
+    def replace(self, **changes) -> "Scene":
+        """A new, validated scene with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["domain"] = [list(a) for a in self.domain]
+        return d
+
+
+def _from_table(cls, table: dict, where: str):
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(table) - names
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {sorted(unknown)}; valid keys are {sorted(names)}")
+    try:
+        return cls(**table)
+    except TypeError as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+# ----------------------------------------------------------------- presets
+def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
+    """Presets run standard SPH unless alpha or beta is given (then Monaghan,
+    the other defaulting to 0)."""
+    if alpha is not None or beta is not None:
+        base.update(viscosity="monaghan", alpha=alpha or 0.0, beta=beta or 0.0)
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(Scene)}
+    if unknown:
+        raise ValueError(f"unknown scene field(s) {sorted(unknown)}")
+    base.update(overrides)
+    return Scene(**base)
+
+
+def propagation(alpha=None, beta=None, **overrides) -> Scene:
+    """The study's propagation scene (its Table 1): a 50 Pa, 50 rad/s wave
+    from the strip [-10, 0] m into [0, 90] m, 0.25 s; error region [0, 90] m, P = 50 Pa."""
+    base = dict(
+        name="propagation",
+        domain=((-10.0, 90.0),),
+        dx=0.04,
+        h=0.13,
+        kernel="cubic",
+        c0=340.0,
+        rho0=1.0,
+        end_time=0.25,
+        courant=0.04,
+        sources=(Source(-10.0, 0.0, 50.0, 50.0, 1),),
+        error_region=(0.0, 90.0),
+        error_P=50.0,
+        moving=True,
+    )
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def interference(alpha=None, beta=None, **overrides) -> Scene:
+    """The study's interference scene: 30 Pa right-going from [-10, 0] m and
+    10 Pa left-going from [70, 80] m, both 100 rad/s, 0.15 s; error region
+    [0, 70] m, P = 20 Pa; snapshots at 0, 0.03, ..., 0.15 s."""
+    base = dict(
+        name="interference",
+        domain=((-10.0, 80.0),),
+        dx=0.04,
+        h=0.13,
+        kernel="cubic",
+        c0=340.0,
+        rho0=1.0,
+        end_time=0.15,
+        courant=0.04,
+        sources=(Source(-10.0, 0.0, 30.0, 100.0, 1), Source(70.0, 80.0, 10.0, 100.0, -1)),
+        error_region=(0.0, 70.0),
+        error_P=20.0,
+        moving=True,
+        snapshots=(0.0, 0.03, 0.06, 0.09, 0.12, 0.15),
+    )
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def pulse(alpha=None, beta=None, **overrides) -> Scene:
+    """Periodic verification scene without sources: a 50 Pa pulse of half-width
+    2 m at x = 10 m on [0, 20) m, splitting into two halves (``direction=0``);
+    0.02 s (each half travels 6.8 m).  Error over the whole domain, P = 50 Pa."""
+    base = dict(
+        name="pulse",
+        domain=((0.0, 20.0),),
+        periodic=True,
+        dx=0.04,
+        h=0.13,
+        kernel="cubic",
+        end_time=0.02,
+        courant=0.04,
+        pulse=Pulse(10.0, 2.0, 50.0, 0),
+        error_P=50.0,
+        moving=True,
+    )
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+PRESETS = {"propagation": propagation, "interference": interference, "pulse": pulse}
+
+
+def scene_from_dict(table: dict) -> Scene:
+    """A scene from a TOML-like table.  ``preset = "propagation"`` starts from
+    a preset; other keys are Scene fields (``[[sources]]`` and ``[pulse]`` tables)."""
+    table = dict(table)
+    preset = table.pop("preset", None)
+    fields_ = {f.name for f in dataclasses.fields(Scene)}
+    unknown = set(table) - fields_
+    if unknown:
+        raise ValueError(f"unknown key(s) {sorted(unknown)}; valid keys are preset and {sorted(fields_)}")
+    for k in ("sources",):
+        if k in table:
+            if not isinstance(table[k], list):
+                raise _bad(k, table[k], "expected an array of tables [[sources]]")
+            table[k] = tuple(_from_table(Source, t, k) if isinstance(t, dict) else t for t in table[k])
+    if "pulse" in table and isinstance(table["pulse"], dict):
+        table["pulse"] = _from_table(Pulse, table["pulse"], "pulse")
+    for k in ("snapshots", "error_region"):
+        if k in table and isinstance(table[k], list):
+            table[k] = tuple(table[k])
+    if preset is not None:
+        if preset not in PRESETS:
+            raise _bad("preset", preset, f"valid presets are {sorted(PRESETS)}")
+        return PRESETS[preset](**table)
+    try:
+        return Scene(**table)
+    except TypeError as e:
+        raise ValueError(str(e)) from None
+
+
+def load_scene(path) -> Scene:
+    """Load a scene from a TOML file (see :func:`scene_from_dict`).  A missing
+    file or malformed TOML raises ``ValueError`` with the file and the reason."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ValueError(f"scene file {str(path)!r}: {e.strerror}") from None
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"scene file {str(path)!r}: malformed TOML: {e}") from None
+    return scene_from_dict(table)

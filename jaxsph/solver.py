@@ -1,0 +1,579 @@
+"""The SPH time loop: ``make_run(scene) -> run(params) -> Result`` (PHYSICS.md §1, §3).
+
+Data flow: :class:`~jaxsph.scene.Scene` → lattice and :class:`~jaxsph.pairs.Pairs`
+(numpy, once) → :func:`make_rates` (pair sums, closures over static arrays) →
+:func:`make_step` (one integrator step) → ``lax.scan`` → :class:`Result`.
+
+Every Python ``if`` on the scene runs at trace time: an effect that is off
+(viscosity, moving particles, sources, snapshots) leaves no operation in the
+compiled program.
+
+State evolved (perturbations only, so float32 keeps its digits):
+  ``drho`` (N,) density change δρ (kg/m^3), ``u`` (N, d) velocity (m/s),
+  ``xi`` (N, d) displacement from the lattice site (m; moving particles only).
+
+SPH equations, with ``g_ij = grad_i W_ij = F(|r_ij|) r_ij``, ``m = rho0 dx^d``:
+  dδρ_i/dt = sum_j m u_ij . g_ij
+  du_i/dt  = -sum_j m (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) g_ij,   p = c0^2 δρ
+  Pi_ij    = (-alpha c0 mu_ij + beta mu_ij^2) / rho_bar_ij  where u_ij . r_ij < 0
+  mu_ij    = h u_ij . r_ij / (|r_ij|^2 + (0.1 h)^2)
+Each unordered pair is visited once (pair symmetry): its continuity term is
+added to both particles, its momentum term with opposite signs.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import threading
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from .analytic import initial_fields
+from .pairs import Lattice, Pairs, make_lattice, make_pairs
+from .scene import Scene
+from .sources import SourceDrive, make_sources
+
+__all__ = [
+    "Params",
+    "Fields",
+    "Result",
+    "Model",
+    "make_model",
+    "make_rates",
+    "make_step",
+    "make_run",
+    "simulate",
+    "default_params",
+    "problems",
+    "SimulationError",
+    "RUNAWAY_FACTOR",
+]
+
+#: A run is flagged unstable once |δρ| exceeds this many times the scene's
+#: amplitude scale / c0^2 (a linear acoustic field never exceeds ~2x).
+RUNAWAY_FACTOR = 10.0
+NO_BAD_STEP = int(np.iinfo(np.int32).max)
+
+
+class Params(NamedTuple):
+    """Traced inputs: changing them never recompiles.
+
+    alpha, beta: Monaghan α_Π, β_Π (ignored when the scene's viscosity is off).
+    dt: time step (s) for the scene's static number of steps (normally ``T/n_steps``).
+    """
+
+    alpha: jax.Array
+    beta: jax.Array
+    dt: jax.Array
+
+
+class Fields(NamedTuple):
+    """Fields at a whole-step time.  Shapes: p, drho (..., N); u, x (..., N, d)."""
+
+    p: jax.Array
+    drho: jax.Array
+    u: jax.Array
+    x: jax.Array
+
+
+class Result(NamedTuple):
+    """What a run returns.
+
+    t: end time (s).  final: :class:`Fields` at the end.
+    snapshots: :class:`Fields` with a leading axis of the scene's snapshots
+      (or None); snapshot_times: their whole-step times (S,).
+    peak_drho: largest |δρ| seen at any whole step (kg/m^3).
+    first_bad_step: first step at which δρ was non-finite or above
+      ``RUNAWAY_FACTOR`` times the amplitude scale / c0^2; ``NO_BAD_STEP``
+      (the int32 maximum) if none.
+    max_displacement: largest particle displacement seen (m); 0 for fixed particles.
+    """
+
+    t: jax.Array
+    final: Fields
+    snapshots: Fields | None
+    snapshot_times: jax.Array | None
+    peak_drho: jax.Array
+    first_bad_step: jax.Array
+    max_displacement: jax.Array
+
+
+class SimulationError(RuntimeError):
+    """A run went unstable or left the validity of its pairs."""
+
+
+def _dtype(scene: Scene):
+    if scene.dtype == "float64" and not jax.config.jax_enable_x64:
+        raise RuntimeError(
+            "dtype: the scene asks for float64 but JAX's x64 mode is off; enable it with "
+            "jax.config.update('jax_enable_x64', True) before using JAX (or set JAX_ENABLE_X64=1), "
+            "or use dtype='float32'"
+        )
+    return jnp.float64 if scene.dtype == "float64" else jnp.float32
+
+
+def default_params(scene: Scene) -> Params:
+    """The scene's α_Π, β_Π and Δt as traced parameters of its dtype."""
+    dt = _dtype(scene)
+    return Params(jnp.asarray(scene.alpha, dt), jnp.asarray(scene.beta, dt), jnp.asarray(scene.dt, dt))
+
+
+# ---------------------------------------------------------------- pair backends
+class _Stencil:
+    """1D lattice fast path.  The pairs of offset k are ``(i, i + k)``.  Each
+    per-particle field is padded once by K sites (zeros, or wrapped on a
+    periodic lattice); on the frame ``a = 0 .. N + K - 1`` the pair
+    ``(a - K, a - K + k)`` reads ``f~[a]`` and ``f~[a + k]``, so all pair
+    arrays of all offsets are shifted slices, shape (K, N + K), computed in
+    one fused loop with no gather or scatter.  A pair's term goes to its first
+    particle from frame ``a = i + K`` and to its second from ``a = i + K - k``.
+    Pairs that do not exist (past a free end) have their kernel gradient
+    masked to 0, a constant folded into the gradient of fixed pairs."""
+
+    def __init__(self, pairs: Pairs):
+        self.ks = [int(o[0]) for o in pairs.offsets]
+        self.K = max(self.ks)
+        self.n = pairs.n
+        self.L = self.n + self.K
+        self.periodic = pairs.periodic
+        a = np.arange(self.L)[None, :] - self.K
+        k = np.array(self.ks)[:, None]
+        self.valid = None if self.periodic else ((a >= 0) & (a + k < self.n)).astype(np.float64)
+        self.r0 = [np.asarray(r[:1], np.float64) for r in pairs.r0]  # per offset: -k dx
+        self.groups = tuple(range(len(self.ks)))
+        if self.valid is not None:
+            self.valid = list(self.valid)
+
+    def pad(self, f):
+        K = self.K
+        if self.periodic:
+            return jnp.concatenate([f[-K:], f, f[:K]])
+        return jnp.pad(f, (K, K))
+
+    def pick(self, g, fpad):
+        """(first, second) values of the pairs of group (offset) g, shape (L,)."""
+        k = self.ks[g]
+        return fpad[: self.L], fpad[k : k + self.L]
+
+    def to_first(self, g, q):
+        return q[self.K : self.K + self.n]
+
+    def to_second(self, g, q):
+        k = self.ks[g]
+        return q[self.K - k : self.K - k + self.n]
+
+
+class _PairList:
+    """General pair path: one flat list of pairs, gathers and scatter-adds.
+    Works in any dimension."""
+
+    def __init__(self, pairs: Pairs):
+        i, j, r0 = pairs.flat()
+        self.i, self.j = jnp.asarray(i), jnp.asarray(j)
+        self.r0 = [r0]
+        self.valid = None
+        self.n = pairs.n
+
+    def pad(self, f):
+        return f
+
+    groups = (0,)
+
+    def pick(self, g, f):
+        return f[self.i], f[self.j]
+
+    def to_first(self, g, q):
+        return jnp.zeros((self.n,) + q.shape[1:], q.dtype).at[self.i].add(q)
+
+    def to_second(self, g, q):
+        return jnp.zeros((self.n,) + q.shape[1:], q.dtype).at[self.j].add(q)
+
+
+class Model(NamedTuple):
+    """Static pieces of a scene's program (numpy, built once outside jit)."""
+
+    scene: Scene
+    lattice: Lattice
+    pairs: Pairs
+    sources: SourceDrive
+
+
+@functools.lru_cache(maxsize=64)
+def make_model(scene: Scene) -> Model:
+    """Lattice, pairs and source strips of ``scene`` (cached per scene)."""
+    lat = make_lattice(scene)
+    return Model(scene, lat, make_pairs(scene, lat), make_sources(scene, lat.x0))
+
+
+def uses_stencil(scene: Scene) -> bool:
+    """Whether the 1D lattice fast path runs this scene."""
+    return scene.pair_path == "lattice" or (scene.pair_path == "auto" and scene.dim == 1)
+
+
+def make_rates(scene: Scene, pairs: Pairs):
+    """Pair sums of the SPH equations for ``scene``.
+
+    Returns a namespace of traced functions:
+      geometry(xi) -> (r, g): pair separations r_ij and kernel gradients g_ij
+        (stencil: (K, L) or (K, 1) per component; pair list: (P, d)); for
+        fixed particles computed once here and embedded as constants.
+      rates(geom, drho, u, params) -> (dδρ/dt (N,), du/dt (N, d)).
+      continuity(geom, u) -> dδρ/dt;  acceleration(geom, drho, u, params) -> du/dt.
+    """
+    dtype = _dtype(scene)
+    kern = scene.kernel_obj
+    dim, h, m, c0, rho0 = scene.dim, scene.h, scene.mass, scene.c0, scene.rho0
+    phi2 = (0.1 * h) ** 2
+    viscous = scene.viscosity == "monaghan"
+    stencil = uses_stencil(scene)
+    if stencil and dim != 1:
+        raise ValueError(f"pair_path: got 'lattice' for a {dim}D scene; the lattice fast path is 1D only, use 'general'")
+    B = _Stencil(pairs) if stencil else _PairList(pairs)
+    # Stencil: fields are (N,) (1D, component axis dropped); pair arrays (K, L).
+    # Pair list: fields are (N, d); pair arrays (P, d).
+    dot = (lambda a, b: a * b) if stencil else (lambda a, b: jnp.sum(a * b, axis=-1))  # noqa: E731
+    norm2 = (lambda r: r * r) if stencil else (lambda r: jnp.sum(r * r, axis=-1, keepdims=True))  # noqa: E731
+    col = (lambda a: a) if stencil else (lambda a: a[:, None])  # noqa: E731
+
+    def _grad(r, valid):
+        if stencil:  # 1D: grad W = dW/dr sign(r), no division
+            g = kern.dWdr(jnp.abs(r), h, 1) * jnp.sign(r)
+        else:
+            g = kern.F(jnp.sqrt(norm2(r)), h, dim) * r
+        return g if valid is None else g * valid
+
+    def _valid(g):
+        return None if B.valid is None else B.valid[g]
+
+    if scene.moving:
+        valid_c = [None if B.valid is None else jnp.asarray(v, dtype) for v in (B.valid or [None] * len(B.groups))]
+
+        def geometry(xi):
+            xi = B.pad(xi[:, 0] if stencil else xi)
+            out = []
+            for g in B.groups:
+                xi_i, xi_j = B.pick(g, xi)
+                r = jnp.asarray(B.r0[g], dtype) + (xi_i - xi_j)
+                out.append((r, _grad(r, valid_c[g])))
+            return out
+
+    else:
+        fixed = []
+        for g in B.groups:
+            r_np = np.asarray(B.r0[g], np.float64)
+            g_np = np.asarray(_grad(r_np, _valid(g)))
+            fixed.append((jnp.asarray(r_np, dtype), jnp.asarray(g_np, dtype)))
+
+        def geometry(xi):
+            return fixed
+
+    def _visc(vr, r, drho_i, drho_j, params):
+        mu = h * vr / (_r2(r) + phi2)
+        rho_bar = rho0 + 0.5 * (drho_i + drho_j)
+        return jnp.where(vr < 0, (-params.alpha * c0 * mu + params.beta * mu * mu) / rho_bar, 0.0)
+
+    def _r2(r):
+        return r * r if stencil else jnp.sum(r * r, axis=-1)
+
+    def _fields(u):
+        return u[:, 0] if stencil else u
+
+    def _vector(du):
+        return du[:, None] if stencil else du
+
+    def _accumulate(geom, drho, u, params, want_rho, want_u):
+        upad = B.pad(_fields(u))
+        if want_u:
+            Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / rho^2
+            dpad = B.pad(drho) if viscous else None
+        out_rho = out_u = 0.0
+        for grp, (r, g) in zip(B.groups, geom):
+            u_i, u_j = B.pick(grp, upad)
+            uij = u_i - u_j
+            if want_rho:
+                c = m * dot(uij, g)
+                out_rho = out_rho + B.to_first(grp, c) + B.to_second(grp, c)
+            if want_u:
+                P_i, P_j = B.pick(grp, Ppad)
+                coef = P_i + P_j
+                if viscous:
+                    d_i, d_j = B.pick(grp, dpad)
+                    coef = coef + _visc(dot(uij, r), r, d_i, d_j, params)
+                A = m * col(coef) * g
+                out_u = out_u + B.to_second(grp, A) - B.to_first(grp, A)
+        return out_rho, (_vector(out_u) if want_u else None)
+
+    def rates(geom, drho, u, params):
+        return _accumulate(geom, drho, u, params, True, True)
+
+    def continuity(geom, u):
+        return _accumulate(geom, None, u, None, True, False)[0]
+
+    def acceleration(geom, drho, u, params):
+        return _accumulate(geom, drho, u, params, False, True)[1]
+
+    class _R:
+        pass
+
+    ns = _R()
+    ns.geometry, ns.rates, ns.continuity, ns.acceleration = geometry, rates, continuity, acceleration
+    ns.backend = B
+    return ns
+
+
+# ---------------------------------------------------------------- integrators
+class _Carry(NamedTuple):
+    drho: jax.Array  # whole step (liu: predicted δρ^n; symplectic: δρ^n)
+    u: jax.Array | None  # liu: predicted u^n; symplectic: None
+    drho_h: jax.Array | None  # liu: δρ^{n-1/2}
+    u_h: jax.Array  # u^{n-1/2} (at n = 0: u^0)
+    xi: jax.Array | None  # displacement at step n (moving only)
+    peak: jax.Array  # (N,) running max |δρ|
+    bad: jax.Array  # (N,) int32 first bad step per particle, -1 if none
+    maxdisp: jax.Array | None  # (N,) running max |ξ| (moving only)
+
+
+def make_step(scene: Scene, model: Model | None = None):
+    """One time step of the scene's integrator: ``step(carry, n, params) -> carry``.
+
+    ``liu``: from the predicted whole-step state φ^n and the half-step φ^{n-1/2},
+      Dφ^n = rates(φ^n, x^n); φ^{n+1/2} = φ^{n-1/2} + Δt Dφ^n (Δt/2 at n = 0, where
+      φ^{-1/2} = φ^0); x^{n+1} = x^n + Δt u^{n+1/2}; φ^{n+1} = φ^{n+1/2} + Δt/2 Dφ^n.
+    ``symplectic``: u^{n+1/2} = u^{n-1/2} + Δt a(x^n, δρ^n, u^{n-1/2}) (Δt/2 at n = 0);
+      x^{n+1} = x^n + Δt u^{n+1/2}; δρ^{n+1} = δρ^n + Δt Dρ(x^{n+1/2}, u^{n+1/2}).
+    Sources are set after every update, at the time each quantity lives at.
+    Returns ``(init(params), step, observe(carry, n, params) -> Fields)``.
+    """
+    model = make_model(scene) if model is None else model
+    dtype = _dtype(scene)
+    R = make_rates(scene, model.pairs)
+    src = model.sources
+    has_src = bool(src.strips)
+    moving = scene.moving
+    limit = RUNAWAY_FACTOR * scene.amplitude_scale / scene.c0**2
+    x0 = jnp.asarray(model.lattice.x0, dtype)
+    n_part, dim = model.lattice.x0.shape
+
+    def drive(drho, u, t):
+        return src.drive(drho, u, t) if has_src else (drho, u)
+
+    def drive_rho(drho, t):
+        return drive(drho, None, t)[0]
+
+    def drive_u(u, t):
+        return drive(None, u, t)[1]
+
+    def monitor(c: _Carry, drho, xi, n):
+        # Elementwise running maxima and first-bad-step per particle: they fuse
+        # into the update loop; a per-step reduction would cost a kernel launch.
+        a = jnp.abs(drho)
+        peak = jnp.maximum(c.peak, a)
+        bad = jnp.where((c.bad < 0) & ~(a <= limit), n, c.bad)
+        maxdisp = jnp.maximum(c.maxdisp, jnp.max(jnp.abs(xi), axis=-1)) if moving else None
+        return peak, bad, maxdisp
+
+    def init(params):
+        p0, ux0 = initial_fields(scene, x0[:, 0])
+        u = jnp.zeros((n_part, dim), dtype).at[:, 0].set(ux0)
+        drho, u = drive(p0 / scene.c0**2, u, 0.0 * params.dt)
+        xi = jnp.zeros((n_part, dim), dtype) if moving else None
+        md = jnp.zeros((n_part,), dtype) if moving else None
+        bad = jnp.full((n_part,), -1, jnp.int32)
+        if scene.integrator == "liu":
+            return _Carry(drho, u, drho, u, xi, jnp.abs(drho), bad, md)
+        return _Carry(drho, None, None, u, xi, jnp.abs(drho), bad, md)
+
+    def step_liu(c: _Carry, n, params):
+        dt = params.dt
+        t = n.astype(dtype) * dt
+        geom = R.geometry(c.xi)
+        Drho, Du = R.rates(geom, c.drho, c.u, params)
+        f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
+        t_half = t + 0.5 * dt
+        drho_h, u_h = drive(c.drho_h + f * Drho, c.u_h + f * Du, t_half)
+        xi = c.xi + dt * u_h if moving else None
+        drho, u = drive(drho_h + 0.5 * dt * Drho, u_h + 0.5 * dt * Du, t + dt)
+        peak, bad, md = monitor(c, drho, xi, n + 1)
+        return _Carry(drho, u, drho_h, u_h, xi, peak, bad, md)
+
+    def step_symplectic(c: _Carry, n, params):
+        dt = params.dt
+        t = n.astype(dtype) * dt
+        a = R.acceleration(R.geometry(c.xi), c.drho, c.u_h, params)
+        f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
+        u_h = drive_u(c.u_h + f * a, t + 0.5 * dt)
+        if moving:
+            xi = c.xi + dt * u_h
+            geom_mid = R.geometry(0.5 * (c.xi + xi))
+        else:
+            xi, geom_mid = None, R.geometry(None)
+        drho = drive_rho(c.drho + dt * R.continuity(geom_mid, u_h), t + dt)
+        peak, bad, md = monitor(c, drho, xi, n + 1)
+        return _Carry(drho, None, None, u_h, xi, peak, bad, md)
+
+    def observe(c: _Carry, n: int, params) -> Fields:
+        """Whole-step fields at step ``n`` (static)."""
+        t = jnp.asarray(n, dtype) * params.dt
+        x = x0 + c.xi if moving else x0
+        if scene.integrator == "liu":
+            u = c.u
+        elif n == 0:
+            u = c.u_h
+        else:
+            a = R.acceleration(R.geometry(c.xi), c.drho, c.u_h, params)
+            u = drive_u(c.u_h + 0.5 * params.dt * a, t)
+        return Fields(scene.c0**2 * c.drho, c.drho, u, x)
+
+    step = step_liu if scene.integrator == "liu" else step_symplectic
+    return init, step, observe
+
+
+# ---------------------------------------------------------------- the run
+def _segments(scene: Scene):
+    """Snapshot steps and the step ranges between them."""
+    N = scene.n_steps
+    return [min(max(s, 0), N) for s in scene.snapshot_steps], N
+
+
+def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
+             unroll: int = 1):
+    """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
+
+    The loop is ``lax.scan`` over static step ranges (split at the snapshot
+    steps).  With ``progress``, each range is scanned in chunks of ``chunk``
+    steps (default ~2% of the run) and ``progress(steps_done, n_steps)`` is
+    called from the host after each chunk through ``jax.debug.callback``, with
+    unbatched arguments, so vmap and jvp do not repeat it.
+    """
+    model = make_model(scene)
+    init, step, observe = make_step(scene, model)
+    snap_steps, N = _segments(scene)
+    if progress is not None and chunk is None:
+        chunk = max(1, N // 50)
+
+    def _report(done):
+        progress(int(done), N)
+
+    def scan_range(carry, start, stop, params):
+        body = lambda c, n: (step(c, n, params), None)  # noqa: E731
+        length = stop - start
+        if length <= 0:
+            return carry
+        if progress is None:
+            carry, _ = lax.scan(body, carry, jnp.arange(start, stop, dtype=jnp.int32), unroll=unroll)
+            return carry
+        q, rem = divmod(length, chunk)
+        if q:
+            def outer(c, k):
+                ns = start + k * chunk + jnp.arange(chunk, dtype=jnp.int32)
+                c, _ = lax.scan(body, c, ns, unroll=unroll)
+                jax.debug.callback(_report, start + (k + 1) * chunk)
+                return c, None
+
+            carry, _ = lax.scan(outer, carry, jnp.arange(q, dtype=jnp.int32))
+        if rem:
+            carry, _ = lax.scan(body, carry, jnp.arange(start + q * chunk, stop, dtype=jnp.int32), unroll=unroll)
+            jax.debug.callback(_report, stop)
+        return carry
+
+    def run(params: Params) -> Result:
+        carry = init(params)
+        cur = 0
+        snaps = []
+        for s in snap_steps:
+            carry = scan_range(carry, cur, s, params)
+            cur = s
+            snaps.append(observe(carry, s, params))
+        carry = scan_range(carry, cur, N, params)
+        final = observe(carry, N, params)
+        if snaps:
+            snapshots = jax.tree.map(lambda *a: jnp.stack(a), *snaps)
+            times = jnp.stack([jnp.asarray(s, params.dt.dtype) * params.dt for s in snap_steps])
+        else:
+            snapshots = times = None
+        zero = jnp.zeros((), params.dt.dtype)
+        return Result(
+            t=N * params.dt,
+            final=final,
+            snapshots=snapshots,
+            snapshot_times=times,
+            peak_drho=jnp.max(carry.peak),
+            first_bad_step=jnp.min(jnp.where(carry.bad < 0, NO_BAD_STEP, carry.bad)),
+            max_displacement=jnp.max(carry.maxdisp) if scene.moving else zero,
+        )
+
+    return run
+
+
+def static_key(scene: Scene) -> Scene:
+    """The scene with its traced defaults (α_Π, β_Π) zeroed: the compile-cache key."""
+    return scene.replace(alpha=0.0, beta=0.0)
+
+
+_local = threading.local()
+
+
+def _trampoline(done, total):
+    sink = getattr(_local, "progress", None)
+    if sink is not None:
+        sink(done, total)
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled(key: Scene, with_progress: bool):
+    return jax.jit(make_run(key, progress=_trampoline if with_progress else None))
+
+
+def simulate(scene: Scene, params: Params | None = None, *, alpha=None, beta=None, dt=None,
+             progress: Callable[[int, int], None] | None = None, check: bool = True) -> Result:
+    """Run ``scene`` (jit-compiled once per static scene, cached).
+
+    ``alpha``, ``beta``, ``dt`` override the scene's defaults (or pass a whole
+    :class:`Params`); none of them recompiles.  ``progress(done, total)`` is
+    called from the host during the run.  With ``check`` (default) a run that
+    went unstable or left the validity of its pairs raises
+    :class:`SimulationError` naming the step and the quantity.
+    """
+    p = default_params(scene) if params is None else params
+    dtype = _dtype(scene)
+    p = Params(*(jnp.asarray(v if o is None else o, dtype) for v, o in zip(p, (alpha, beta, dt))))
+    fn = _compiled(static_key(scene), progress is not None)
+    _local.progress = progress
+    try:
+        res = jax.block_until_ready(fn(p))
+    finally:
+        _local.progress = None
+    if check:
+        msgs = problems(scene, res)
+        if msgs:
+            raise SimulationError("; ".join(msgs))
+    return res
+
+
+def problems(scene: Scene, result: Result) -> list[str]:
+    """Plain-language reasons why ``result`` should not be trusted (empty if none)."""
+    out = []
+    bad = int(result.first_bad_step)
+    if bad != NO_BAD_STEP:
+        limit = RUNAWAY_FACTOR * scene.amplitude_scale
+        out.append(
+            f"the run went unstable at step {bad} of {scene.n_steps}: the pressure became non-finite or exceeded "
+            f"{limit:g} Pa ({RUNAWAY_FACTOR:g}x the driven amplitude); a likely cause is a Courant number "
+            f"({scene.courant:g}) above the integrator's stability limit, or an integrator ({scene.integrator}) "
+            f"that is unstable for this scene without viscosity"
+        )
+    elif not bool(jnp.all(jnp.isfinite(result.final.p))):
+        out.append("the final pressure has non-finite values")
+    if scene.moving:
+        skin = make_model(scene).pairs.skin
+        md = float(result.max_displacement)
+        if not 2 * md < skin:
+            out.append(
+                f"moving particles left the validity of their fixed pairs: max displacement {md:g} m, "
+                f"but it must stay below half the pair skin ({skin / 2:g} m); use fixed particles or a smaller amplitude"
+            )
+    return out

@@ -1,0 +1,79 @@
+"""Source strips driven inside the time loop (PHYSICS.md §4).
+
+After every update the particles of a strip are set to the travelling plane
+wave at the time the quantity lives at: ``delta_rho = p / c0^2`` and (with
+``source_drive = "pu"``) ``u_x = direction * p / (rho0 c0)``.  ``s`` is taken
+from the particles' lattice sites (their Lagrangian labels), so a moving source
+particle keeps its phase.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+import numpy as np
+
+from .analytic import plane_wave, source_distance
+from .scene import Scene
+
+__all__ = ["SourceDrive", "make_sources"]
+
+
+@dataclass(frozen=True, eq=False)
+class _Strip:
+    src: object
+    sel: object  # slice (contiguous) or int array
+    s: np.ndarray  # (n_strip,) distance from the inner edge (m)
+
+
+@dataclass(frozen=True, eq=False)
+class SourceDrive:
+    """The strips of a scene; ``is_source`` is the (N,) mask of driven particles."""
+
+    strips: tuple
+    is_source: np.ndarray
+    c0: float
+    rho0: float
+    drive_u: bool
+
+    def pressure(self, strip: _Strip, t):
+        return plane_wave(strip.src, jnp.asarray(strip.s, dtype=jnp.result_type(t)), t, self.c0)
+
+    @staticmethod
+    def _put(f, sel, vals):
+        # A contiguous strip is spliced in with a concatenate, which fuses into
+        # the loop that produces ``f``; an in-place update-slice there would
+        # force a copy of the whole field every step.
+        if isinstance(sel, slice):
+            return jnp.concatenate([f[: sel.start], vals.astype(f.dtype), f[sel.stop :]], axis=0)
+        return f.at[sel].set(vals)
+
+    def drive(self, drho, u, t):
+        """Set ``delta_rho`` (N,) and, with ``"pu"`` driving, ``u`` (N, d) of every
+        strip to the wave at time ``t``; either may be None to leave it out."""
+        for st in self.strips:
+            p = self.pressure(st, t)
+            if drho is not None:
+                drho = self._put(drho, st.sel, p / self.c0**2)
+            if u is not None and self.drive_u:
+                ux = st.src.direction * p / (self.rho0 * self.c0)
+                vals = jnp.zeros((len(st.s), u.shape[1]), ux.dtype).at[:, 0].set(ux)
+                u = self._put(u, st.sel, vals)
+        return drho, u
+
+
+def make_sources(scene: Scene, x0: np.ndarray) -> SourceDrive:
+    """Find each strip's particles (sites inside it or on its edge) in ``x0`` (N, d)."""
+    x = x0[:, 0]
+    eps = 1e-9 * max(1.0, float(np.max(np.abs(x))))
+    is_source = np.zeros(len(x), bool)
+    strips = []
+    for src in scene.sources:
+        idx = np.nonzero((x >= src.lo - eps) & (x <= src.hi + eps))[0]
+        is_source[idx] = True
+        if len(idx) and np.all(np.diff(idx) == 1) and scene.dim == 1:
+            sel = slice(int(idx[0]), int(idx[-1]) + 1)
+        else:
+            sel = idx
+        strips.append(_Strip(src, sel, np.asarray(source_distance(src, x[idx]))))
+    return SourceDrive(tuple(strips), is_source, scene.c0, scene.rho0, scene.source_drive == "pu")
