@@ -8,7 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .analytic import theory_pressure
+from .pairs import make_lattice
 from .scene import Scene
+from .sources import make_sources
 
 __all__ = ["eps_pre", "rms_error", "l2_relative", "linf_over_P", "acoustic_energy", "error_mask", "errors"]
 
@@ -59,6 +61,12 @@ def error_mask(scene: Scene, x0, is_source) -> np.ndarray:
     return mask
 
 
+def scene_error_mask(scene: Scene) -> np.ndarray:
+    """:func:`error_mask` of the scene's own lattice and source strips."""
+    x0 = make_lattice(scene).x0
+    return error_mask(scene, x0, make_sources(scene, x0).is_source)
+
+
 def errors(scene: Scene, p, x, t, mask) -> dict:
     """ε_pre, RMS (Pa), relative L2 and L∞/P of the pressure ``p`` (N,) at
     positions ``x`` (N, d) and time ``t`` against the theory, over ``mask``."""
@@ -71,3 +79,13 @@ def errors(scene: Scene, p, x, t, mask) -> dict:
         "l2_rel": l2_relative(pm, pth),
         "linf": linf_over_P(pm, pth, scene.error_P),
     }
+
+
+def evaluate(scene: Scene, result) -> dict:
+    """ε_pre, RMS, L2, L∞ of a :class:`~jaxsph.solver.Result`'s final pressure
+    against the theory, and the final acoustic energy, as Python floats."""
+    mask = scene_error_mask(scene)
+    out = {k: float(v) for k, v in errors(scene, result.final.p, result.final.x, result.t, mask).items()}
+    out["energy"] = float(acoustic_energy(result.final.p, result.final.u, scene))
+    out["n_error"] = int(mask.sum())
+    return out

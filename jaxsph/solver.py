@@ -577,3 +577,31 @@ def problems(scene: Scene, result: Result) -> list[str]:
                 f"but it must stay below half the pair skin ({skin / 2:g} m); use fixed particles or a smaller amplitude"
             )
     return out
+
+
+class Timing(NamedTuple):
+    compile_s: float
+    run_s: float
+
+
+def simulate_timed(scene: Scene, params: Params | None = None, *, progress=None, check: bool = True):
+    """Like :func:`simulate`, but compiles explicitly and times compile and run
+    apart.  Returns ``(Result, Timing)``."""
+    import time
+
+    p = default_params(scene) if params is None else params
+    fn = _compiled(static_key(scene), progress is not None)
+    t0 = time.perf_counter()
+    exe = fn.lower(p).compile()
+    t1 = time.perf_counter()
+    _local.progress = progress
+    try:
+        res = jax.block_until_ready(exe(p))
+    finally:
+        _local.progress = None
+    t2 = time.perf_counter()
+    if check:
+        msgs = problems(scene, res)
+        if msgs:
+            raise SimulationError("; ".join(msgs))
+    return res, Timing(t1 - t0, t2 - t1)

@@ -1,0 +1,204 @@
+"""Command line: ``jaxsph run SCENE [options]``.
+
+Parses arguments, builds the scene, runs it and prints.  Exit codes: 0 ok,
+2 bad input (a message, no traceback), 3 a run that went unstable or left the
+validity of its pairs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # exit 2 with a plain message
+        self.print_usage(sys.stderr)
+        print(f"jaxsph: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _float(name):
+    def conv(s):
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {s!r}") from None
+        return v
+
+    return conv
+
+
+def _add_scene_options(p):
+    p.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
+    p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
+    p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
+    p.add_argument("--viscosity", choices=["off", "monaghan"], help="force artificial viscosity off or on")
+    p.add_argument("--courant", type=_float("--courant"), help="Courant number C")
+    p.add_argument("--dx", type=_float("--dx"), help="particle spacing (m)")
+    p.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
+    p.add_argument("--kernel", help="cubic, quintic or gaussian")
+    p.add_argument("--integrator", help="liu or symplectic")
+    p.add_argument("--source-drive", dest="source_drive", help="pu (set p and u) or p (set p only)")
+    p.add_argument("--dt-scale", dest="dt_scale", help="h (dt = C h/c0) or dx (dt = C dx/c0)")
+    p.add_argument("--end-time", dest="end_time", type=_float("--end-time"), help="end time T (s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--fixed", dest="moving", action="store_false", default=None, help="particles fixed at their sites")
+    g.add_argument("--moving", dest="moving", action="store_true", default=None, help="Lagrangian particles")
+    p.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def build_scene(args):
+    """The scene named by ``args`` with its overrides (``ValueError`` if invalid)."""
+    from . import scene as S
+
+    if args.scene in S.PRESETS:
+        base = S.PRESETS[args.scene]()
+    elif os.path.exists(args.scene) or args.scene.endswith(".toml"):
+        base = S.load_scene(args.scene)
+    else:
+        raise ValueError(f"scene: got {args.scene!r}; valid scenes are {sorted(S.PRESETS)} or a TOML file")
+    ch = {}
+    for k in ("courant", "dx", "h", "kernel", "integrator", "source_drive", "dt_scale", "end_time", "moving"):
+        v = getattr(args, k, None)
+        if v is not None:
+            ch[k] = v
+    if args.alpha is not None or args.beta is not None:
+        ch["viscosity"] = "monaghan"
+        ch["alpha"] = args.alpha if args.alpha is not None else (base.alpha if base.viscosity == "monaghan" else 0.0)
+        ch["beta"] = args.beta if args.beta is not None else (base.beta if base.viscosity == "monaghan" else 0.0)
+    if args.viscosity is not None:
+        ch["viscosity"] = args.viscosity
+    if args.float32:
+        ch["dtype"] = "float32"
+    return base.replace(**ch) if ch else base
+
+
+def _progress_printer(quiet):
+    if quiet:
+        return None
+    t0 = time.perf_counter()
+
+    def show(done, total):
+        el = time.perf_counter() - t0
+        rate = done / el if el > 0 else float("nan")
+        left = (total - done) / rate if rate > 0 else float("nan")
+        print(f"  step {done}/{total} ({100 * done / total:.0f}%), {rate:,.0f} steps/s, {left:.1f} s left",
+              file=sys.stderr, flush=True)
+
+    return show
+
+
+def cmd_run(args) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+
+    from . import __version__
+    from .analytic import theory_pressure
+    from .io import atomic_savez, atomic_write_text
+    from .metrics import evaluate, scene_error_mask
+    from .solver import SimulationError, default_params, make_model, problems, simulate_timed
+
+    scene = build_scene(args)
+    model = make_model(scene)
+    params = default_params(scene)
+    res, tm = simulate_timed(scene, params, progress=_progress_printer(args.quiet or args.json), check=False)
+    msgs = problems(scene, res)
+    if msgs:
+        print("jaxsph: the run cannot be trusted: " + "; ".join(msgs), file=sys.stderr)
+        return 3
+    ev = evaluate(scene, res)
+    n, N = model.lattice.n, scene.n_steps
+    out = {
+        "scene": scene.name,
+        **{k: ev[k] for k in ("eps_pre", "rms", "l2_rel", "linf", "energy")},
+        "n_particles": n,
+        "n_pairs": model.pairs.n_pairs,
+        "n_steps": N,
+        "dt": scene.dt,
+        "compile_s": tm.compile_s,
+        "run_s": tm.run_s,
+        "particle_steps_per_s": n * N / tm.run_s,
+        "alpha": scene.alpha if scene.viscosity == "monaghan" else 0.0,
+        "beta": scene.beta if scene.viscosity == "monaghan" else 0.0,
+        "viscosity": scene.viscosity,
+        "courant": scene.courant,
+        "kernel": scene.kernel,
+        "integrator": scene.integrator,
+        "source_drive": scene.source_drive,
+        "dx": scene.dx,
+        "h": scene.h,
+        "moving": scene.moving,
+        "end_time": scene.end_time,
+        "provenance": {
+            "jaxsph": __version__,
+            "jax": jax.__version__,
+            "dtype": scene.dtype,
+            "device": str(jax.devices()[0].device_kind),
+            "platform": jax.default_backend(),
+        },
+    }
+    if args.save:
+        arrays = dict(
+            t=np.asarray(res.t), p=np.asarray(res.final.p), drho=np.asarray(res.final.drho),
+            u=np.asarray(res.final.u), x=np.asarray(res.final.x), x0=model.lattice.x0,
+            is_source=model.sources.is_source, error_mask=scene_error_mask(scene),
+            p_theory=np.asarray(theory_pressure(scene, res.final.x[:, 0], res.t)),
+        )
+        if res.snapshots is not None:
+            arrays.update(snapshot_times=np.asarray(res.snapshot_times), snapshot_p=np.asarray(res.snapshots.p),
+                          snapshot_drho=np.asarray(res.snapshots.drho), snapshot_u=np.asarray(res.snapshots.u),
+                          snapshot_x=np.asarray(res.snapshots.x))
+        atomic_savez(args.save, **arrays)
+    if args.plot:
+        from .plotting import plot_field
+
+        plot_field(scene, res.final.x, res.final.p, res.t, args.plot)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        vis = f"Monaghan alpha={out['alpha']:g} beta={out['beta']:g}" if scene.viscosity == "monaghan" else "off"
+        print(f"{scene.name}: {scene.kernel} kernel, {scene.integrator}, {'moving' if scene.moving else 'fixed'} "
+              f"particles, viscosity {vis}, {scene.dtype}")
+        print(f"  eps_pre      {out['eps_pre']:.4e}")
+        print(f"  RMS error    {out['rms']:.4g} Pa   L2 rel {out['l2_rel']:.4g}   Linf/P {out['linf']:.4g}")
+        print(f"  particles    {n}   steps {N}   dt {scene.dt:.4g} s   C {scene.courant:g}")
+        print(f"  compile      {tm.compile_s:.2f} s   run {tm.run_s:.2f} s   "
+              f"{out['particle_steps_per_s']:.3g} particle-steps/s")
+        if args.save:
+            print(f"  saved        {args.save}")
+        if args.plot:
+            print(f"  plot         {args.plot}")
+    return 0
+
+
+def make_parser():
+    p = _Parser(prog="jaxsph", description="Differentiable SPH for sound waves")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run a scene against its analytic solution")
+    _add_scene_options(r)
+    r.add_argument("--plot", metavar="FILE.png", help="write the study's Figure-1-style plot")
+    r.add_argument("--save", metavar="FILE.npz", help="write the final fields and snapshots")
+    r.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
+    r.set_defaults(func=cmd_run)
+    return p
+
+
+def main(argv=None) -> int:
+    args = make_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as e:
+        print(f"jaxsph: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

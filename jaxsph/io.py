@@ -1,0 +1,57 @@
+"""Atomic output: a file a user asked for is either whole or absent.
+
+Each writer writes to a temporary file in the target's directory, flushes and
+fsyncs it, then ``os.replace``s it over the target (atomic on POSIX).
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_savez", "atomic_savefig"]
+
+
+@contextlib.contextmanager
+def _atomic(path):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    with _atomic(path) as f:
+        f.write(data)
+
+
+def atomic_write_text(path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_savez(path, **arrays) -> None:
+    """``numpy.savez_compressed`` to ``path``, atomically."""
+    import numpy as np
+
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def atomic_savefig(fig, path, **kw) -> None:
+    """``fig.savefig`` to ``path`` (format from its suffix), atomically."""
+    buf = io.BytesIO()
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    fig.savefig(buf, format=fmt, **kw)
+    atomic_write_bytes(path, buf.getvalue())
