@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import functools
 import math
-import threading
 from typing import Callable, NamedTuple
 
 import jax
@@ -455,7 +454,7 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
     if progress is not None and chunk is None:
         chunk = max(1, N // 50)
 
-    def _report(done):
+    def _report(done, _after):
         progress(int(done), N)
 
     def scan_range(carry, start, stop, params):
@@ -471,13 +470,14 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
             def outer(c, k):
                 ns = start + k * chunk + jnp.arange(chunk, dtype=jnp.int32)
                 c, _ = lax.scan(body, c, ns, unroll=unroll)
-                jax.debug.callback(_report, start + (k + 1) * chunk)
+                # the carry's first value rides along so the callback waits for the chunk
+                jax.debug.callback(_report, start + (k + 1) * chunk, c.drho[0])
                 return c, None
 
             carry, _ = lax.scan(outer, carry, jnp.arange(q, dtype=jnp.int32))
         if rem:
             carry, _ = lax.scan(body, carry, jnp.arange(start + q * chunk, stop, dtype=jnp.int32), unroll=unroll)
-            jax.debug.callback(_report, stop)
+            jax.debug.callback(_report, stop, carry.drho[0])
         return carry
 
     def run(params: Params) -> Result:
@@ -514,11 +514,18 @@ def static_key(scene: Scene) -> Scene:
     return scene.replace(alpha=0.0, beta=0.0)
 
 
-_local = threading.local()
+class _Sink:
+    """The progress function of the run in flight.  A module-level slot, not a
+    thread-local: XLA calls host callbacks from its own threads."""
+
+    progress = None
+
+
+_local = _Sink()
 
 
 def _trampoline(done, total):
-    sink = getattr(_local, "progress", None)
+    sink = _local.progress
     if sink is not None:
         sink(done, total)
 

@@ -1,0 +1,211 @@
+"""The solver against physics: presets vs theory, convergence orders, fixed vs
+moving, float32 vs float64, the two pair paths, no recompilation."""
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxsph as js
+from jaxsph.metrics import acoustic_energy, evaluate
+from jaxsph.solver import _compiled, static_key
+
+
+@pytest.fixture(scope="module")
+def prop_runs():
+    return {mv: js.simulate(js.propagation(moving=mv)) for mv in (False, True)}
+
+
+@pytest.fixture(scope="module")
+def interf_run():
+    return js.simulate(js.interference())
+
+
+# Bounds: measured eps_pre (liu, C = 0.04, float64) is 1.71e-4 (fixed) and
+# 1.91e-4 (moving) on propagation, 3.19e-4 on interference.  A convergence run
+# (README, "Convergence") shows this error is the cubic kernel's at
+# h/dx = 3.25 plus the front's smearing; the bounds allow 15% above it.
+def test_propagation_against_theory(prop_runs):
+    for mv, bound in ((False, 1.97e-4), (True, 2.2e-4)):
+        sc = js.propagation(moving=mv)
+        e = evaluate(sc, prop_runs[mv])
+        assert 1e-5 < e["eps_pre"] < bound, e
+        assert e["linf"] < 0.05, e  # under 5% of P = 50 Pa
+        assert e["n_error"] == 2250  # sites 0..2250 in [0, 90] m; the one at 0 m is the strip's
+
+
+def test_interference_against_theory(interf_run):
+    sc = js.interference()
+    e = evaluate(sc, interf_run)
+    assert 1e-5 < e["eps_pre"] < 3.7e-4, e
+    # P = 20 Pa is the amplitude difference; the field peaks at 40 Pa; the
+    # largest error sits at the two fronts: under 10% of P (5% of the peak)
+    assert e["linf"] < 0.10, e
+    # snapshots at whole-step times, the last one equal to the final field
+    st = np.asarray(interf_run.snapshot_times)
+    np.testing.assert_allclose(st, np.round(np.array(sc.snapshots) / sc.dt) * sc.dt, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(np.asarray(interf_run.snapshots.p[-1]), np.asarray(interf_run.final.p))
+    # at t = 0 the field region is quiescent
+    from jaxsph.metrics import scene_error_mask
+
+    assert float(jnp.max(jnp.abs(interf_run.snapshots.p[0][scene_error_mask(sc)]))) == 0.0
+
+
+def test_fixed_and_moving_agree(prop_runs):
+    # measured: max |p_fixed - p_moving| = 0.84% of P at 0.25 s
+    d = float(jnp.max(jnp.abs(prop_runs[False].final.p - prop_runs[True].final.p))) / 50.0
+    assert 1e-4 < d < 0.012
+    assert float(prop_runs[True].max_displacement) > 1e-3  # particles really moved (mm)
+    assert float(prop_runs[False].max_displacement) == 0.0
+
+
+def test_float32_agrees_with_float64(prop_runs):
+    sc32 = js.propagation(dtype="float32")
+    r32 = js.simulate(sc32)
+    assert r32.final.p.dtype == jnp.float32
+    # measured: max |p32 - p64| = 9.4e-6 P; eps_pre agrees to 4.4e-5 relative
+    d = float(jnp.max(jnp.abs(r32.final.p.astype(jnp.float64) - prop_runs[True].final.p))) / 50.0
+    assert d < 1e-4
+    e32, e64 = evaluate(sc32, r32)["eps_pre"], evaluate(js.propagation(), prop_runs[True])["eps_pre"]
+    assert abs(e32 / e64 - 1) < 5e-4  # three significant digits and more
+
+
+def _pulse(**kw):
+    base = dict(domain=(0.0, 20.0), pulse=js.Pulse(10.0, 3.0, 0.5, 1), error_P=0.5, end_time=0.02, moving=False,
+                courant=0.1)
+    base.update(kw)
+    return js.pulse(**base)
+
+
+def _order(kernel, ratio, dxs=(0.04, 0.02, 0.01)):
+    rms = [evaluate(sc, js.simulate(sc))["rms"] for sc in (_pulse(kernel=kernel, dx=dx, h=ratio * dx) for dx in dxs)]
+    return np.polyfit(np.log(dxs), np.log(rms), 1)[0], rms
+
+
+@pytest.mark.parametrize("kernel,ratio", [("quintic", 3.25), ("cubic", 3.0)])
+def test_spatial_convergence_order(kernel, ratio):
+    # RMS error of a right-going 0.5 Pa pulse at fixed h/dx; measured order 1.99 (quintic) and 1.99 (cubic)
+    order, rms = _order(kernel, ratio)
+    assert 1.85 < order < 2.3, (order, rms)
+
+
+def test_cubic_at_non_integer_ratio_does_not_converge():
+    # at h/dx = 3.25 the cubic's lattice sums miss the derivative; from dx = 0.02 to 0.01
+    # the RMS error stops falling (measured 9.2e-4 -> 1.05e-3 Pa)
+    _, rms = _order("cubic", 3.25, dxs=(0.02, 0.01))
+    assert rms[1] > 0.7 * rms[0], rms
+
+
+@pytest.mark.parametrize("integrator", ["liu", "symplectic"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_time_self_convergence_second_order(integrator, moving):
+    ps = [np.asarray(js.simulate(_pulse(pulse=js.Pulse(10.0, 3.0, 50.0, 1), integrator=integrator, courant=c,
+                                        moving=moving)).final.p) for c in (0.4, 0.2, 0.1)]
+    e1 = np.sqrt(np.mean((ps[0] - ps[1]) ** 2))
+    e2 = np.sqrt(np.mean((ps[1] - ps[2]) ** 2))
+    assert 1.9 < np.log2(e1 / e2) < 2.1  # measured 2.02 (liu), 2.00 (symplectic)
+
+
+@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("integrator", ["liu", "symplectic"])
+def test_lattice_fast_path_equals_general_pairs(moving, integrator):
+    for periodic in (True, False):
+        if periodic:
+            sc = js.pulse(domain=(0.0, 6.0), pulse=js.Pulse(3.0, 1.0, 50.0, 0), end_time=0.004, moving=moving,
+                          integrator=integrator, alpha=0.3, beta=1.0)
+        else:
+            sc = js.propagation(domain=(-2.0, 4.0), sources=(js.Source(-2.0, 0.0, 50.0, 300.0, 1),),
+                                error_region=(0.0, 4.0), end_time=0.01, moving=moving, integrator=integrator,
+                                alpha=0.3, beta=1.0)
+        a = js.simulate(sc)
+        b = js.simulate(sc.replace(pair_path="general"))
+        for fa, fb in zip(a.final, b.final):
+            np.testing.assert_allclose(np.asarray(fa), np.asarray(fb), rtol=1e-11, atol=1e-13 * float(jnp.max(jnp.abs(fa)) + 1e-300))
+
+
+def test_energy_bounded_without_viscosity():
+    sc = js.pulse(moving=False, end_time=0.05)
+    r = js.simulate(sc)
+    from jaxsph.analytic import initial_fields
+    from jaxsph.pairs import make_lattice
+
+    x0 = make_lattice(sc).x0
+    p0, _ = initial_fields(sc, jnp.asarray(x0[:, 0]))
+    e0 = float(acoustic_energy(p0, jnp.zeros_like(jnp.asarray(x0)), sc))
+    e1 = float(acoustic_energy(r.final.p, r.final.u, sc))
+    assert abs(e1 / e0 - 1) < 2e-3  # the split pulse keeps its energy (measured in the README)
+
+
+def test_viscosity_dissipates_energy():
+    sc = js.pulse(moving=False, end_time=0.05)
+    e = [evaluate(s, js.simulate(s))["energy"] for s in (sc, sc.replace(viscosity="monaghan", alpha=1.0))]
+    assert e[1] < e[0]
+
+
+def test_second_run_with_other_alpha_beta_does_not_recompile():
+    sc = js.pulse(alpha=0.01, beta=0.5, end_time=0.005)
+    js.simulate(sc)
+    fn = _compiled(static_key(sc), False)
+    n0 = fn._cache_size()
+    r1 = js.simulate(sc, alpha=0.2, beta=1.5)
+    r2 = js.simulate(sc.replace(alpha=0.3))  # other defaults: same static key
+    js.simulate(sc, dt=sc.dt * 0.9)
+    assert fn._cache_size() == n0 == 1
+    assert not np.allclose(np.asarray(r1.final.p), np.asarray(r2.final.p))
+
+
+def test_alpha_beta_are_traced_and_differentiable():
+    sc = js.pulse(alpha=0.05, beta=0.5, end_time=0.003, moving=False)
+    run = js.make_run(sc)
+    p = js.default_params(sc)
+
+    def loss(a):
+        return jnp.sum(run(p._replace(alpha=a)).final.p ** 2)
+
+    g = jax.grad(loss)(p.alpha)
+    h = 1e-4
+    fd = (loss(p.alpha + h) - loss(p.alpha - h)) / (2 * h)
+    assert float(g) == pytest.approx(float(fd), rel=1e-5)
+
+
+def test_source_drive_p_alone_rings_more():
+    # setting p alone lets the strip's velocity evolve by SPH: its edge rings, the error grows
+    a_sc = js.propagation(end_time=0.1, moving=False)
+    b_sc = a_sc.replace(source_drive="p")
+    a, b = evaluate(a_sc, js.simulate(a_sc)), evaluate(b_sc, js.simulate(b_sc))
+    # measured with fixed particles over 0.1 s: eps_pre 6.12e-5 (p and u) against 6.29e-5 (p alone)
+    assert np.isfinite(b["eps_pre"]) and 1.01 < b["eps_pre"] / a["eps_pre"] < 1.2, (a, b)
+
+
+def test_moving_particles_leaving_their_pairs_are_reported():
+    # with p-only driving the strip's free end at -10 m is pushed out by its one-sided
+    # pressure sum and its particles travel far beyond the pair skin
+    sc = js.propagation(end_time=0.1, source_drive="p")
+    with pytest.raises(js.SimulationError, match="left the validity of their fixed pairs"):
+        js.simulate(sc)
+
+
+def test_progress_callback_reports_to_the_end():
+    seen = []
+    sc = js.pulse(end_time=0.005)
+    js.simulate(sc, progress=lambda d, n: seen.append((d, n)))
+    assert seen and seen[-1] == (sc.n_steps, sc.n_steps)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen)
+    # the same numbers as without progress
+    np.testing.assert_array_equal(np.asarray(js.simulate(sc).final.p), np.asarray(js.simulate(sc, progress=lambda d, n: None).final.p))
+
+
+def test_unstable_run_is_reported_not_returned_as_nan():
+    sc = js.pulse(courant=3.0, end_time=0.02, moving=False)
+    with pytest.raises(js.SimulationError, match="unstable at step"):
+        js.simulate(sc)
+    r = js.simulate(sc, check=False)
+    assert 0 < int(r.first_bad_step) <= sc.n_steps
+
+
+def test_float64_without_x64_is_a_clear_error():
+    code = "import jaxsph as js\ntry:\n    js.simulate(js.pulse())\nexcept RuntimeError as e:\n    print(e)\n"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={"JAX_ENABLE_X64": "0", "PATH": ""})
+    assert "jax_enable_x64" in out.stdout, out.stderr
