@@ -270,10 +270,34 @@ def make_rates(scene: Scene, pairs: Pairs):
         def geometry(xi):
             return fixed
 
-    def _visc(vr, r, drho_i, drho_j, params):
-        mu = h * vr / (_r2(r) + phi2)
+    # 1/rho_bar without a per-pair division (the division alone cost 0.6 s of
+    # 1.3 s on the propagation preset): Newton's iteration y <- y (2 - rho_bar y)
+    # from y = 1/rho0 squares the relative error e = (rho_bar - rho0)/rho0 at
+    # each pass.  The run is flagged unstable once |δρ| exceeds e_max rho0
+    # (RUNAWAY_FACTOR times the driven amplitude), so n passes with
+    # e_max^(2^n) below the dtype's epsilon give 1/rho_bar to round-off in
+    # every run that is not flagged.  Where e_max >= 0.5 it divides.
+    e_max = RUNAWAY_FACTOR * scene.amplitude_scale / (rho0 * c0**2)
+    eps = float(jnp.finfo(dtype).eps) / 4
+    n_newton = None
+    if e_max < 0.5:
+        n_newton = 0
+        while e_max ** (2**n_newton) > eps:
+            n_newton += 1
+
+    def _inv_rho_bar(drho_i, drho_j):
         rho_bar = rho0 + 0.5 * (drho_i + drho_j)
-        return jnp.where(vr < 0, (-params.alpha * c0 * mu + params.beta * mu * mu) / rho_bar, 0.0)
+        if n_newton is None:
+            return 1.0 / rho_bar
+        y = 1.0 / rho0
+        for _ in range(n_newton):
+            y = y * (2.0 - rho_bar * y)
+        return y
+
+    def _visc(vr, r, drho_i, drho_j, params):
+        # Pi is non-zero only where u_ij . r_ij < 0, i.e. mu < 0: min(mu, 0) selects it
+        mu = jnp.minimum(h * vr / (_r2(r) + phi2), 0.0)
+        return (-params.alpha * c0 * mu + params.beta * mu * mu) * _inv_rho_bar(drho_i, drho_j)
 
     def _r2(r):
         return r * r if stencil else jnp.sum(r * r, axis=-1)
@@ -307,7 +331,11 @@ def make_rates(scene: Scene, pairs: Pairs):
         return out_rho, (_vector(out_u) if want_u else None)
 
     def rates(geom, drho, u, params):
-        return _accumulate(geom, drho, u, params, True, True)
+        # two separate pair loops: measured 4 us/step against 14 us/step for one
+        # loop sharing u_ij, which XLA splits into many materialised pieces
+        d_rho = _accumulate(geom, drho, u, params, True, False)[0]
+        d_rho, drho, u = lax.optimization_barrier((d_rho, drho, u))
+        return d_rho, _accumulate(geom, drho, u, params, False, True)[1]
 
     def continuity(geom, u):
         return _accumulate(geom, None, u, None, True, False)[0]

@@ -39,26 +39,39 @@ class SourceDrive:
     def pressure(self, strip: _Strip, t):
         return plane_wave(strip.src, jnp.asarray(strip.s, dtype=jnp.result_type(t)), t, self.c0)
 
-    @staticmethod
-    def _put(f, sel, vals):
-        # A contiguous strip is spliced in with a concatenate, which fuses into
-        # the loop that produces ``f``; an in-place update-slice there would
-        # force a copy of the whole field every step.
-        if isinstance(sel, slice):
-            return jnp.concatenate([f[: sel.start], vals.astype(f.dtype), f[sel.stop :]], axis=0)
-        return f.at[sel].set(vals)
+    def _put_all(self, f, vals):
+        """Splice each strip's values into ``f``.  Contiguous strips go in with
+        one concatenate for all of them, which fuses into the loop that
+        produces ``f``; an in-place update-slice there would force a copy of
+        the whole field per strip and step."""
+        pieces, cur, rest = [], 0, []
+        order = sorted(range(len(self.strips)), key=lambda q: self.strips[q].sel.start
+                       if isinstance(self.strips[q].sel, slice) else -1)
+        for q in order:
+            st = self.strips[q]
+            if not isinstance(st.sel, slice) or st.sel.start < cur:
+                rest.append(q)
+                continue
+            pieces += [f[cur : st.sel.start], vals[q].astype(f.dtype)]
+            cur = st.sel.stop
+        if pieces:
+            f = jnp.concatenate(pieces + [f[cur:]], axis=0)
+        for q in rest:
+            f = f.at[self.strips[q].sel].set(vals[q].astype(f.dtype))
+        return f
 
     def drive(self, drho, u, t):
         """Set ``delta_rho`` (N,) and, with ``"pu"`` driving, ``u`` (N, d) of every
         strip to the wave at time ``t``; either may be None to leave it out."""
-        for st in self.strips:
-            p = self.pressure(st, t)
-            if drho is not None:
-                drho = self._put(drho, st.sel, p / self.c0**2)
-            if u is not None and self.drive_u:
+        ps = [self.pressure(st, t) for st in self.strips]
+        if drho is not None:
+            drho = self._put_all(drho, [p / self.c0**2 for p in ps])
+        if u is not None and self.drive_u:
+            vals = []
+            for st, p in zip(self.strips, ps):
                 ux = st.src.direction * p / (self.rho0 * self.c0)
-                vals = jnp.zeros((len(st.s), u.shape[1]), ux.dtype).at[:, 0].set(ux)
-                u = self._put(u, st.sel, vals)
+                vals.append(jnp.zeros((len(st.s), u.shape[1]), ux.dtype).at[:, 0].set(ux))
+            u = self._put_all(u, vals)
         return drho, u
 
 
