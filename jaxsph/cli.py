@@ -33,6 +33,26 @@ def _float(name):
     return conv
 
 
+def _floats(name):
+    def conv(s):
+        try:
+            return tuple(float(v) for v in s.split(",") if v.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {s!r}") from None
+
+    return conv
+
+
+def _int(name):
+    def conv(s):
+        try:
+            return int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected an integer, got {s!r}") from None
+
+    return conv
+
+
 def _add_scene_options(p):
     p.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
     p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
@@ -50,6 +70,10 @@ def _add_scene_options(p):
     g.add_argument("--fixed", dest="moving", action="store_false", default=None, help="particles fixed at their sites")
     g.add_argument("--moving", dest="moving", action="store_true", default=None, help="Lagrangian particles")
     p.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
+    p.add_argument("--sensors", type=_floats("--sensors"), help="sensor positions X1,X2,... (m): pressure over time")
+    p.add_argument("--sensor-stride", dest="sensor_stride", type=_int("--sensor-stride"),
+                   help="record the sensors every N steps (default 1)")
+    p.add_argument("--snapshots", type=_floats("--snapshots"), help="snapshot times T1,T2,... (s)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -64,7 +88,8 @@ def build_scene(args):
     else:
         raise ValueError(f"scene: got {args.scene!r}; valid scenes are {sorted(S.PRESETS)} or a TOML file")
     ch = {}
-    for k in ("courant", "dx", "h", "kernel", "integrator", "source_drive", "dt_scale", "end_time", "moving"):
+    for k in ("courant", "dx", "h", "kernel", "integrator", "source_drive", "dt_scale", "end_time", "moving",
+              "sensors", "sensor_stride", "snapshots"):
         v = getattr(args, k, None)
         if v is not None:
             ch[k] = v
@@ -137,6 +162,7 @@ def cmd_run(args) -> int:
         "h": scene.h,
         "moving": scene.moving,
         "end_time": scene.end_time,
+        "effects": list(scene.effects),
         "provenance": {
             "jaxsph": __version__,
             "jax": jax.__version__,
@@ -156,6 +182,12 @@ def cmd_run(args) -> int:
             arrays.update(snapshot_times=np.asarray(res.snapshot_times), snapshot_p=np.asarray(res.snapshots.p),
                           snapshot_drho=np.asarray(res.snapshots.drho), snapshot_u=np.asarray(res.snapshots.u),
                           snapshot_x=np.asarray(res.snapshots.x))
+        if res.records is not None and "sensors" in res.records:
+            from .sensors import sensor_sites
+
+            idx = sensor_sites(scene, model.lattice.x0)
+            arrays.update(sensor_t=np.asarray(res.record_times), sensor_p=np.asarray(res.records["sensors"]),
+                          sensor_x=model.lattice.x0[idx, 0])
         atomic_savez(args.save, **arrays)
     if args.plot:
         from .plotting import plot_field

@@ -33,9 +33,14 @@ __all__ = [
     "load_scene",
     "scene_from_dict",
     "PRESETS",
+    "RUNAWAY_FACTOR",
 ]
 
 _TOL = 1e-9  # relative tolerance used when matching positions to lattice sites
+
+#: A run is flagged unstable once |δρ| exceeds this many times the scene's
+#: amplitude scale / c0^2 (a linear acoustic field never exceeds ~2x).
+RUNAWAY_FACTOR = 10.0
 
 
 def _bad(field_name: str, value: Any, valid: str) -> ValueError:
@@ -182,6 +187,8 @@ class Scene:
         False: particles fixed at their sites, kernel gradients computed once.
       snapshots: times (s) at which the fields are recorded (rounded to the
         nearest step).
+      sensors: positions along axis 0 (m) where the pressure is recorded over
+        time (at the nearest particle site), every ``sensor_stride`` steps.
       dtype: ``"float64"`` (default; needs JAX x64 mode) or ``"float32"``.
       pair_path: ``"auto"`` (1D lattice fast path where it applies),
         ``"lattice"`` or ``"general"`` (gather/scatter over pair arrays).
@@ -209,6 +216,8 @@ class Scene:
     beta: float = 0.0
     moving: bool = True
     snapshots: tuple = ()
+    sensors: tuple = ()
+    sensor_stride: int = 1
     dtype: str = "float64"
     pair_path: str = "auto"
 
@@ -301,6 +310,17 @@ class Scene:
         if list(snaps) != sorted(set(snaps)):
             raise _bad("snapshots", snaps, "snapshot times must be increasing and distinct")
         s("snapshots", snaps)
+        if not isinstance(self.sensors, (tuple, list)):
+            raise _bad("sensors", self.sensors, "expected a list of positions (m)")
+        sens = tuple(_real("sensors", x) for x in self.sensors)
+        for x in sens:
+            if not lo0 <= x <= hi0:
+                raise _bad("sensors", x, f"sensor positions must lie inside the domain {(lo0, hi0)}")
+        s("sensors", sens)
+        if isinstance(self.sensor_stride, bool) or not isinstance(self.sensor_stride, int) or self.sensor_stride < 1:
+            raise _bad("sensor_stride", self.sensor_stride, "expected an integer >= 1")
+        if self.pair_path == "lattice" and self.dim != 1:
+            raise _bad("pair_path", self.pair_path, "the lattice fast path is 1D only; use 'general' or 'auto'")
 
     # -------------------------------------------------------------- derived
     @property
@@ -339,6 +359,23 @@ class Scene:
         if self.pulse is not None:
             a += abs(self.pulse.amplitude)
         return a
+
+    @property
+    def runaway_drho(self) -> float:
+        """|δρ| above which a run is flagged unstable (kg/m^3)."""
+        return RUNAWAY_FACTOR * self.amplitude_scale / self.c0**2
+
+    @property
+    def effects(self) -> tuple[str, ...]:
+        """Names of the effects this scene switches on."""
+        from .effects import active_effects
+
+        names = [e.name for e in active_effects(self)]
+        if self.moving:
+            names.append("motion")
+        if self.snapshots:
+            names.append("snapshots")
+        return tuple(names)
 
     @property
     def snapshot_steps(self) -> tuple[int, ...]:
@@ -462,7 +499,7 @@ def scene_from_dict(table: dict) -> Scene:
             table[k] = tuple(_from_table(Source, t, k) if isinstance(t, dict) else t for t in table[k])
     if "pulse" in table and isinstance(table["pulse"], dict):
         table["pulse"] = _from_table(Pulse, table["pulse"], "pulse")
-    for k in ("snapshots", "error_region"):
+    for k in ("snapshots", "error_region", "sensors"):
         if k in table and isinstance(table[k], list):
             table[k] = tuple(table[k])
     if preset is not None:

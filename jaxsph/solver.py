@@ -32,8 +32,9 @@ import numpy as np
 from jax import lax
 
 from .analytic import initial_fields
+from .effects import Recorder, active_effects
 from .pairs import Lattice, Pairs, make_lattice, make_pairs
-from .scene import Scene
+from .scene import RUNAWAY_FACTOR, Scene
 from .sources import SourceDrive, make_sources
 
 __all__ = [
@@ -52,9 +53,6 @@ __all__ = [
     "RUNAWAY_FACTOR",
 ]
 
-#: A run is flagged unstable once |δρ| exceeds this many times the scene's
-#: amplitude scale / c0^2 (a linear acoustic field never exceeds ~2x).
-RUNAWAY_FACTOR = 10.0
 NO_BAD_STEP = int(np.iinfo(np.int32).max)
 
 
@@ -90,6 +88,8 @@ class Result(NamedTuple):
       ``RUNAWAY_FACTOR`` times the amplitude scale / c0^2; ``NO_BAD_STEP``
       (the int32 maximum) if none.
     max_displacement: largest particle displacement seen (m); 0 for fixed particles.
+    records: what recording effects kept, by effect name (``records["sensors"]``:
+      pressure (Pa), shape (n_records, n_sensors)); record_times: (n_records,) s.
     """
 
     t: jax.Array
@@ -99,6 +99,8 @@ class Result(NamedTuple):
     peak_drho: jax.Array
     first_bad_step: jax.Array
     max_displacement: jax.Array
+    records: dict | None = None
+    record_times: jax.Array | None = None
 
 
 class SimulationError(RuntimeError):
@@ -226,8 +228,6 @@ def make_rates(scene: Scene, pairs: Pairs):
     dtype = _dtype(scene)
     kern = scene.kernel_obj
     dim, h, m, c0, rho0 = scene.dim, scene.h, scene.mass, scene.c0, scene.rho0
-    phi2 = (0.1 * h) ** 2
-    viscous = scene.viscosity == "monaghan"
     stencil = uses_stencil(scene)
     if stencil and dim != 1:
         raise ValueError(f"pair_path: got 'lattice' for a {dim}D scene; the lattice fast path is 1D only, use 'general'")
@@ -251,6 +251,7 @@ def make_rates(scene: Scene, pairs: Pairs):
     if scene.moving:
         valid_c = [None if B.valid is None else jnp.asarray(v, dtype) for v in (B.valid or [None] * len(B.groups))]
 
+        @jax.named_scope("kernel_evaluation")
         def geometry(xi):
             xi = B.pad(xi[:, 0] if stencil else xi)
             out = []
@@ -270,34 +271,11 @@ def make_rates(scene: Scene, pairs: Pairs):
         def geometry(xi):
             return fixed
 
-    # 1/rho_bar without a per-pair division (the division alone cost 0.6 s of
-    # 1.3 s on the propagation preset): Newton's iteration y <- y (2 - rho_bar y)
-    # from y = 1/rho0 squares the relative error e = (rho_bar - rho0)/rho0 at
-    # each pass.  The run is flagged unstable once |δρ| exceeds e_max rho0
-    # (RUNAWAY_FACTOR times the driven amplitude), so n passes with
-    # e_max^(2^n) below the dtype's epsilon give 1/rho_bar to round-off in
-    # every run that is not flagged.  Where e_max >= 0.5 it divides.
-    e_max = RUNAWAY_FACTOR * scene.amplitude_scale / (rho0 * c0**2)
-    eps = float(jnp.finfo(dtype).eps) / 4
-    n_newton = None
-    if e_max < 0.5:
-        n_newton = 0
-        while e_max ** (2**n_newton) > eps:
-            n_newton += 1
-
-    def _inv_rho_bar(drho_i, drho_j):
-        rho_bar = rho0 + 0.5 * (drho_i + drho_j)
-        if n_newton is None:
-            return 1.0 / rho_bar
-        y = 1.0 / rho0
-        for _ in range(n_newton):
-            y = y * (2.0 - rho_bar * y)
-        return y
-
-    def _visc(vr, r, drho_i, drho_j, params):
-        # Pi is non-zero only where u_ij . r_ij < 0, i.e. mu < 0: min(mu, 0) selects it
-        mu = jnp.minimum(h * vr / (_r2(r) + phi2), 0.0)
-        return (-params.alpha * c0 * mu + params.beta * mu * mu) * _inv_rho_bar(drho_i, drho_j)
+    # extra momentum pair terms of the active effects (Monaghan viscosity)
+    extra_terms = []
+    for eff in active_effects(scene):
+        if eff.pair_momentum is not None:
+            extra_terms.append((eff.name, eff.pair_momentum(scene, dtype)))
 
     def _r2(r):
         return r * r if stencil else jnp.sum(r * r, axis=-1)
@@ -312,7 +290,7 @@ def make_rates(scene: Scene, pairs: Pairs):
         upad = B.pad(_fields(u))
         if want_u:
             Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / rho^2
-            dpad = B.pad(drho) if viscous else None
+            dpad = B.pad(drho) if extra_terms else None
         out_rho = out_u = 0.0
         for grp, (r, g) in zip(B.groups, geom):
             u_i, u_j = B.pick(grp, upad)
@@ -323,9 +301,10 @@ def make_rates(scene: Scene, pairs: Pairs):
             if want_u:
                 P_i, P_j = B.pick(grp, Ppad)
                 coef = P_i + P_j
-                if viscous:
-                    d_i, d_j = B.pick(grp, dpad)
-                    coef = coef + _visc(dot(uij, r), r, d_i, d_j, params)
+                for name, term in extra_terms:
+                    with jax.named_scope(name):
+                        d_i, d_j = B.pick(grp, dpad)
+                        coef = coef + term(dot(uij, r), _r2(r), d_i, d_j, params)
                 A = m * col(coef) * g
                 out_u = out_u + B.to_second(grp, A) - B.to_first(grp, A)
         return out_rho, (_vector(out_u) if want_u else None)
@@ -378,15 +357,17 @@ def make_step(scene: Scene, model: Model | None = None):
     model = make_model(scene) if model is None else model
     dtype = _dtype(scene)
     R = make_rates(scene, model.pairs)
-    src = model.sources
-    has_src = bool(src.strips)
+    drivers = [(e.name, e.drive(scene, model)) for e in active_effects(scene) if e.drive is not None]
     moving = scene.moving
-    limit = RUNAWAY_FACTOR * scene.amplitude_scale / scene.c0**2
+    limit = scene.runaway_drho
     x0 = jnp.asarray(model.lattice.x0, dtype)
     n_part, dim = model.lattice.x0.shape
 
     def drive(drho, u, t):
-        return src.drive(drho, u, t) if has_src else (drho, u)
+        for name, d in drivers:
+            with jax.named_scope(name):
+                drho, u = d(drho, u, t)
+        return drho, u
 
     def drive_rho(drho, t):
         return drive(drho, None, t)[0]
@@ -402,6 +383,12 @@ def make_step(scene: Scene, model: Model | None = None):
         bad = jnp.where((c.bad < 0) & ~(a <= limit), n, c.bad)
         maxdisp = jnp.maximum(c.maxdisp, jnp.max(jnp.abs(xi), axis=-1)) if moving else None
         return peak, bad, maxdisp
+
+    def _move(xi, dt, u_h):
+        if not moving:
+            return None
+        with jax.named_scope("position_update"):
+            return xi + dt * u_h
 
     def init(params):
         p0, ux0 = initial_fields(scene, x0[:, 0])
@@ -422,7 +409,7 @@ def make_step(scene: Scene, model: Model | None = None):
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
         t_half = t + 0.5 * dt
         drho_h, u_h = drive(c.drho_h + f * Drho, c.u_h + f * Du, t_half)
-        xi = c.xi + dt * u_h if moving else None
+        xi = _move(c.xi, dt, u_h)
         drho, u = drive(drho_h + 0.5 * dt * Drho, u_h + 0.5 * dt * Du, t + dt)
         peak, bad, md = monitor(c, drho, xi, n + 1)
         return _Carry(drho, u, drho_h, u_h, xi, peak, bad, md)
@@ -434,7 +421,7 @@ def make_step(scene: Scene, model: Model | None = None):
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
         u_h = drive_u(c.u_h + f * a, t + 0.5 * dt)
         if moving:
-            xi = c.xi + dt * u_h
+            xi = _move(c.xi, dt, u_h)
             geom_mid = R.geometry(0.5 * (c.xi + xi))
         else:
             xi, geom_mid = None, R.geometry(None)
@@ -455,6 +442,10 @@ def make_step(scene: Scene, model: Model | None = None):
             u = drive_u(c.u_h + 0.5 * params.dt * a, t)
         return Fields(scene.c0**2 * c.drho, c.drho, u, x)
 
+    def positions(c: _Carry):
+        return x0 + c.xi if moving else x0
+
+    init.positions = positions
     step = step_liu if scene.integrator == "liu" else step_symplectic
     return init, step, observe
 
@@ -466,72 +457,140 @@ def _segments(scene: Scene):
     return [min(max(s, 0), N) for s in scene.snapshot_steps], N
 
 
+def _recorders(scene: Scene, model: Model):
+    recs = [(e.name, e.recorder(scene, model)) for e in active_effects(scene) if e.recorder is not None]
+    strides = {r.stride for _, r in recs}
+    if len(strides) > 1:
+        raise ValueError(f"recorders: effects {[n for n, _ in recs]} ask for different strides {sorted(strides)}")
+    return recs, (strides.pop() if strides else None)
+
+
 def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
              unroll: int = 1):
     """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
 
-    The loop is ``lax.scan`` over static step ranges (split at the snapshot
-    steps).  With ``progress``, each range is scanned in chunks of ``chunk``
-    steps (default ~2% of the run) and ``progress(steps_done, n_steps)`` is
-    called from the host after each chunk through ``jax.debug.callback``, with
-    unbatched arguments, so vmap and jvp do not repeat it.
+    The loop is ``lax.scan`` over static step ranges, split at the snapshot
+    steps.  Recording effects (sensors) add an outer scan over blocks of
+    ``stride`` steps whose only output is what they record.  With
+    ``progress``, the steps are scanned in chunks of ``chunk`` steps (default
+    ~2% of the run) and ``progress(steps_done, n_steps)`` is called from the
+    host after each chunk through ``jax.debug.callback``, with unbatched
+    arguments, so vmap and jvp do not repeat it.
     """
     model = make_model(scene)
     init, step, observe = make_step(scene, model)
     snap_steps, N = _segments(scene)
+    recs, stride = _recorders(scene, model)
     if progress is not None and chunk is None:
         chunk = max(1, N // 50)
+    c0sq = scene.c0**2
 
     def _report(done, _after):
         progress(int(done), N)
 
-    def scan_range(carry, start, stop, params):
-        body = lambda c, n: (step(c, n, params), None)  # noqa: E731
-        length = stop - start
+    def steps(carry, start, length, params):
+        """``length`` steps from step ``start`` (static int or traced)."""
         if length <= 0:
             return carry
-        if progress is None:
-            carry, _ = lax.scan(body, carry, jnp.arange(start, stop, dtype=jnp.int32), unroll=unroll)
-            return carry
-        q, rem = divmod(length, chunk)
-        if q:
-            def outer(c, k):
-                ns = start + k * chunk + jnp.arange(chunk, dtype=jnp.int32)
-                c, _ = lax.scan(body, c, ns, unroll=unroll)
-                # the carry's first value rides along so the callback waits for the chunk
-                jax.debug.callback(_report, start + (k + 1) * chunk, c.drho[0])
-                return c, None
-
-            carry, _ = lax.scan(outer, carry, jnp.arange(q, dtype=jnp.int32))
-        if rem:
-            carry, _ = lax.scan(body, carry, jnp.arange(start + q * chunk, stop, dtype=jnp.int32), unroll=unroll)
-            jax.debug.callback(_report, stop, carry.drho[0])
+        ns = start + jnp.arange(length, dtype=jnp.int32)
+        carry, _ = lax.scan(lambda c, n: (step(c, n, params), None), carry, ns, unroll=unroll)
         return carry
+
+    def record(carry):
+        x = init.positions(carry)
+        return {name: r.record(c0sq * carry.drho, carry.drho, x) for name, r in recs}
+
+    def blocks(carry, start, q, L, params, rec):
+        """``q`` blocks of ``L`` steps from ``start``; with ``rec`` each block first
+        records its starting state (stacked, shape (q, ...)).  Progress is
+        reported after every group of blocks covering ~``chunk`` steps."""
+        if q <= 0:
+            return carry, None
+
+        def block(c, k):
+            s0 = start + k * L
+            y = record(c) if rec else None
+            return steps(c, s0, L, params), y
+
+        if progress is None:
+            return lax.scan(block, carry, jnp.arange(q, dtype=jnp.int32))
+        m = max(1, chunk // L)
+        groups, rest = divmod(q, m)
+        ys = []
+        if groups:
+            def group(c, g):
+                c, y = lax.scan(block, c, g * m + jnp.arange(m, dtype=jnp.int32))
+                # the carry's first value rides along so the callback waits for the group
+                jax.debug.callback(_report, start + (g + 1) * m * L, c.drho[0])
+                return c, y
+
+            carry, y = lax.scan(group, carry, jnp.arange(groups, dtype=jnp.int32))
+            ys.append(None if y is None else jax.tree.map(lambda a: a.reshape((groups * m,) + a.shape[2:]), y))
+        if rest:
+            carry, y = lax.scan(block, carry, groups * m + jnp.arange(rest, dtype=jnp.int32))
+            jax.debug.callback(_report, start + q * L, carry.drho[0])
+            ys.append(y)
+        if not rec:
+            return carry, None
+        return carry, jax.tree.map(lambda *a: jnp.concatenate(a), *ys)
+
+    def segment(carry, a, b, params):
+        """Steps a .. b-1 (static ints); returns the carry and the records taken."""
+        out = []
+        if stride is None:
+            if progress is None:
+                return steps(carry, a, b - a, params), out
+            q, r = divmod(b - a, chunk)
+            carry, _ = blocks(carry, a, q, chunk, params, False)
+            carry, _ = blocks(carry, a + q * chunk, 1 if r else 0, r, params, False)
+            return carry, out
+        first = -(-a // stride) * stride  # first record step >= a
+        carry = steps(carry, a, min(first, b) - a, params)
+        if first < b:
+            q, r = divmod(b - first, stride)
+            carry, y = blocks(carry, first, q, stride, params, True)
+            out.append(y)
+            if r:
+                carry, y = blocks(carry, first + q * stride, 1, r, params, True)
+                out.append(y)
+        return carry, out
 
     def run(params: Params) -> Result:
         carry = init(params)
         cur = 0
-        snaps = []
+        snaps, records = [], []
         for s in snap_steps:
-            carry = scan_range(carry, cur, s, params)
+            carry, y = segment(carry, cur, s, params)
+            records += y
             cur = s
             snaps.append(observe(carry, s, params))
-        carry = scan_range(carry, cur, N, params)
+        carry, y = segment(carry, cur, N, params)
+        records += y
+        if stride is not None and N % stride == 0:
+            records.append(jax.tree.map(lambda a: a[None], record(carry)))
         final = observe(carry, N, params)
+        dt = params.dt
         if snaps:
             snapshots = jax.tree.map(lambda *a: jnp.stack(a), *snaps)
-            times = jnp.stack([jnp.asarray(s, params.dt.dtype) * params.dt for s in snap_steps])
+            times = jnp.stack([jnp.asarray(s, dt.dtype) * dt for s in snap_steps])
         else:
             snapshots = times = None
-        zero = jnp.zeros((), params.dt.dtype)
+        if recs:
+            rec_out = jax.tree.map(lambda *a: jnp.concatenate(a), *records)
+            rec_times = jnp.arange(0, N + 1, stride, dtype=jnp.int32).astype(dt.dtype) * dt
+        else:
+            rec_out = rec_times = None
+        zero = jnp.zeros((), dt.dtype)
         return Result(
-            t=N * params.dt,
+            t=N * dt,
             final=final,
             snapshots=snapshots,
             snapshot_times=times,
             peak_drho=jnp.max(carry.peak),
             first_bad_step=jnp.min(jnp.where(carry.bad < 0, NO_BAD_STEP, carry.bad)),
             max_displacement=jnp.max(carry.maxdisp) if scene.moving else zero,
+            records=rec_out,
+            record_times=rec_times,
         )
 
     return run

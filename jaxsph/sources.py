@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .analytic import plane_wave, source_distance
+from .effects import Effect, register
 from .scene import Scene
 
 __all__ = ["SourceDrive", "make_sources"]
@@ -90,3 +91,18 @@ def make_sources(scene: Scene, x0: np.ndarray) -> SourceDrive:
             sel = idx
         strips.append(_Strip(src, sel, np.asarray(source_distance(src, x[idx]))))
     return SourceDrive(tuple(strips), is_source, scene.c0, scene.rho0, scene.source_drive == "pu")
+
+
+class SourceStrips(Effect):
+    """The effect that drives the scene's source strips after every update."""
+
+    name = "sources"
+
+    def enabled(self, scene):
+        return bool(scene.sources)
+
+    def drive(self, scene, model):
+        return model.sources.drive
+
+
+register(SourceStrips())

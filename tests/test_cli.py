@@ -73,3 +73,15 @@ def test_unstable_run_exits_3(capsys):
     assert main(["run", "pulse", "--courant", "3", "--fixed", "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "unstable at step" in err and " nan" not in err.lower()
+
+
+def test_sensors_and_snapshots_from_the_cli(tmp_path, capsys):
+    npz = tmp_path / "s.npz"
+    rc = main(["run", "pulse", "--end-time", "0.004", "--sensors", "5,10", "--sensor-stride", "7",
+               "--snapshots", "0,0.002", "--viscosity", "monaghan", "--save", str(npz), "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["effects"]) == {"viscosity", "sensors", "motion", "snapshots"}
+    d = np.load(npz)
+    assert d["sensor_p"].shape == (len(d["sensor_t"]), 2) and d["snapshot_p"].shape[0] == 2
+    np.testing.assert_allclose(np.diff(d["sensor_t"]), 7 * out["dt"])
