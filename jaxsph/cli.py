@@ -211,6 +211,66 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+
+    from .calibrate import PARAMS, calibrate, landscape, load_target
+    from .io import atomic_write_text
+
+    scene = build_scene(args)
+    free = tuple(f.strip() for f in args.free.split(",") if f.strip())
+    start = None
+    if args.start is not None:
+        if len(args.start) != 2:
+            raise ValueError(f"--start: got {args.start!r}; expected ALPHA,BETA")
+        start = args.start
+    target = load_target(args.target) if args.target else None
+    quiet = args.quiet or args.json
+    t0 = time.perf_counter()
+
+    def show(rec):
+        if quiet:
+            return
+        k = rec["iteration"] + 1
+        el = time.perf_counter() - t0
+        left = el / max(1, k - (first or 0)) * (args.iterations - k)
+        g = ", ".join(f"d/d{n} {v:.3e}" for n, v in rec["grad"].items())
+        print(f"  iteration {k}/{args.iterations}: alpha {rec['alpha']:.5f} beta {rec['beta']:.4f} "
+              f"eps_pre {rec['eps_pre']:.6e} ({g}); {left:.0f} s left", file=sys.stderr, flush=True)
+
+    first = None
+    cal = calibrate(scene, free=free, start=start, optimizer=args.optimizer, learning_rate=args.lr,
+                    iterations=args.iterations, mode=args.mode, target=target, history=args.history,
+                    resume=args.resume, callback=show)
+    out = dict(alpha=cal.alpha, beta=cal.beta, eps_pre=cal.eps_pre, eps_pre_start=cal.eps_pre_start,
+               iterations=cal.iterations, free=list(cal.free), resumed_from=cal.resumed_from,
+               history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in cal.history])
+    if args.plot:
+        from .plotting import plot_calibration
+
+        na, nb = (int(v) for v in args.landscape_grid.lower().split("x"))
+        amax = max(0.1, 1.5 * max(r["alpha"] for r in cal.history))
+        bmax = max(2.0, 1.2 * max(r["beta"] for r in cal.history))
+        A, B = np.linspace(0, amax, na), np.linspace(0, bmax, nb)
+        E = landscape(scene, A, B, target) if "beta" in cal.free or nb > 1 else None
+        plot_calibration(cal.history, args.plot, None if E is None else (A, B, E), title=scene.name)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{scene.name}: calibrated {', '.join(cal.free)} in {cal.iterations} iterations ({args.mode} mode)")
+        print(f"  alpha_Pi {cal.alpha:.5f}   beta_Pi {cal.beta:.4f}")
+        print(f"  eps_pre  {cal.eps_pre:.6e}  (start {cal.eps_pre_start:.6e}, "
+              f"{100 * (1 - cal.eps_pre / cal.eps_pre_start):.2f}% lower)")
+        if args.history:
+            print(f"  history  {args.history}")
+        if args.plot:
+            print(f"  plot     {args.plot}")
+    return 0
+
+
 def make_parser():
     p = _Parser(prog="jaxsph", description="Differentiable SPH for sound waves")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
@@ -220,11 +280,29 @@ def make_parser():
     r.add_argument("--save", metavar="FILE.npz", help="write the final fields and snapshots")
     r.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     r.set_defaults(func=cmd_run)
+    c = sub.add_parser("calibrate", help="fit alpha_Pi, beta_Pi by gradient descent on eps_pre")
+    _add_scene_options(c)
+    c.add_argument("--free", default="alpha,beta", help="parameters to fit: alpha, beta or alpha,beta")
+    c.add_argument("--start", type=_floats("--start"), help="starting point ALPHA,BETA (default the scene's)")
+    c.add_argument("--optimizer", default="adam", help="adam (default), sgd, adabelief, rmsprop, lion")
+    c.add_argument("--lr", type=_float("--lr"), default=2.0, help="learning rate in scaled units (alpha/0.01, beta/0.5)")
+    c.add_argument("--iterations", type=_int("--iterations"), default=40)
+    c.add_argument("--mode", default="forward", help="gradient mode: forward (default) or reverse")
+    c.add_argument("--target", metavar="FILE.npz", help="fit a reference (jaxsph run --save output) instead of theory")
+    c.add_argument("--history", metavar="FILE.jsonl", help="append every iteration, synced, to this file")
+    c.add_argument("--resume", action="store_true", help="continue after the last complete line of --history")
+    c.add_argument("--plot", metavar="FILE.png", help="eps_pre and parameters per iteration, path over the landscape")
+    c.add_argument("--landscape-grid", dest="landscape_grid", default="9x5", help="landscape grid for --plot, AxB")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_calibrate)
     return p
 
 
 def main(argv=None) -> int:
     args = make_parser().parse_args(argv)
+    if getattr(args, "resume", False) and not getattr(args, "history", None):
+        print("jaxsph: error: --resume needs --history FILE", file=sys.stderr)
+        return 2
     try:
         return args.func(args)
     except ValueError as e:

@@ -41,3 +41,40 @@ def plot_field(scene: Scene, x, p, t, path, every: int = 20, label: str = "SPH",
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=120)
     plt.close(fig)
+
+
+def plot_calibration(history, path, landscape=None, title=""):
+    """ε_pre and the parameters against iteration, and the path over the
+    ε_pre(α_Π, β_Π) landscape ``(alphas, betas, eps grid (A, B))`` if given."""
+    it = [r["iteration"] for r in history]
+    eps = [r["eps_pre"] for r in history]
+    al = [r["alpha"] for r in history]
+    be = [r["beta"] for r in history]
+    n = 3 if landscape is not None else 2
+    fig, ax = plt.subplots(1, n, figsize=(4.6 * n, 3.8))
+    ax[0].plot(it, eps, "o-", ms=3)
+    ax[0].set_xlabel("iteration")
+    ax[0].set_ylabel("ε_pre")
+    ax[0].set_title(title or "calibration")
+    ax[0].grid(alpha=0.3)
+    ax[1].plot(it, al, "o-", ms=3, label="α_Π")
+    ax2 = ax[1].twinx()
+    ax2.plot(it, be, "s--", ms=3, color="C1", label="β_Π")
+    ax[1].set_xlabel("iteration")
+    ax[1].set_ylabel("α_Π")
+    ax2.set_ylabel("β_Π", color="C1")
+    ax[1].grid(alpha=0.3)
+    if landscape is not None:
+        A, B, E = landscape
+        cs = ax[2].contourf(np.asarray(A), np.asarray(B), np.asarray(E).T, levels=20, cmap="viridis")
+        fig.colorbar(cs, ax=ax[2], label="ε_pre")
+        ax[2].plot(al, be, "w.-", ms=4, lw=1)
+        ax[2].plot(al[0], be[0], "wo", ms=7, mfc="none")
+        k = int(np.argmin(eps))
+        ax[2].plot(al[k], be[k], "r*", ms=12)
+        ax[2].set_xlabel("α_Π")
+        ax[2].set_ylabel("β_Π")
+        ax[2].set_title("path over the ε_pre landscape")
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)

@@ -466,7 +466,7 @@ def _recorders(scene: Scene, model: Model):
 
 
 def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
-             unroll: int = 1):
+             unroll: int = 1, remat_block: int | None = None):
     """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
 
     The loop is ``lax.scan`` over static step ranges, split at the snapshot
@@ -476,6 +476,11 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
     ~2% of the run) and ``progress(steps_done, n_steps)`` is called from the
     host after each chunk through ``jax.debug.callback``, with unbatched
     arguments, so vmap and jvp do not repeat it.
+
+    ``remat_block``: for reverse-mode gradients, scan the steps in blocks of
+    this many under ``jax.checkpoint``: the backward pass keeps one carry per
+    block and recomputes the block's steps, so memory grows with
+    ``n_steps / remat_block + remat_block`` states instead of ``n_steps``.
     """
     model = make_model(scene)
     init, step, observe = make_step(scene, model)
@@ -492,9 +497,18 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
         """``length`` steps from step ``start`` (static int or traced)."""
         if length <= 0:
             return carry
-        ns = start + jnp.arange(length, dtype=jnp.int32)
-        carry, _ = lax.scan(lambda c, n: (step(c, n, params), None), carry, ns, unroll=unroll)
-        return carry
+
+        def flat(c, s0, m):
+            ns = s0 + jnp.arange(m, dtype=jnp.int32)
+            c, _ = lax.scan(lambda c, n: (step(c, n, params), None), c, ns, unroll=unroll)
+            return c
+
+        if remat_block is None or length <= remat_block:
+            return flat(carry, start, length)
+        q, r = divmod(length, remat_block)
+        blk = jax.checkpoint(lambda c, k: (flat(c, start + k * remat_block, remat_block), None))
+        carry, _ = lax.scan(blk, carry, jnp.arange(q, dtype=jnp.int32))
+        return flat(carry, start + q * remat_block, r) if r else carry
 
     def record(carry):
         x = init.positions(carry)

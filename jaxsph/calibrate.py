@@ -1,0 +1,317 @@
+"""Gradient calibration of the Monaghan viscosity (α_Π, β_Π) against ε_pre.
+
+The loss is ε_pre (PHYSICS.md §6) of the run's final pressure against the
+analytic solution, or against a reference loaded from a file (a finer run's
+saved field, or recorded sensor traces).  Its gradient is taken in forward
+mode by default (two parameters: ``jacfwd`` pushes both tangents through one
+primal run, memory independent of run length), or in reverse mode with
+``jax.checkpoint`` over blocks of steps.
+
+α_Π, β_Π >= 0 is kept by **projection** (clip at 0 after each update): the
+best α_Π can sit on the bound (standard SPH) and projection reaches it
+exactly, where a positive reparametrisation (softplus, exp) only approaches
+it, with a gradient that vanishes there.
+
+The optimiser works in scaled coordinates ``z = θ / scale`` (default scale
+0.01 for α_Π, 0.5 for β_Π), so one learning rate suits both.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import os
+from pathlib import Path
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from .analytic import theory_pressure
+from .metrics import eps_pre, scene_error_mask
+from .scene import Scene
+from .sensors import sensor_sites
+from .solver import default_params, make_model, make_run, static_key
+
+__all__ = ["Target", "load_target", "make_loss", "value_and_grad", "calibrate", "landscape", "Calibration",
+           "PARAMS", "DEFAULT_SCALE"]
+
+PARAMS = ("alpha", "beta")
+DEFAULT_SCALE = {"alpha": 0.01, "beta": 0.5}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Target:
+    """A reference to fit instead of the analytic solution.
+
+    kind ``"field"``: pressure ``p`` (N_ref,) at positions ``x`` (N_ref,) at the
+    end time (e.g. a finer run's ``--save`` file); interpolated onto the
+    run's particles in the error region.
+    kind ``"sensors"``: traces ``p`` (records, sensors) at times ``t`` and
+    positions ``x`` (sensors,); the scene must have sensors at those positions.
+    """
+
+    kind: str
+    p: np.ndarray
+    x: np.ndarray
+    t: np.ndarray | None = None
+    source: str = ""
+
+
+def load_target(path) -> Target:
+    """Load a reference from an npz written by ``jaxsph run --save`` (or the same keys):
+    sensor traces (``sensor_t``, ``sensor_p``, ``sensor_x``) if present, else the final field (``p``, ``x``)."""
+    path = str(path)
+    try:
+        d = np.load(path)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"target: cannot read {path!r}: {e}") from None
+    if "sensor_p" in d:
+        return Target("sensors", np.asarray(d["sensor_p"]), np.asarray(d["sensor_x"]), np.asarray(d["sensor_t"]), path)
+    if "p" in d and "x" in d:
+        x = np.asarray(d["x"])
+        return Target("field", np.asarray(d["p"]), x[:, 0] if x.ndim == 2 else x, None, path)
+    raise ValueError(f"target: {path!r} has neither sensor_p/sensor_x/sensor_t nor p/x arrays")
+
+
+def make_loss(scene: Scene, target: Target | None = None, remat_block: int | None = None) -> Callable:
+    """``loss(alpha, beta) -> ε_pre`` (traced, differentiable).
+
+    Theory: ``(1/n) sqrt(Σ((p - p_th)/P)^2)`` over the error region at the end
+    time, theory at the particles' positions.  Field target: the same against
+    the reference interpolated (linearly) at the particles' positions.
+    Sensor target: the same over all records and sensors.
+    """
+    if scene.viscosity != "monaghan":
+        scene = scene.replace(viscosity="monaghan")
+    run = make_run(scene, remat_block=remat_block)
+    base = default_params(scene)
+    mask = np.nonzero(scene_error_mask(scene))[0]
+    if target is not None and target.kind == "sensors":
+        if not scene.sensors:
+            raise ValueError("target: a sensor-trace target needs a scene with sensors at the traces' positions")
+        x0 = make_model(scene).lattice.x0
+        xs = x0[sensor_sites(scene, x0), 0]
+        if len(xs) != len(target.x) or np.max(np.abs(xs - target.x)) > scene.dx:
+            raise ValueError(f"target: sensor positions {list(target.x)} do not match the scene's sensors {list(xs)}")
+
+    def loss(alpha, beta):
+        r = run(base._replace(alpha=alpha, beta=beta))
+        if target is None:
+            pm = r.final.p[mask]
+            return eps_pre(pm, theory_pressure(scene, r.final.x[mask, 0], r.t), scene.error_P)
+        if target.kind == "field":
+            xm = r.final.x[mask, 0]
+            ref = jnp.interp(xm, jnp.asarray(target.x), jnp.asarray(target.p))
+            return eps_pre(r.final.p[mask], ref, scene.error_P)
+        p = r.records["sensors"]  # (R, S)
+        ref = jnp.stack([jnp.interp(r.record_times, jnp.asarray(target.t), jnp.asarray(target.p[:, k]))
+                         for k in range(target.p.shape[1])], axis=1)
+        return eps_pre(p.reshape(-1), ref.reshape(-1), scene.error_P)
+
+    return loss
+
+
+@functools.lru_cache(maxsize=32)
+def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None):
+    loss = make_loss(key, target, remat_block)
+    idx = [PARAMS.index(f) for f in free]
+
+    def f(theta_free, theta_all):
+        th = theta_all.at[jnp.array(idx)].set(theta_free)
+        return loss(th[0], th[1])
+
+    if mode == "forward":
+        def vg(theta_free, theta_all):
+            # one primal run, all tangents pushed through it together (vmap of jvp)
+            basis = jnp.eye(len(idx), dtype=theta_free.dtype)
+            vals, grads = jax.vmap(lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,)))(basis)
+            return vals[0], grads
+    elif mode == "reverse":
+        def vg(theta_free, theta_all):
+            return jax.value_and_grad(f)(theta_free, theta_all)
+    else:
+        raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
+    return jax.jit(vg)
+
+
+def _check_free(free):
+    free = tuple(free)
+    if not free or any(f not in PARAMS for f in free) or len(set(free)) != len(free):
+        raise ValueError(f"free: got {free!r}; choose a non-empty subset of {PARAMS}")
+    return tuple(f for f in PARAMS if f in free)
+
+
+def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", target: Target | None = None,
+                   remat_block: int | None = None):
+    """ε_pre at (alpha, beta) and its gradient with respect to the ``free``
+    parameters (array in ``PARAMS`` order).  Compiled once per static scene."""
+    free = _check_free(free)
+    dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    if mode == "reverse" and remat_block is None:
+        remat_block = max(1, int(np.sqrt(scene.n_steps)))
+    theta = jnp.asarray([alpha, beta], dt)
+    fn = _vg(static_key(scene), free, mode, target, remat_block if mode == "reverse" else None)
+    v, g = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
+    return v, g
+
+
+def landscape(scene: Scene, alphas, betas, target: Target | None = None):
+    """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)),
+    each row one vmapped run over the alphas."""
+    loss = jax.jit(jax.vmap(make_loss(scene, target), in_axes=(0, None)))
+    dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    a = jnp.asarray(alphas, dt)
+    return np.stack([np.asarray(loss(a, jnp.asarray(b, dt))) for b in betas], axis=1)
+
+
+class Calibration(NamedTuple):
+    """Result of :func:`calibrate`: the best point seen, the start, the history (one dict per iteration)."""
+
+    alpha: float
+    beta: float
+    eps_pre: float
+    eps_pre_start: float
+    iterations: int
+    history: list
+    free: tuple
+    resumed_from: int | None
+
+
+def _optimizer(name: str, lr: float, iterations: int):
+    """The optax optimiser, its learning rate cosine-decayed to 1% over the run.
+    Adam's first-moment decay is 0.5 rather than optax's 0.9: on these smooth,
+    nearly quadratic landscapes 0.9 overshoots and circles the minimum, which
+    the decay then freezes in place (measured: 3e-5 relative excess over the
+    brute-force minimum after 30 iterations, against 1e-7 with 0.5)."""
+    sched = optax.cosine_decay_schedule(lr, max(1, iterations), alpha=0.01)
+    makers = {"adam": lambda s: optax.adam(s, b1=0.5), "sgd": optax.sgd, "adabelief": optax.adabelief,
+              "rmsprop": optax.rmsprop, "lion": optax.lion}
+    if name not in makers:
+        raise ValueError(f"optimizer: got {name!r}; valid optimizers are {sorted(makers)}")
+    return makers[name](sched)
+
+
+def _read_history(path: Path):
+    """Header and the valid iteration lines of a history file; a torn last line
+    is dropped (and truncated away) rather than misread."""
+    if not path.exists():
+        return None, []
+    raw = path.read_bytes()
+    lines = raw.split(b"\n")
+    good, keep = [], 0
+    header = None
+    for k, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            if k >= len(lines) - 2:  # the last line, torn by an interruption
+                break
+            raise ValueError(f"history: line {k + 1} of {str(path)!r} is corrupt (not the last line)") from None
+        if "header" in rec:
+            header = rec["header"]
+        else:
+            good.append(rec)
+        keep = sum(len(x) + 1 for x in lines[: k + 1])
+    if keep < len(raw):
+        with open(path, "r+b") as f:
+            f.truncate(keep)
+    return header, good
+
+
+def _append(f, rec: dict):
+    f.write(json.dumps(rec) + "\n")
+    f.flush()
+    os.fsync(f.fileno())
+
+
+def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam", learning_rate: float = 2.0,
+              iterations: int = 40, mode: str = "forward", target: Target | None = None, scale=None,
+              history=None, resume: bool = False, callback: Callable | None = None) -> Calibration:
+    """Minimise ε_pre over the ``free`` parameters with optax.
+
+    start: ``(alpha, beta)``; default the scene's (α_Π, β_Π).  learning_rate is
+    in scaled coordinates (cosine-decayed to 1% over ``iterations``).
+    history: a JSON-lines file; every iteration (α_Π, β_Π, ε_pre, gradient,
+    the optimiser state after its update) is appended, flushed and fsynced
+    before the next one.  resume: continue exactly after the last complete
+    line of ``history``.  callback(record) is called after every iteration.
+    """
+    free = _check_free(free)
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise ValueError(f"iterations: got {iterations!r}; expected an integer >= 1")
+    if not (isinstance(learning_rate, (int, float)) and np.isfinite(learning_rate) and learning_rate > 0):
+        raise ValueError(f"learning_rate: got {learning_rate!r}; expected a finite number > 0")
+    if scene.viscosity != "monaghan":
+        scene = scene.replace(viscosity="monaghan")
+    a0, b0 = (scene.alpha, scene.beta) if start is None else (float(start[0]), float(start[1]))
+    for name, v in zip(PARAMS, (a0, b0)):
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"start: {name} = {v!r}; expected a finite number >= 0")
+    scale = dict(DEFAULT_SCALE if scale is None else scale)
+    sc_free = np.array([scale[f] for f in free])
+    opt = _optimizer(optimizer, learning_rate, iterations)
+    theta = np.array([a0, b0], np.float64)
+    idx = [PARAMS.index(f) for f in free]
+    z = jnp.asarray(theta[idx] / sc_free)
+    state = opt.init(z)
+    treedef = jax.tree.structure(state)
+    header = dict(scene=scene.to_dict(), free=list(free), optimizer=optimizer, learning_rate=learning_rate,
+                  iterations=iterations, mode=mode, scale=scale, start=[a0, b0],
+                  target=None if target is None else target.source)
+    hist: list = []
+    first = 0
+    resumed_from = None
+    path = Path(history) if history is not None else None
+    if path is not None and resume:
+        old_header, hist = _read_history(path)
+        if old_header is not None and json.loads(json.dumps(header)) != old_header:
+            diff = sorted(k for k in header if json.loads(json.dumps(header[k])) != old_header.get(k))
+            raise ValueError(f"resume: {str(path)!r} was written by a different calibration (differs in {diff})")
+        if hist:
+            last = hist[-1]
+            theta = np.array([last["next"]["alpha"], last["next"]["beta"]])
+            leaves = [jnp.asarray(np.asarray(v, dtype=np.asarray(ref).dtype))
+                      for v, ref in zip(last["opt_state"], jax.tree.leaves(state))]
+            state = jax.tree.unflatten(treedef, leaves)
+            first = last["iteration"] + 1
+            resumed_from = first
+    fh = None
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not (resume and path.exists()):
+            with open(path, "w") as f0:
+                _append(f0, {"header": header})
+        fh = open(path, "a")
+    try:
+        for it in range(first, iterations):
+            v, g = value_and_grad(scene, theta[0], theta[1], free=free, mode=mode, target=target)
+            v, g = float(v), np.asarray(g, np.float64)
+            if not (np.isfinite(v) and np.all(np.isfinite(g))):
+                raise FloatingPointError(f"calibration: non-finite eps_pre or gradient at iteration {it} "
+                                         f"(alpha={theta[0]:g}, beta={theta[1]:g})")
+            z = jnp.asarray(theta[idx] / sc_free)
+            upd, state = opt.update(jnp.asarray(g * sc_free), state, z)
+            z_new = np.maximum(np.asarray(optax.apply_updates(z, upd)), 0.0)  # projection onto >= 0
+            new = theta.copy()
+            new[idx] = z_new * sc_free
+            rec = dict(iteration=it, alpha=float(theta[0]), beta=float(theta[1]), eps_pre=v,
+                       grad={f: float(gi) for f, gi in zip(free, g)},
+                       next=dict(alpha=float(new[0]), beta=float(new[1])),
+                       opt_state=[np.asarray(x).tolist() for x in jax.tree.leaves(state)])
+            if fh is not None:
+                _append(fh, rec)
+            hist.append(rec)
+            if callback is not None:
+                callback(rec)
+            theta = new
+    finally:
+        if fh is not None:
+            fh.close()
+    best = min(hist, key=lambda r: r["eps_pre"])
+    return Calibration(best["alpha"], best["beta"], best["eps_pre"], hist[0]["eps_pre"], len(hist), hist, free,
+                       resumed_from)

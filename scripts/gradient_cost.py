@@ -1,0 +1,90 @@
+"""Cost of ε_pre's value and gradient against the forward run, side by side,
+and the peak (temporary) memory of each, on the full presets.
+
+    python scripts/gradient_cost.py [--repeats 3] [--out gradient_cost] [--quick] [--quiet]
+
+Rows: forward run + ε_pre; value and gradient in forward mode (1 and 2
+parameters); reverse mode with jax.checkpoint over blocks of sqrt(n_steps)
+steps.  Writes OUT/gradient_cost.md and .json (atomically).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxsph as js  # noqa: E402
+from jaxsph.calibrate import _vg, make_loss  # noqa: E402
+from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.solver import static_key  # noqa: E402
+
+
+def _time(fn, args, repeats):
+    t0 = time.perf_counter()
+    exe = jax.jit(fn).lower(*args).compile()
+    c = time.perf_counter() - t0
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(exe(*args))
+        ts.append(time.perf_counter() - t0)
+    mem = exe.memory_analysis()
+    return c, statistics.median(ts), mem.temp_size_in_bytes + mem.output_size_in_bytes, out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", default="gradient_cost")
+    ap.add_argument("--quick", action="store_true", help="end time / 10")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    rows = []
+    for preset in ("propagation", "interference"):
+        for moving in (False, True):
+            sc = js.PRESETS[preset](alpha=0.03, beta=0.5, moving=moving, snapshots=())
+            if a.quick:
+                sc = sc.replace(end_time=sc.end_time / 10)
+            key = static_key(sc)
+            th = jnp.asarray([0.03, 0.5])
+            loss = make_loss(key)
+            cases = [("forward run + eps_pre", lambda t: loss(t[0], t[1]), (th,))]
+            f1 = _vg.__wrapped__(key, ("alpha",), "forward", None, None)
+            f2 = _vg.__wrapped__(key, ("alpha", "beta"), "forward", None, None)
+            blk = max(1, int(np.sqrt(sc.n_steps)))
+            fr = _vg.__wrapped__(key, ("alpha", "beta"), "reverse", None, blk)
+            cases += [("value + grad, forward mode, alpha", f1, (th[:1], th)),
+                      ("value + grad, forward mode, alpha and beta", f2, (th, th)),
+                      (f"value + grad, reverse mode, checkpoint every {blk} steps", fr, (th, th))]
+            base = None
+            for label, fn, args in cases:
+                c, t, m, out = _time(fn, args, a.repeats)
+                base = t if base is None else base
+                row = dict(scene=preset, moving=moving, case=label, compile_s=c, run_s=t, ratio=t / base,
+                           peak_bytes=m, value=float(np.ravel(out[0] if isinstance(out, tuple) else out)[0]))
+                if isinstance(out, tuple):
+                    row["grad"] = [float(v) for v in np.ravel(out[1])]
+                rows.append(row)
+                if not a.quiet:
+                    print(f"{preset} {'moving' if moving else 'fixed'} {label}: {t:.3f} s ({t / base:.2f}x), "
+                          f"{m / 2**20:.0f} MiB", file=sys.stderr, flush=True)
+    lines = ["| scene | particles | what | compile s | run s | × forward | peak memory MiB |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {'moving' if r['moving'] else 'fixed'} | {r['case']} | {r['compile_s']:.2f} | "
+                     f"{r['run_s']:.3f} | {r['ratio']:.2f} | {r['peak_bytes'] / 2**20:.1f} |")
+    md = "\n".join(lines) + "\n"
+    atomic_write_text(f"{a.out}/gradient_cost.md", md)
+    atomic_write_text(f"{a.out}/gradient_cost.json", json.dumps(rows, indent=1))
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
