@@ -185,9 +185,11 @@ def _optimizer(name: str, lr: float, iterations: int):
     Adam's first-moment decay is 0.5 rather than optax's 0.9: on these smooth,
     nearly quadratic landscapes 0.9 overshoots and circles the minimum, which
     the decay then freezes in place (measured: 3e-5 relative excess over the
-    brute-force minimum after 30 iterations, against 1e-7 with 0.5)."""
+    brute-force minimum after 30 iterations, against 1e-7 with 0.5).  Its
+    epsilon is 1e-30, not 1e-8: ∂ε_pre/∂β_Π is of order 1e-9, and an epsilon
+    above it would freeze β_Π where it starts."""
     sched = optax.cosine_decay_schedule(lr, max(1, iterations), alpha=0.01)
-    makers = {"adam": lambda s: optax.adam(s, b1=0.5), "sgd": optax.sgd, "adabelief": optax.adabelief,
+    makers = {"adam": lambda s: optax.adam(s, b1=0.5, eps=1e-30), "sgd": optax.sgd, "adabelief": optax.adabelief,
               "rmsprop": optax.rmsprop, "lion": optax.lion}
     if name not in makers:
         raise ValueError(f"optimizer: got {name!r}; valid optimizers are {sorted(makers)}")
