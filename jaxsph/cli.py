@@ -271,6 +271,59 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
+def _strs(name):
+    def conv(s):
+        v = tuple(x.strip() for x in s.split(",") if x.strip())
+        if not v:
+            raise argparse.ArgumentTypeError(f"{name}: expected a comma-separated list, got {s!r}")
+        return v
+
+    return conv
+
+
+def cmd_sweep(args) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import csv
+    import io
+
+    from .io import atomic_write_text
+    from .sweep import SWEEP_COLUMNS, sweep
+
+    lists = {k: getattr(args, "sw_" + k) for k in ("courant", "alpha", "beta", "dx", "kernel", "integrator")}
+    scene = build_scene(args)
+    quiet = args.quiet or args.json
+    t0 = time.perf_counter()
+
+    def show(done, total):
+        if not quiet:
+            el = time.perf_counter() - t0
+            print(f"  {done}/{total} variants, {el:.1f} s, {el / done * (total - done):.0f} s left", file=sys.stderr,
+                  flush=True)
+
+    rows = sweep(scene, strategy=args.strategy, progress=show, **lists)
+    if args.out:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(SWEEP_COLUMNS))
+        w.writeheader()
+        w.writerows(rows)
+        atomic_write_text(os.path.join(args.out, "sweep.csv"), buf.getvalue())
+        atomic_write_text(os.path.join(args.out, "sweep.json"), json.dumps(rows, indent=1))
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        print(f"{scene.name}: {len(rows)} variants")
+        print(f"  {'kernel':8s} {'dx':>6s} {'integrator':10s} {'C':>6s} {'alpha':>7s} {'beta':>6s} {'steps':>6s} "
+              f"{'eps_pre':>11s} {'RMS Pa':>9s}")
+        for r in rows:
+            print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['integrator']:10s} {r['courant']:6.3g} {r['alpha']:7.4g} "
+                  f"{r['beta']:6.3g} {r['n_steps']:6d} {r['eps_pre']:11.5e} {r['rms']:9.4g}")
+        if args.out:
+            print(f"  written {os.path.join(args.out, 'sweep.csv')} and sweep.json")
+    return 0
+
+
 def make_parser():
     p = _Parser(prog="jaxsph", description="Differentiable SPH for sound waves")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
@@ -295,6 +348,26 @@ def make_parser():
     c.add_argument("--landscape-grid", dest="landscape_grid", default="9x5", help="landscape grid for --plot, AxB")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=cmd_calibrate)
+    w = sub.add_parser("sweep", help="eps_pre over Courant numbers, alpha, beta, dx, kernels, integrators")
+    w.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
+    for k, conv in (("courant", _floats), ("alpha", _floats), ("beta", _floats), ("dx", _floats),
+                    ("kernel", _strs), ("integrator", _strs)):
+        w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values")
+    for k in ("h", "source_drive", "dt_scale", "end_time", "viscosity", "moving", "sensors", "sensor_stride",
+              "snapshots"):
+        w.set_defaults(**{k: None})
+    w.set_defaults(alpha=None, beta=None, courant=None, dx=None, kernel=None, integrator=None, float32=False)
+    w.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
+    w.add_argument("--end-time", dest="end_time", type=_float("--end-time"))
+    g = w.add_mutually_exclusive_group()
+    g.add_argument("--fixed", dest="moving", action="store_false", default=None)
+    g.add_argument("--moving", dest="moving", action="store_true", default=None)
+    w.add_argument("--float32", action="store_true")
+    w.add_argument("--strategy", default="auto", help="auto (default), vmap or sequential")
+    w.add_argument("--out", metavar="DIR", help="write DIR/sweep.csv and DIR/sweep.json")
+    w.add_argument("--json", action="store_true")
+    w.add_argument("--quiet", action="store_true")
+    w.set_defaults(func=cmd_sweep)
     return p
 
 

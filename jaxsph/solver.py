@@ -61,11 +61,16 @@ class Params(NamedTuple):
 
     alpha, beta: Monaghan α_Π, β_Π (ignored when the scene's viscosity is off).
     dt: time step (s) for the scene's static number of steps (normally ``T/n_steps``).
+    n_active: for runs built with ``masked=True`` (Courant sweeps): the lane
+      runs the scene's (largest) static step count but updates only while
+      ``n < n_active``, so it ends at ``n_active * dt`` with the numbers it
+      would have alone.
     """
 
     alpha: jax.Array
     beta: jax.Array
     dt: jax.Array
+    n_active: jax.Array | None = None  # masked runs only (sweeps): this lane's number of steps
 
 
 class Fields(NamedTuple):
@@ -466,7 +471,7 @@ def _recorders(scene: Scene, model: Model):
 
 
 def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
-             unroll: int = 1, remat_block: int | None = None):
+             unroll: int = 1, remat_block: int | None = None, masked: bool = False):
     """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
 
     The loop is ``lax.scan`` over static step ranges, split at the snapshot
@@ -485,6 +490,9 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
     model = make_model(scene)
     init, step, observe = make_step(scene, model)
     snap_steps, N = _segments(scene)
+    if masked and (scene.snapshots or scene.sensors):
+        raise ValueError("snapshots/sensors: a masked (Courant-sweep) run records neither; their step "
+                         "indices differ per lane; sweep without them or over alpha and beta only")
     recs, stride = _recorders(scene, model)
     if progress is not None and chunk is None:
         chunk = max(1, N // 50)
@@ -498,9 +506,16 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
         if length <= 0:
             return carry
 
+        def body(c, n):
+            new = step(c, n, params)
+            if masked:  # a lane whose own steps are done keeps its state
+                live = n < params.n_active
+                new = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, c)
+            return new, None
+
         def flat(c, s0, m):
             ns = s0 + jnp.arange(m, dtype=jnp.int32)
-            c, _ = lax.scan(lambda c, n: (step(c, n, params), None), c, ns, unroll=unroll)
+            c, _ = lax.scan(body, c, ns, unroll=unroll)
             return c
 
         if remat_block is None or length <= remat_block:
@@ -596,7 +611,7 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
             rec_out = rec_times = None
         zero = jnp.zeros((), dt.dtype)
         return Result(
-            t=N * dt,
+            t=(params.n_active if masked else N) * dt,
             final=final,
             snapshots=snapshots,
             snapshot_times=times,
