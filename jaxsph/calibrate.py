@@ -158,13 +158,19 @@ def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", ta
     return v, g
 
 
-def landscape(scene: Scene, alphas, betas, target: Target | None = None):
-    """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)),
-    each row one vmapped run over the alphas."""
-    loss = jax.jit(jax.vmap(make_loss(scene, target), in_axes=(0, None)))
+def landscape(scene: Scene, alphas, betas, target: Target | None = None, progress=None):
+    """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)).
+    One compiled loss, run point by point (on one CPU device that is faster
+    than vmapping the grid: ``scripts/sweep_bench.py``)."""
+    loss = jax.jit(make_loss(scene, target))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
-    a = jnp.asarray(alphas, dt)
-    return np.stack([np.asarray(loss(a, jnp.asarray(b, dt))) for b in betas], axis=1)
+    E = np.empty((len(alphas), len(betas)))
+    for i, a in enumerate(alphas):
+        for j, b in enumerate(betas):
+            E[i, j] = float(loss(jnp.asarray(a, dt), jnp.asarray(b, dt)))
+            if progress is not None:
+                progress(i * len(betas) + j + 1, E.size)
+    return E
 
 
 class Calibration(NamedTuple):

@@ -324,6 +324,22 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from .study import run_study
+
+    prog = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    res = run_study(args.out, quick=args.quick, progress=prog)
+    print(f"study written to {args.out}: table2.csv, table2.md, report.md, figures")
+    for name in ("propagation", "interference"):
+        r = res[name]
+        print(f"  {name}: best alpha {r['best_alpha']:.2f} (eps_pre {r['best_eps']:.5e}), calibrated "
+              f"{r['calibrated_alpha']:.4f}; standard SPH {r['eps_off']:.5e}")
+    return 0
+
+
 def make_parser():
     p = _Parser(prog="jaxsph", description="Differentiable SPH for sound waves")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
@@ -368,6 +384,11 @@ def make_parser():
     w.add_argument("--json", action="store_true")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
+    st = sub.add_parser("study", help="rerun the study of PHYSICS.md section 7")
+    st.add_argument("--out", default="study", metavar="DIR")
+    st.add_argument("--quick", action="store_true", help="end times / 10 and coarse grids (under 90 s)")
+    st.add_argument("--quiet", action="store_true")
+    st.set_defaults(func=cmd_study)
     return p
 
 
