@@ -14,8 +14,9 @@ def test_quick_study(tmp_path, capsys):
         r = [x for x in rows if x["scene"] == scene]
         off = next(x for x in r if x["viscosity"] == "off")
         zero = next(x for x in r if x["viscosity"] == "monaghan" and float(x["alpha"]) == 0 and float(x["beta"]) == 0)
-        # alpha = beta = 0 with Monaghan on is another program with the same numbers
-        assert float(zero["eps_pre"]) == float(off["eps_pre"])
+        # alpha = beta = 0 with Monaghan on is another program with the same numbers (to round-off:
+        # the two programs fuse differently, measured 1e-15 relative)
+        assert abs(float(zero["eps_pre"]) / float(off["eps_pre"]) - 1) < 1e-12
         assert len([x for x in r if float(x["beta"]) == 0.5]) == 5
         # viscosity lowers eps_pre on these scenes: the best of the alpha grid beats standard SPH
         assert min(float(x["eps_pre"]) for x in r if float(x["beta"]) == 0.5) < float(off["eps_pre"])
