@@ -393,7 +393,10 @@ def make_parser():
 
 
 def main(argv=None) -> int:
+    import warnings
+
     args = make_parser().parse_args(argv)
+    warnings.showwarning = lambda msg, cat, *a, **k: print(f"jaxsph: warning: {msg}", file=sys.stderr)
     if getattr(args, "resume", False) and not getattr(args, "history", None):
         print("jaxsph: error: --resume needs --history FILE", file=sys.stderr)
         return 2

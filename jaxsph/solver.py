@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from typing import Callable, NamedTuple
 
 import jax
@@ -663,7 +664,8 @@ def simulate(scene: Scene, params: Params | None = None, *, alpha=None, beta=Non
     """
     p = default_params(scene) if params is None else params
     dtype = _dtype(scene)
-    p = Params(*(jnp.asarray(v if o is None else o, dtype) for v, o in zip(p, (alpha, beta, dt))))
+    p = Params(*(jnp.asarray(v if o is None else o, dtype) for v, o in zip(p[:3], (alpha, beta, dt))))
+    _warn_courant(scene)
     fn = _compiled(static_key(scene), progress is not None)
     _local.progress = progress
     try:
@@ -682,12 +684,16 @@ def problems(scene: Scene, result: Result) -> list[str]:
     out = []
     bad = int(result.first_bad_step)
     if bad != NO_BAD_STEP:
+        from .analysis import courant_warning
+
         limit = RUNAWAY_FACTOR * scene.amplitude_scale
+        why = courant_warning(scene)
+        cause = (f"likely cause: {why.split(': ', 1)[1]}" if why else
+                 f"likely cause: not the Courant number ({scene.courant:g} is inside the analysed limit); "
+                 f"the amplitude, a source driven with p alone, or too little viscosity for this scene")
         out.append(
-            f"the run went unstable at step {bad} of {scene.n_steps}: the pressure became non-finite or exceeded "
-            f"{limit:g} Pa ({RUNAWAY_FACTOR:g}x the driven amplitude); a likely cause is a Courant number "
-            f"({scene.courant:g}) above the integrator's stability limit, or an integrator ({scene.integrator}) "
-            f"that is unstable for this scene without viscosity"
+            f"the run went unstable at step {bad} of {scene.n_steps} (t = {bad * scene.dt:.4g} s): the pressure "
+            f"became non-finite or exceeded {limit:g} Pa ({RUNAWAY_FACTOR:g}x the driven amplitude); {cause}"
         )
     elif not bool(jnp.all(jnp.isfinite(result.final.p))):
         out.append("the final pressure has non-finite values")
@@ -707,12 +713,25 @@ class Timing(NamedTuple):
     run_s: float
 
 
+def _warn_courant(scene: Scene):
+    from .analysis import courant_warning
+
+    msg = courant_warning(scene)
+    if msg:
+        warnings.warn(msg, UnstableCourantWarning, stacklevel=3)
+
+
+class UnstableCourantWarning(UserWarning):
+    """The scene's Courant number is above its integrator's analysed limit."""
+
+
 def simulate_timed(scene: Scene, params: Params | None = None, *, progress=None, check: bool = True):
     """Like :func:`simulate`, but compiles explicitly and times compile and run
     apart.  Returns ``(Result, Timing)``."""
     import time
 
     p = default_params(scene) if params is None else params
+    _warn_courant(scene)
     fn = _compiled(static_key(scene), progress is not None)
     t0 = time.perf_counter()
     exe = fn.lower(p).compile()

@@ -1,0 +1,135 @@
+"""Linear analysis of the scheme: discrete dispersion and von Neumann stability.
+
+For fixed particles on a uniform periodic 1D lattice, linearised about rest and
+without viscosity, a Fourier mode ``exp(i k x_j)`` sees the SPH pair sums as
+
+    dδρ/dt = -i rho0 k_e u,   du/dt = -i (c0^2/rho0) k_e δρ,
+    k_e(k) = -2 dx sum_{l>0} W'(l dx) sin(k l dx)
+
+(the continuity sum and the symmetric momentum sum give the same k_e), so the
+semi-discrete frequency is ``omega = c0 k_e``: the phase-speed error is
+``k_e/k - 1`` (zero for k_e = k).  Each integrator then maps ``z = i omega dt``
+to an amplification factor G per step:
+
+- ``liu`` (predictor, rate, update; PHYSICS.md §3): the state (φ^{n-1/2}, φ^{n-1})
+  evolves by [[1+z, z^2/2], [1, z/2]]; its physical root has
+  ``|G| = 1 + θ^4/4 + ...`` (θ = omega dt): **weakly unstable at every
+  Courant number**, the growth per step falling as θ^4.
+- ``symplectic`` (Störmer-Verlet): G^2 - (2 - θ^2) G + 1 = 0, |G| = 1 for
+  θ <= 2 and unstable beyond: a sharp limit C* = 2 / (max_k k_e * scale).
+
+Knows no solver: kernels only.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import get_kernel
+
+__all__ = ["effective_wavenumber", "amplification", "dispersion", "stability_limit", "liu_practical_limit"]
+
+
+def effective_wavenumber(kernel: str, h_over_dx: float, k_dx):
+    """``k_e dx`` for ``k dx`` (array, in (0, pi]) with kernel at ``h/dx``."""
+    kern = get_kernel(kernel)
+    h = float(h_over_dx)  # in units of dx
+    lmax = int(np.floor(kern.support * h))
+    l = np.arange(1, lmax + 1)
+    dW = np.asarray(kern.dWdr(l.astype(float), h, 1))  # dx = 1
+    kd = np.atleast_1d(np.asarray(k_dx, float))
+    return -2.0 * np.sum(dW[None, :] * np.sin(kd[:, None] * l[None, :]), axis=1)
+
+
+def amplification(integrator: str, theta):
+    """Physical-root amplification factor G(θ) per step for ``θ = omega dt`` (array)."""
+    th = np.atleast_1d(np.asarray(theta, float))
+    z = 1j * th
+    if integrator == "liu":
+        b, c = -(1 + 1.5 * z), 0.5 * z
+    elif integrator == "symplectic":
+        b, c = -(2 - th**2) + 0j, 1.0 + 0j
+    else:
+        raise ValueError(f"integrator: got {integrator!r}; valid integrators are 'liu' and 'symplectic'")
+    disc = np.sqrt(b * b - 4 * c)
+    r1, r2 = (-b + disc) / 2, (-b - disc) / 2
+    # the physical root is the one nearest exp(i θ)
+    ref = np.exp(1j * th)
+    return np.where(np.abs(r1 - ref) <= np.abs(r2 - ref), r1, r2), np.maximum(np.abs(r1), np.abs(r2))
+
+
+def _scale(h_over_dx, dt_scale):
+    return h_over_dx if dt_scale == "h" else 1.0
+
+
+def dispersion(kernel: str, h_over_dx: float, integrator: str, courant: float, dt_scale: str = "h", n_k: int = 256):
+    """Discrete dispersion of the fully discrete scheme.
+
+    Returns a dict of arrays over ``k dx`` in (0, pi]: ``k_eff`` (k_e dx),
+    ``phase_error_semi`` (k_e/k - 1), ``phase_error`` (fully discrete
+    omega_num/(c0 k) - 1), ``growth`` (largest |root| per step minus 1).
+    """
+    kd = np.linspace(np.pi / n_k, np.pi, n_k)
+    ke = effective_wavenumber(kernel, h_over_dx, kd)
+    theta = ke * courant * _scale(h_over_dx, dt_scale)  # omega dt = c0 k_e dt, dt = C scale dx / c0
+    G, gmax = amplification(integrator, theta)
+    omega_dt = np.angle(G)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pe = omega_dt / (kd * courant * _scale(h_over_dx, dt_scale)) - 1
+    return dict(k_dx=kd, k_eff=ke, phase_error_semi=ke / kd - 1, phase_error=pe, growth=gmax - 1)
+
+
+def stability_limit(kernel: str, h_over_dx: float, integrator: str, dt_scale: str = "h") -> dict:
+    """von Neumann limit: ``{"courant": C*, "weakly_unstable": bool}``.
+
+    symplectic: C* = 2 / (max_k k_e dx * scale).  liu: C* = 0 and
+    weakly_unstable = True (|G| > 1 for every θ > 0); see
+    :func:`liu_practical_limit` for the limit over a given number of steps.
+    """
+    kd = np.linspace(1e-3, np.pi, 4096)
+    kmax = float(np.max(effective_wavenumber(kernel, h_over_dx, kd)))
+    if integrator == "symplectic":
+        return dict(courant=2.0 / (kmax * _scale(h_over_dx, dt_scale)), weakly_unstable=False, k_eff_max=kmax)
+    if integrator == "liu":
+        return dict(courant=0.0, weakly_unstable=True, k_eff_max=kmax)
+    raise ValueError(f"integrator: got {integrator!r}; valid integrators are 'liu' and 'symplectic'")
+
+
+def liu_practical_limit(kernel: str, h_over_dx: float, n_steps_of, growth: float = 0.01, dt_scale: str = "h") -> float:
+    """Largest Courant number for which the liu scheme's fastest-growing mode grows
+    by at most ``growth`` (relative amplitude) over the run, where
+    ``n_steps_of(C)`` gives the run's step count at Courant number C."""
+    kmax = stability_limit(kernel, h_over_dx, "liu", dt_scale)["k_eff_max"]
+
+    def grows(c):
+        th = kmax * c * _scale(h_over_dx, dt_scale)
+        _, gmax = amplification("liu", th)
+        return n_steps_of(c) * np.log(float(gmax[0])) > np.log1p(growth)
+
+    lo, hi = 1e-4, 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if grows(mid) else (mid, hi)
+    return lo
+
+
+def courant_warning(scene) -> str | None:
+    """A warning (not a refusal: bisections must run there) when the scene's
+    Courant number is above its integrator's analysed limit, or, for the
+    weakly unstable ``liu`` scheme, when its fastest mode could grow by more
+    than a factor of 2 over the run.  None otherwise.  Kernel-only analysis
+    (fixed particles, no viscosity, h/dx of the scene)."""
+    ratio = scene.h / scene.dx
+    lim = stability_limit(scene.kernel, ratio, scene.integrator, scene.dt_scale)
+    if scene.integrator == "symplectic":
+        if scene.courant > lim["courant"]:
+            return (f"courant: {scene.courant:g} is above the symplectic scheme's von Neumann limit "
+                    f"{lim['courant']:.4g} for the {scene.kernel} kernel at h/dx = {ratio:g}; expect the run to blow up")
+        return None
+    th = lim["k_eff_max"] * scene.courant * (ratio if scene.dt_scale == "h" else 1.0)
+    _, gmax = amplification("liu", th)
+    growth = scene.n_steps * np.log(float(gmax[0]))
+    if growth > np.log(2.0):
+        return (f"courant: at {scene.courant:g} the liu scheme (weakly unstable at every Courant number) lets its "
+                f"fastest mode grow by a factor up to {np.exp(min(growth, 700)):.3g} over {scene.n_steps} steps; "
+                f"lower the Courant number or use the symplectic integrator")
+    return None
