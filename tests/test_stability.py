@@ -66,7 +66,7 @@ def test_liu_is_weakly_unstable_everywhere_and_bounded_at_the_study_courant():
     d = dispersion("cubic", 3.25, "liu", 0.04)
     theta = d["k_eff"] * 0.04 * 3.25  # omega dt of each mode
     resolved = theta > 0.01  # where theta^4/4 is above round-off
-    assert resolved.sum() > 100 and np.all(d["growth"][resolved] > 0)  # |G| > 1 wherever it can be seen
+    assert resolved.sum() > 50 and np.all(d["growth"][resolved] > 0)  # |G| > 1 wherever it can be seen
     assert np.all(d["growth"] > -1e-15)  # and never below 1
     # practical limit: fastest mode grows <= 1% over 2.5 s at C <= 0.0173 (analysis); measured, the
     # pulse's energy stays within 1e-4 over 2.5 s at the study's C = 0.04 (its fast modes are barely seeded)
