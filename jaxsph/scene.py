@@ -408,7 +408,7 @@ def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
     """Presets run standard SPH unless alpha or beta is given (then Monaghan,
     the other defaulting to 0)."""
     if alpha is not None or beta is not None:
-        base.update(viscosity="monaghan", alpha=alpha or 0.0, beta=beta or 0.0)
+        base.update(viscosity="monaghan", alpha=0.0 if alpha is None else alpha, beta=0.0 if beta is None else beta)
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Scene)}
     if unknown:
         raise ValueError(f"unknown scene field(s) {sorted(unknown)}")
