@@ -340,6 +340,85 @@ def cmd_study(args) -> int:
     return 0
 
 
+def cmd_cost(args) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import csv
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .cost import halving_cost, headline, measure, pareto, scaling
+    from .io import atomic_savefig, atomic_write_text
+
+    quiet = args.quiet
+    t0 = time.perf_counter()
+
+    def show(k, n, label):
+        if not quiet:
+            el = time.perf_counter() - t0
+            print(f"  [{k}/{n}] {label}  ({el:.0f} s)", file=sys.stderr, flush=True)
+
+    presets = [args.scene] if args.scene != "all" else ["propagation", "interference"]
+    allrows, md = [], []
+    for preset in presets:
+        rows = pareto(measure(preset, quick=args.quick, repeats=args.repeats, progress=show))
+        allrows += rows
+        ref, best = headline(rows)
+        hc = halving_cost(rows)
+        fig, ax = plt.subplots(figsize=(8, 5.5))
+        for r in rows:
+            ax.loglog(r["run_s"], r["rms"], "o" if r["stable"] else "x", color="C3" if r["pareto"] else "C0", ms=5)
+            ax.annotate(r["label"], (r["run_s"], r["rms"]), fontsize=6, xytext=(3, 2), textcoords="offset points")
+        front = sorted((r for r in rows if r["pareto"]), key=lambda r: r["run_s"])
+        ax.loglog([r["run_s"] for r in front], [r["rms"] for r in front], "-", color="C3", lw=1, label="Pareto front")
+        ax.set_xlabel("run time (s, median)")
+        ax.set_ylabel("RMS pressure error (Pa)")
+        ax.set_title(f"{preset}: accuracy against cost")
+        ax.legend()
+        ax.grid(alpha=0.3, which="both")
+        fig.tight_layout()
+        atomic_savefig(fig, os.path.join(args.out, f"cost_{preset}.png"), dpi=110)
+        plt.close(fig)
+        md.append(f"### {preset}")
+        md.append("")
+        md.append(f"At the study's settings: RMS {ref['rms']:.4g} Pa (eps_pre {ref['eps_pre']:.4e}) in {ref['run_s']:.3f} s. "
+                  f"Least time to that accuracy: **{best['run_s']:.3f} s with {best['label']}** "
+                  f"(RMS {best['rms']:.4g} Pa, {ref['run_s'] / best['run_s']:.2f}x faster).")
+        if hc:
+            md.append(f"Along the Pareto front, halving the RMS error costs x{hc:.2f} in time.")
+        md.append("")
+        md.append("| factor | setting | particles | steps | RMS (Pa) | eps_pre | run s | compile s | Pareto |")
+        md.append("|---|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            md.append(f"| {r['factor']} | {r['label']} | {r['n_particles']} | {r['n_steps']} | {r['rms']:.4g} | "
+                      f"{r['eps_pre']:.4e} | {r['run_s']:.3f} | {r['compile_s']:.2f} | {'yes' if r['pareto'] else ''}"
+                      f"{'' if r['stable'] else ' (unstable)'} |")
+        md.append("")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(allrows[0]))
+    w.writeheader()
+    w.writerows(allrows)
+    atomic_write_text(os.path.join(args.out, "cost.csv"), buf.getvalue())
+    if not args.quick:
+        sc_rows = scaling(progress=show)
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(sc_rows[0]))
+        w.writeheader()
+        w.writerows(sc_rows)
+        atomic_write_text(os.path.join(args.out, "scaling.csv"), buf.getvalue())
+        md += ["### Scaling (pulse scene, fixed particles, float64)", "",
+               "| particles | time per step (us) | compiled memory (MiB) |", "|---|---|---|"]
+        md += [f"| {r['n_particles']} | {1e6 * r['s_per_step']:.1f} | {r['memory_bytes'] / 2**20:.1f} |" for r in sc_rows]
+    atomic_write_text(os.path.join(args.out, "cost.md"), "\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
 def make_parser():
     p = _Parser(prog="jaxsph", description="Differentiable SPH for sound waves")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
@@ -389,6 +468,13 @@ def make_parser():
     st.add_argument("--quick", action="store_true", help="end times / 10 and coarse grids (under 90 s)")
     st.add_argument("--quiet", action="store_true")
     st.set_defaults(func=cmd_study)
+    co = sub.add_parser("cost", help="what accuracy costs in time (error against run time, Pareto front)")
+    co.add_argument("scene", nargs="?", default="all", choices=["all", "propagation", "interference"])
+    co.add_argument("--quick", action="store_true", help="end time / 10 and fewer variants")
+    co.add_argument("--repeats", type=_int("--repeats"), default=3)
+    co.add_argument("--out", default="cost", metavar="DIR")
+    co.add_argument("--quiet", action="store_true")
+    co.set_defaults(func=cmd_cost)
     return p
 
 

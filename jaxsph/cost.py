@@ -1,0 +1,152 @@
+"""What accuracy costs in time: ε_pre / RMS error against run time.
+
+``measure(preset, quick)`` times variants of a preset one factor at a time
+(spacing at fixed h/dx and at fixed h, h/dx, integrator and Courant number up
+to its limit, kernel, particle motion, precision, viscosity), each the median
+of ``repeats`` runs with compile time apart; ``pareto(rows)`` marks the
+settings no other setting beats in both time and error; ``headline(rows)``
+finds the least time that reaches the accuracy of the study's settings
+(cubic, dx = 0.04, h = 0.13, C = 0.04, liu).  Resolutions are compared by
+the RMS error (ε_pre carries 1/sqrt(n), PHYSICS.md §6).
+"""
+from __future__ import annotations
+
+import statistics
+import time
+
+import jax
+import numpy as np
+
+from . import scene as S
+from .analysis import amplification, stability_limit
+from .metrics import evaluate
+from .solver import _compiled, default_params, make_model, static_key
+
+__all__ = ["time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit"]
+
+
+def time_run(scene, repeats: int = 3):
+    """(compile s, median run s, metrics dict) of one scene."""
+    fn = _compiled(static_key(scene), False)
+    p = default_params(scene)
+    t0 = time.perf_counter()
+    exe = fn.lower(p).compile()
+    c = time.perf_counter() - t0
+    ts, res = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(exe(p))
+        ts.append(time.perf_counter() - t0)
+    return c, statistics.median(ts), evaluate(scene, res), res
+
+
+def liu_courant_limit(scene, growth: float = 0.1) -> float:
+    """Largest C at which the liu scheme's fastest mode grows by at most
+    ``growth`` over the scene's run (it is weakly unstable at every C)."""
+    eta = scene.h / scene.dx
+    kmax = stability_limit(scene.kernel, eta, "liu")["k_eff_max"]
+    lo, hi = 1e-3, 2.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        n = scene.replace(courant=mid).n_steps
+        _, g = amplification("liu", kmax * mid * (eta if scene.dt_scale == "h" else 1.0))
+        lo, hi = (lo, mid) if n * np.log(float(g[0])) > np.log1p(growth) else (mid, hi)
+    return lo
+
+
+def variants(base, quick: bool = False, alpha_cal: float = 0.04):
+    """(factor, label, scene) of each variant, one factor at a time from ``base``."""
+    out = [("study settings", "cubic dx=0.04 h=0.13 C=0.04 liu", base)]
+    dxs = [0.08, 0.06, 0.04] if quick else [0.08, 0.06, 0.05, 0.04, 0.03]
+    for dx in dxs:
+        out.append(("dx at h/dx=3", f"dx={dx} h={3 * dx:.3g}", base.replace(dx=dx, h=round(3 * dx, 9))))
+        out.append(("dx at h=0.13", f"dx={dx} h=0.13", base.replace(dx=dx)))
+    ratios = [2.0, 3.0, 4.0] if quick else [2.0 + 0.25 * k for k in range(9)]
+    for r in ratios:
+        out.append(("h/dx at dx=0.04", f"h/dx={r:g}", base.replace(h=round(r * 0.04, 6))))
+    lim_s = 0.9 * stability_limit(base.kernel, base.h / base.dx, "symplectic")["courant"]
+    lim_l = liu_courant_limit(base)
+    for integ, lim in (("liu", lim_l), ("symplectic", lim_s)):
+        cs = np.geomspace(0.02, lim, 3 if quick else 6)
+        for c in cs:
+            out.append((f"courant, {integ}", f"{integ} C={c:.3g}", base.replace(integrator=integ, courant=float(c))))
+    for k in ("gaussian", "quintic"):
+        out.append(("kernel", k, base.replace(kernel=k)))
+    out.append(("particles", "fixed", base.replace(moving=False)))
+    out.append(("precision", "float32", base.replace(dtype="float32")))
+    out.append(("viscosity", f"alpha={alpha_cal:g} beta=0.5", base.replace(viscosity="monaghan", alpha=alpha_cal,
+                                                                              beta=0.5)))
+    return out
+
+
+def measure(preset: str, quick: bool = False, repeats: int = 3, alpha_cal: float = 0.04, progress=None):
+    """Rows (dict) for every variant of ``preset``: error and time."""
+    base = S.PRESETS[preset](snapshots=())
+    if quick:
+        base = base.replace(end_time=base.end_time / 10)
+    vs = variants(base, quick, alpha_cal)
+    rows = []
+    for k, (factor, label, sc) in enumerate(vs):
+        c, t, e, res = time_run(sc, repeats)
+        ok = int(res.first_bad_step) == np.iinfo(np.int32).max
+        rows.append(dict(preset=preset, factor=factor, label=label, kernel=sc.kernel, dx=sc.dx, h=sc.h,
+                         integrator=sc.integrator, courant=sc.courant, moving=sc.moving, dtype=sc.dtype,
+                         viscosity=sc.viscosity, alpha=sc.alpha, n_particles=make_model(sc).lattice.n,
+                         n_steps=sc.n_steps, compile_s=c, run_s=t, stable=ok, **e))
+        if progress:
+            progress(k + 1, len(vs), label)
+    return rows
+
+
+def pareto(rows, key: str = "rms"):
+    """Mark ``pareto=True`` on rows that no other row beats in both run time and ``key``."""
+    for r in rows:
+        r["pareto"] = r["stable"] and not any(
+            o is not r and o["stable"] and o["run_s"] <= r["run_s"] and o[key] <= r[key]
+            and (o["run_s"] < r["run_s"] or o[key] < r[key]) for o in rows)
+    return rows
+
+
+def headline(rows):
+    """The study-settings row, and the fastest stable row whose RMS error is no
+    worse than it (with its settings)."""
+    ref = next(r for r in rows if r["factor"] == "study settings")
+    ok = [r for r in rows if r["stable"] and r["rms"] <= ref["rms"] * (1 + 1e-9)]
+    best = min(ok, key=lambda r: r["run_s"])
+    return ref, best
+
+
+def halving_cost(rows, key: str = "rms"):
+    """From the Pareto front: the time factor that buys half the error (log-log slope)."""
+    front = sorted((r for r in rows if r.get("pareto")), key=lambda r: r["run_s"])
+    if len(front) < 2:
+        return None
+    t = np.log([r["run_s"] for r in front])
+    e = np.log([r[key] for r in front])
+    slope = np.polyfit(e, t, 1)[0]  # d log t / d log e
+    return float(2.0 ** (-slope))
+
+
+def scaling(sizes=(1_000, 10_000, 100_000, 1_000_000), steps: int = 200, repeats: int = 3, progress=None):
+    """Run time per step and compiled memory against particle count (pulse
+    scene on a longer periodic domain at dx = 0.04, fixed particles, float64)."""
+    out = []
+    for n in sizes:
+        L = n * 0.04
+        sc = S.pulse(domain=(0.0, L), pulse=S.Pulse(L / 2, 2.0, 50.0, 0), moving=False,
+                     end_time=steps * 0.04 * 0.13 / 340)
+        fn = _compiled(static_key(sc), False)
+        p = default_params(sc)
+        exe = fn.lower(p).compile()
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(exe(p))
+            ts.append(time.perf_counter() - t0)
+        m = exe.memory_analysis()
+        out.append(dict(n_particles=make_model(sc).lattice.n, n_steps=sc.n_steps,
+                        s_per_step=statistics.median(ts) / sc.n_steps,
+                        memory_bytes=m.temp_size_in_bytes + m.output_size_in_bytes + m.argument_size_in_bytes))
+        if progress:
+            progress(len(out), len(sizes), f"N={n}")
+    return out

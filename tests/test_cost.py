@@ -1,0 +1,62 @@
+"""`jaxsph cost --quick`: outputs produced and consistent with physics (never a wall-clock bound)."""
+import csv
+
+import pytest
+
+import jaxsph as js
+from jaxsph.cli import main
+from jaxsph.cost import headline, halving_cost, pareto
+from jaxsph.metrics import evaluate
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cost")
+    assert main(["cost", "propagation", "--quick", "--repeats", "1", "--quiet", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "cost.csv")))
+    for r in rows:
+        for k in ("rms", "eps_pre", "run_s", "dx", "h", "courant"):
+            r[k] = float(r[k])
+        r["stable"] = r["stable"] == "True"
+    return out, rows
+
+
+def test_outputs_exist(quick):
+    out, rows = quick
+    assert (out / "cost_propagation.png").read_bytes()[:4] == b"\x89PNG"
+    md = (out / "cost.md").read_text()
+    assert "Least time to that accuracy" in md
+    assert {r["factor"] for r in rows} >= {"study settings", "dx at h/dx=3", "dx at h=0.13", "h/dx at dx=0.04",
+                                          "courant, liu", "courant, symplectic", "kernel", "particles", "precision",
+                                          "viscosity"}
+
+
+def test_rms_falls_with_dx_at_integer_ratio(quick):
+    _, rows = quick
+    s = sorted((r for r in rows if r["factor"] == "dx at h/dx=3"), key=lambda r: -r["dx"])
+    assert len(s) >= 3 and all(a["rms"] > b["rms"] for a, b in zip(s, s[1:]))
+
+
+def test_pareto_front_is_not_dominated(quick):
+    _, rows = quick
+    rows = pareto(rows)
+    front = [r for r in rows if r["pareto"]]
+    assert front
+    for r in front:
+        assert not any(o["run_s"] < r["run_s"] and o["rms"] < r["rms"] for o in rows if o["stable"])
+    assert halving_cost(rows) is None or halving_cost(rows) > 0
+
+
+def test_the_cheaper_setting_really_is_as_accurate(quick):
+    _, rows = quick
+    ref, best = headline(rows)
+    assert best["rms"] <= ref["rms"]
+    # rerun the winner from its settings: its RMS error is no worse than the study settings'
+    sc = js.propagation(snapshots=(), end_time=0.025, kernel=best["kernel"], dx=best["dx"], h=best["h"],
+                        integrator=best["integrator"], courant=best["courant"],
+                        moving=best["moving"] == "True", dtype=best["dtype"])
+    if best["viscosity"] == "monaghan":
+        sc = sc.replace(viscosity="monaghan", alpha=float(best["alpha"]), beta=0.5)
+    again = evaluate(sc, js.simulate(sc))
+    study = evaluate(js.propagation(snapshots=(), end_time=0.025), js.simulate(js.propagation(end_time=0.025)))
+    assert again["rms"] <= study["rms"]
