@@ -22,22 +22,27 @@ from .analysis import amplification, stability_limit
 from .metrics import evaluate
 from .solver import _compiled, default_params, make_model, static_key
 
-__all__ = ["time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit"]
+__all__ = ["time_compiled", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit"]
+
+
+def time_compiled(fn, args, repeats: int = 3):
+    """Compile the jitted ``fn`` for ``args`` and run it ``repeats`` times:
+    ``(compile s, median run s, executable, last output)``."""
+    t0 = time.perf_counter()
+    exe = fn.lower(*args).compile()
+    c = time.perf_counter() - t0
+    ts, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(exe(*args))
+        ts.append(time.perf_counter() - t0)
+    return c, statistics.median(ts), exe, out
 
 
 def time_run(scene, repeats: int = 3):
-    """(compile s, median run s, metrics dict) of one scene."""
-    fn = _compiled(static_key(scene), False)
-    p = default_params(scene)
-    t0 = time.perf_counter()
-    exe = fn.lower(p).compile()
-    c = time.perf_counter() - t0
-    ts, res = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        res = jax.block_until_ready(exe(p))
-        ts.append(time.perf_counter() - t0)
-    return c, statistics.median(ts), evaluate(scene, res), res
+    """(compile s, median run s, metrics dict, result) of one scene."""
+    c, t, _, res = time_compiled(_compiled(static_key(scene), False), (default_params(scene),), repeats)
+    return c, t, evaluate(scene, res), res
 
 
 def liu_courant_limit(scene, growth: float = 0.1) -> float:
@@ -135,17 +140,9 @@ def scaling(sizes=(1_000, 10_000, 100_000, 1_000_000), steps: int = 200, repeats
         L = n * 0.04
         sc = S.pulse(domain=(0.0, L), pulse=S.Pulse(L / 2, 2.0, 50.0, 0), moving=False,
                      end_time=steps * 0.04 * 0.13 / 340)
-        fn = _compiled(static_key(sc), False)
-        p = default_params(sc)
-        exe = fn.lower(p).compile()
-        ts = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            jax.block_until_ready(exe(p))
-            ts.append(time.perf_counter() - t0)
+        _, t, exe, _ = time_compiled(_compiled(static_key(sc), False), (default_params(sc),), repeats)
         m = exe.memory_analysis()
-        out.append(dict(n_particles=make_model(sc).lattice.n, n_steps=sc.n_steps,
-                        s_per_step=statistics.median(ts) / sc.n_steps,
+        out.append(dict(n_particles=make_model(sc).lattice.n, n_steps=sc.n_steps, s_per_step=t / sc.n_steps,
                         memory_bytes=m.temp_size_in_bytes + m.output_size_in_bytes + m.argument_size_in_bytes))
         if progress:
             progress(len(out), len(sizes), f"N={n}")

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import statistics
 import sys
 import time
 
@@ -20,24 +19,15 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import jaxsph as js  # noqa: E402
+from jaxsph.cost import time_compiled  # noqa: E402
 from jaxsph.io import atomic_write_text  # noqa: E402
 from jaxsph.solver import _compiled, default_params, make_model, static_key  # noqa: E402
 
 
 def time_scene(scene, repeats):
-    fn = _compiled(static_key(scene), False)
-    p = default_params(scene)
-    t0 = time.perf_counter()
-    exe = fn.lower(p).compile()
-    compile_s = time.perf_counter() - t0
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(exe(p))
-        runs.append(time.perf_counter() - t0)
+    compile_s, med, _, _ = time_compiled(_compiled(static_key(scene), False), (default_params(scene),), repeats)
     m = make_model(scene)
-    med = statistics.median(runs)
-    return dict(compile_s=compile_s, run_s=med, runs=runs, n_particles=m.lattice.n, n_steps=scene.n_steps,
+    return dict(compile_s=compile_s, run_s=med, n_particles=m.lattice.n, n_steps=scene.n_steps,
                 particle_steps_per_s=m.lattice.n * scene.n_steps / med,
                 pair_interactions_per_s=m.pairs.n_pairs * scene.n_steps / med)
 

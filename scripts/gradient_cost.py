@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-import time
 
 import jax
 
@@ -23,21 +21,15 @@ import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
 from jaxsph.calibrate import _vg, make_loss  # noqa: E402
+from jaxsph.cost import time_compiled  # noqa: E402
 from jaxsph.io import atomic_write_text  # noqa: E402
 from jaxsph.solver import static_key  # noqa: E402
 
 
 def _time(fn, args, repeats):
-    t0 = time.perf_counter()
-    exe = jax.jit(fn).lower(*args).compile()
-    c = time.perf_counter() - t0
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(exe(*args))
-        ts.append(time.perf_counter() - t0)
+    c, t, exe, out = time_compiled(jax.jit(fn), args, repeats)
     mem = exe.memory_analysis()
-    return c, statistics.median(ts), mem.temp_size_in_bytes + mem.output_size_in_bytes, out
+    return c, t, mem.temp_size_in_bytes + mem.output_size_in_bytes, out
 
 
 def main(argv=None):
