@@ -127,9 +127,9 @@ def cmd_run(args) -> int:
 
     from . import __version__
     from .analytic import theory_pressure
-    from .io import atomic_savez, atomic_write_text
+    from .io import atomic_savez
     from .metrics import evaluate, scene_error_mask
-    from .solver import SimulationError, default_params, make_model, problems, simulate_timed
+    from .solver import default_params, make_model, problems, simulate_timed
 
     scene = build_scene(args)
     model = make_model(scene)
@@ -217,8 +217,7 @@ def cmd_calibrate(args) -> int:
     jax.config.update("jax_enable_x64", True)
     import numpy as np
 
-    from .calibrate import PARAMS, calibrate, landscape, load_target
-    from .io import atomic_write_text
+    from .calibrate import calibrate, landscape, load_target
 
     scene = build_scene(args)
     free = tuple(f.strip() for f in args.free.split(",") if f.strip())

@@ -23,7 +23,6 @@ added to both particles, its momentum term with opposite signs.
 from __future__ import annotations
 
 import functools
-import math
 import warnings
 from typing import Callable, NamedTuple
 
@@ -33,7 +32,7 @@ import numpy as np
 from jax import lax
 
 from .analytic import initial_fields
-from .effects import Recorder, active_effects
+from .effects import active_effects
 from .pairs import Lattice, Pairs, make_lattice, make_pairs
 from .scene import RUNAWAY_FACTOR, Scene
 from .sources import SourceDrive, make_sources
@@ -225,9 +224,10 @@ def make_rates(scene: Scene, pairs: Pairs):
     """Pair sums of the SPH equations for ``scene``.
 
     Returns a namespace of traced functions:
-      geometry(xi) -> (r, g): pair separations r_ij and kernel gradients g_ij
-        (stencil: (K, L) or (K, 1) per component; pair list: (P, d)); for
-        fixed particles computed once here and embedded as constants.
+      geometry(xi) -> per pair group, (r, g): pair separations r_ij and kernel
+        gradients g_ij (stencil: one group per lattice offset, arrays (N + K,),
+        or (1,) for fixed pairs; pair list: one group, (P, d)); for fixed
+        particles computed once here and embedded as constants.
       rates(geom, drho, u, params) -> (dδρ/dt (N,), du/dt (N, d)).
       continuity(geom, u) -> dδρ/dt;  acceleration(geom, drho, u, params) -> du/dt.
     """

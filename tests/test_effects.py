@@ -3,7 +3,6 @@ HLO); recorded data grows with what is recorded; sensors measure the wave."""
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 import jaxsph as js
 from jaxsph.analytic import theory_pressure

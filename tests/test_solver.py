@@ -209,3 +209,21 @@ def test_float64_without_x64_is_a_clear_error():
     code = "import jaxsph as js\ntry:\n    js.simulate(js.pulse())\nexcept RuntimeError as e:\n    print(e)\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={"JAX_ENABLE_X64": "0", "PATH": ""})
     assert "jax_enable_x64" in out.stdout, out.stderr
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_plane_wave_in_2d_through_the_general_pair_path(moving):
+    # the same right-going pulse on a periodic 2D lattice (uniform in y): the 2D kernels and pairs
+    sc2 = js.pulse(domain=((0.0, 6.0), (0.0, 0.6)), pulse=js.Pulse(3.0, 1.0, 0.5, 1), error_P=0.5,
+                   end_time=0.004, moving=moving)
+    assert sc2.dim == 2
+    r = js.simulate(sc2)
+    p = np.asarray(r.final.p).reshape(150, 15)
+    assert np.max(np.abs(p - p[:, :1])) < 1e-9 * np.max(np.abs(p))  # uniform in y
+    e2 = evaluate(sc2, r)
+    e1 = evaluate(js.pulse(domain=(0.0, 6.0), pulse=js.Pulse(3.0, 1.0, 0.5, 1), error_P=0.5, end_time=0.004,
+                           moving=moving), js.simulate(js.pulse(domain=(0.0, 6.0), pulse=js.Pulse(3.0, 1.0, 0.5, 1),
+                                                                error_P=0.5, end_time=0.004, moving=moving)))
+    # a narrow pulse (0.4 m wide, 3 h): both runs miss it by ~21% in L2; the 2D kernels and pairs
+    # give the 1D error to within 4% (measured RMS 0.0296 Pa in 2D, 0.0306 Pa in 1D)
+    assert e2["l2_rel"] < 0.25 and 0.9 < e2["rms"] / e1["rms"] < 1.0, (e2, e1)

@@ -28,7 +28,6 @@ def energy_growth(sc, res):
 def finite_loss_gradient(sc):
     run = js.make_run(sc.replace(viscosity="monaghan"))
     p = js.default_params(sc)
-    x0 = make_lattice(sc).x0
 
     def loss(a):
         r = run(p._replace(alpha=a))
