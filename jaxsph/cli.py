@@ -351,7 +351,7 @@ def cmd_cost(args) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .cost import halving_cost, headline, measure, pareto, scaling
+    from .cost import halving_cost, headline, measure, pareto, plot_dispersion, scaling, stability_table
     from .io import atomic_savefig, atomic_write_text
 
     quiet = args.quiet
@@ -403,7 +403,15 @@ def cmd_cost(args) -> int:
     w.writeheader()
     w.writerows(allrows)
     atomic_write_text(os.path.join(args.out, "cost.csv"), buf.getvalue())
+    plot_dispersion(os.path.join(args.out, "dispersion.png"))
     if not args.quick:
+        st = stability_table(progress=show)
+        md += ["### Stability limits (pulse scene, 2.5 s, energy growth <= 1%, fixed particles)", "",
+               "| kernel | integrator | viscosity | analysed limit | measured by bisection |", "|---|---|---|---|---|"]
+        md += [f"| {r['kernel']} | {r['integrator']} | {r['viscosity']} | {r['analysed']:.4g}"
+               f"{' (weakly unstable everywhere: practical limit, fastest mode +1%)' if r['weakly_unstable'] else ''} | "
+               f"{r['measured']:.4g} |" for r in st]
+        md.append("")
         sc_rows = scaling(progress=show)
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(sc_rows[0]))

@@ -147,3 +147,103 @@ def scaling(sizes=(1_000, 10_000, 100_000, 1_000_000), steps: int = 200, repeats
         if progress:
             progress(len(out), len(sizes), f"N={n}")
     return out
+
+
+def energy_growth(scene) -> float:
+    """Relative growth of the acoustic energy of a pulse scene over its run
+    (inf if the run went unstable)."""
+    import jax.numpy as jnp
+
+    from .analytic import initial_fields
+    from .metrics import acoustic_energy
+    from .pairs import make_lattice
+    from .solver import simulate
+
+    res = simulate(scene, check=False)
+    if int(res.first_bad_step) != np.iinfo(np.int32).max:
+        return float("inf")
+    x0 = make_lattice(scene).x0
+    p0, u0 = initial_fields(scene, jnp.asarray(x0[:, 0]))
+    e0 = float(acoustic_energy(p0, jnp.zeros_like(jnp.asarray(x0)).at[:, 0].set(u0), scene))
+    e1 = float(acoustic_energy(res.final.p, res.final.u, scene))
+    return e1 / e0 - 1 if np.isfinite(e1) else float("inf")
+
+
+def measured_stability_limit(kernel: str, integrator: str, viscous: bool, run_length: float = 2.5,
+                             tolerance: float = 0.01, lo: float = 0.01, hi: float = 4.0, iterations: int = 8):
+    """Largest Courant number at which the pulse scene's acoustic energy grows by
+    at most ``tolerance`` over ``run_length`` s (ten times the propagation
+    scene), by bisection on [lo, hi].  Fixed particles; viscosity α_Π = 0.04,
+    β_Π = 0.5 when ``viscous``."""
+    import warnings
+
+    kw = dict(kernel=kernel, integrator=integrator, end_time=run_length, moving=False)
+    if viscous:
+        kw.update(alpha=0.04, beta=0.5)
+
+    def ok(c):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return energy_growth(S.pulse(courant=float(c), **kw)) <= tolerance
+
+    if not ok(lo):
+        return lo
+    if ok(hi):
+        return hi
+    for _ in range(iterations):
+        mid = float(np.sqrt(lo * hi))  # bisect in log C
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def stability_table(run_length: float = 2.5, progress=None):
+    """Measured limit beside the analysed one, per kernel, integrator, viscosity."""
+    from .analysis import liu_practical_limit
+
+    rows = []
+    cases = [(k, i, v) for k in ("cubic", "quintic", "gaussian") for i in ("symplectic", "liu") for v in (False, True)]
+    for n, (k, i, v) in enumerate(cases):
+        eta = 0.13 / 0.04
+        an = stability_limit(k, eta, i)
+        if i == "liu":
+            analysed = liu_practical_limit(k, eta, lambda c: int(round(run_length / (c * 0.13 / 340))))
+        else:
+            analysed = an["courant"]
+        rows.append(dict(kernel=k, integrator=i, viscosity="monaghan" if v else "off",
+                         analysed=analysed, weakly_unstable=an["weakly_unstable"],
+                         measured=measured_stability_limit(k, i, v, run_length)))
+        if progress:
+            progress(n + 1, len(cases), f"stability {k} {i} {'viscous' if v else 'inviscid'}")
+    return rows
+
+
+def plot_dispersion(path, courant: float = 0.04):
+    """Phase-speed error against k dx (semi-discrete and each integrator at ``courant``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .analysis import dispersion
+    from .io import atomic_savefig
+
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for k, ls in (("cubic", "-"), ("quintic", "--"), ("gaussian", ":")):
+        for eta, col in ((3.0, "C0"), (3.25, "C1")):
+            d = dispersion(k, eta, "liu", courant)
+            ax[0].plot(d["k_dx"], d["phase_error_semi"], ls, color=col, label=f"{k}, h/dx={eta:g}")
+    for integ, col in (("liu", "C2"), ("symplectic", "C3")):
+        for c in (0.04, 0.5, 1.5):
+            d = dispersion("cubic", 3.25, integ, c)
+            ax[1].plot(d["k_dx"], d["phase_error"], color=col, alpha=0.4 + 0.4 * (c / 1.5), label=f"{integ} C={c:g}")
+    ax[0].set_title("semi-discrete phase-speed error k_e/k - 1")
+    ax[1].set_title("fully discrete, cubic h/dx=3.25")
+    for a in ax:
+        a.set_xlabel("k dx")
+        a.set_ylabel("(c - c0)/c0")
+        a.set_ylim(-1.05, 0.3)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
