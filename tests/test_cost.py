@@ -24,6 +24,7 @@ def quick(tmp_path_factory):
 def test_outputs_exist(quick):
     out, rows = quick
     assert (out / "cost_propagation.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "dispersion.png").read_bytes()[:4] == b"\x89PNG"
     md = (out / "cost.md").read_text()
     assert "Least time to that accuracy" in md
     assert {r["factor"] for r in rows} >= {"study settings", "dx at h/dx=3", "dx at h=0.13", "h/dx at dx=0.04",
@@ -60,3 +61,12 @@ def test_the_cheaper_setting_really_is_as_accurate(quick):
     again = evaluate(sc, js.simulate(sc))
     study = evaluate(js.propagation(snapshots=(), end_time=0.025), js.simulate(js.propagation(end_time=0.025)))
     assert again["rms"] <= study["rms"]
+
+
+def test_bisection_finds_the_symplectic_limit():
+    from jaxsph.analysis import stability_limit
+    from jaxsph.cost import measured_stability_limit
+
+    lim = stability_limit("cubic", 3.25, "symplectic")["courant"]
+    m = measured_stability_limit("cubic", "symplectic", False, run_length=0.5, iterations=6)
+    assert 0.9 * lim < m <= lim * 1.02  # measured 1.89 against the analysed 1.925 over 2.5 s
