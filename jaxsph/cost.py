@@ -124,7 +124,7 @@ def headline(rows):
 def halving_cost(rows, key: str = "rms"):
     """From the Pareto front: the time factor that buys half the error (log-log slope)."""
     front = sorted((r for r in rows if r.get("pareto")), key=lambda r: r["run_s"])
-    if len(front) < 2:
+    if len(front) < 3:  # two points make a slope of whatever two settings happen to lie there
         return None
     t = np.log([r["run_s"] for r in front])
     e = np.log([r[key] for r in front])

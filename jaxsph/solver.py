@@ -220,10 +220,20 @@ def uses_stencil(scene: Scene) -> bool:
     return scene.pair_path == "lattice" or (scene.pair_path == "auto" and scene.dim == 1)
 
 
-def make_rates(scene: Scene, pairs: Pairs):
+class Rates(NamedTuple):
+    """The traced pair-sum functions of a scene (see :func:`make_rates`)."""
+
+    geometry: Callable
+    rates: Callable
+    continuity: Callable
+    acceleration: Callable
+    backend: object
+
+
+def make_rates(scene: Scene, pairs: Pairs) -> Rates:
     """Pair sums of the SPH equations for ``scene``.
 
-    Returns a namespace of traced functions:
+    Returns :class:`Rates`, traced functions:
       geometry(xi) -> per pair group, (r, g): pair separations r_ij and kernel
         gradients g_ij (stencil: one group per lattice offset, arrays (N + K,),
         or (1,) for fixed pairs; pair list: one group, (P, d)); for fixed
@@ -328,13 +338,7 @@ def make_rates(scene: Scene, pairs: Pairs):
     def acceleration(geom, drho, u, params):
         return _accumulate(geom, drho, u, params, False, True)[1]
 
-    class _R:
-        pass
-
-    ns = _R()
-    ns.geometry, ns.rates, ns.continuity, ns.acceleration = geometry, rates, continuity, acceleration
-    ns.backend = B
-    return ns
+    return Rates(geometry, rates, continuity, acceleration, B)
 
 
 # ---------------------------------------------------------------- integrators
