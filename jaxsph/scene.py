@@ -348,10 +348,6 @@ class Scene:
         """Time step Δt = T / n_steps (s)."""
         return self.end_time / self.n_steps
 
-    def courant_for(self, dt: float) -> float:
-        scale = self.h if self.dt_scale == "h" else self.dx
-        return dt * self.c0 / scale
-
     @property
     def amplitude_scale(self) -> float:
         """The largest amplitude the scene drives (Pa): sum of source amplitudes or the pulse's."""
