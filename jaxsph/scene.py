@@ -42,6 +42,12 @@ _TOL = 1e-9  # relative tolerance used when matching positions to lattice sites
 #: amplitude scale / c0^2 (a linear acoustic field never exceeds ~2x).
 RUNAWAY_FACTOR = 10.0
 
+#: Largest particle count and step count a scene may ask for. Beyond these a
+#: run cannot fit the memory or the time of any machine this targets; they also
+#: catch sizes so small that ``C * h / c0`` underflows.
+MAX_PARTICLES = 10**8
+MAX_STEPS = 10**9
+
 
 def _bad(field_name: str, value: Any, valid: str) -> ValueError:
     return ValueError(f"{field_name}: got {value!r}; {valid}")
@@ -252,6 +258,17 @@ class Scene:
                 n = (hi - lo) / self.dx
                 if abs(n - round(n)) > 1e-6 * max(1.0, n):
                     raise _bad(f"domain[{a}]", (lo, hi), f"a periodic domain's length must be a multiple of dx = {self.dx}")
+        n_part = 1.0
+        for lo, hi in self.domain:
+            n_part *= (hi - lo) / self.dx + 1
+        if not n_part <= MAX_PARTICLES:
+            raise _bad("dx", self.dx, f"gives about {n_part:.3g} particles; at most {MAX_PARTICLES:.0e} are supported")
+        scale = self.h if self.dt_scale == "h" else self.dx
+        dt0 = self.courant * scale / self.c0
+        if not (dt0 > 0 and math.isfinite(dt0)) or not self.end_time / dt0 <= MAX_STEPS:
+            raise _bad("courant", self.courant,
+                       f"the time step C*{self.dt_scale}/c0 = {dt0:.3g} s gives {self.end_time / dt0 if dt0 > 0 else math.inf:.3g} "
+                       f"steps to end_time = {self.end_time:g} s; at most {MAX_STEPS:.0e} are supported")
         # sources
         if not isinstance(self.sources, (tuple, list)):
             raise _bad("sources", self.sources, "expected a list of sources")

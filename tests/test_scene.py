@@ -2,7 +2,7 @@
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import jaxsph as js
@@ -103,6 +103,8 @@ def test_toml_roundtrip_and_errors(tmp_path):
 
 
 @settings(max_examples=60, deadline=None)
+@example(dx=1.45e-230, h=1.45e-230, courant=1.45e-230, end_time=0.25, kernel="cubic")  # C*h/c0 underflowed
+@example(dx=0.1, h=0.13, courant=1e-300, end_time=0.25, kernel="cubic")
 @given(
     dx=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(0.01, 0.2)),
     h=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(0.01, 0.3)),
@@ -117,3 +119,10 @@ def test_fuzzed_scenes_are_valid_or_raise_valueerror(dx, h, courant, end_time, k
         assert ":" in str(e)  # "field: got ...; what is valid"
         return
     assert 0 < sc.dx <= sc.h and sc.courant > 0 and math.isfinite(sc.end_time) and sc.n_steps >= 1
+
+
+def test_sizes_beyond_any_machine_are_refused_with_the_field():
+    with pytest.raises(ValueError, match=r"dx: .*particles; at most"):
+        js.propagation(dx=1e-7, h=1.3e-7)
+    with pytest.raises(ValueError, match=r"courant: .*steps to end_time"):
+        js.propagation(courant=1e-12)
