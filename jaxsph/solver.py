@@ -129,6 +129,23 @@ def default_params(scene: Scene) -> Params:
 
 
 # ---------------------------------------------------------------- pair backends
+def materialize(tree, keep):
+    """``tree`` (arrays), computed once into buffers.
+
+    XLA:CPU fuses a producer into every consumer, recomputing it once per
+    consumer (the rates feed two updates) and once per shifted read (a pair
+    term is read by both its particles).  A fusion cannot cross a
+    conditional, so passing the arrays through one stores them.  ``keep`` is
+    a traced boolean that is always true (the step index ``n >= 0``; a
+    constant would let XLA remove the conditional); ``None`` passes ``tree``
+    through as it is.  Under ``vmap`` with a batched ``keep`` the conditional
+    becomes a select, still exact.
+    """
+    if keep is None:
+        return tree
+    return lax.cond(keep, lambda a: a, lambda a: jax.tree.map(jnp.zeros_like, a), tree)
+
+
 class _Stencil:
     """1D lattice fast path.  The pairs of offset k are ``(i, i + k)``.  Each
     per-particle field is padded once by K sites (zeros, or wrapped on a
@@ -138,26 +155,37 @@ class _Stencil:
     one fused loop with no gather or scatter.  A pair's term goes to its first
     particle from frame ``a = i + K`` and to its second from ``a = i + K - k``.
     Pairs that do not exist (past a free end) have their kernel gradient
-    masked to 0, a constant folded into the gradient of fixed pairs."""
+    masked to 0, a constant folded into the gradient of fixed pairs.
+
+    The fields are stored with ``n`` = N rounded up to a multiple of
+    ``STORE_MULTIPLE`` entries; the ``n - N`` spare entries past the last
+    particle have no pairs and stay 0.  XLA:CPU splits each loop over the
+    particles between its threads and vectorises a thread's share only where
+    the split is even: on the propagation preset (N = 2501) the momentum loop
+    ran 2.7x faster over 2504 entries than over 2501."""
+
+    STORE_MULTIPLE = 16
 
     def __init__(self, pairs: Pairs):
         self.ks = [int(o[0]) for o in pairs.offsets]
         self.K = max(self.ks)
-        self.n = pairs.n
+        self.n_real = N = pairs.n
+        self.n = -(-N // self.STORE_MULTIPLE) * self.STORE_MULTIPLE
         self.L = self.n + self.K
         self.periodic = pairs.periodic
         a = np.arange(self.L)[None, :] - self.K
         k = np.array(self.ks)[:, None]
-        self.valid = None if self.periodic else ((a >= 0) & (a + k < self.n)).astype(np.float64)
+        self.valid = None if self.periodic else list(((a >= 0) & (a + k < N)).astype(np.float64))
+        # periodic: frames past the last particle read spare entries; their sums
+        # land on the spare entries only, which this mask keeps at 0
+        self.out_mask = (np.arange(self.n) < N).astype(np.float64) if self.periodic and self.n > N else None
         self.r0 = [np.asarray(r[:1], np.float64) for r in pairs.r0]  # per offset: -k dx
         self.groups = tuple(range(len(self.ks)))
-        if self.valid is not None:
-            self.valid = list(self.valid)
 
     def pad(self, f):
-        K = self.K
+        K, N = self.K, self.n_real
         if self.periodic:
-            return jnp.concatenate([f[-K:], f, f[:K]])
+            return jnp.concatenate([f[N - K : N], f[:N], f[:K], f[N:]])
         return jnp.pad(f, (K, K))
 
     def pick(self, g, fpad):
@@ -182,7 +210,8 @@ class _PairList:
         self.i, self.j = jnp.asarray(i), jnp.asarray(j)
         self.r0 = [r0]
         self.valid = None
-        self.n = pairs.n
+        self.out_mask = None
+        self.n = self.n_real = pairs.n
 
     def pad(self, f):
         return f
@@ -238,7 +267,9 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
         gradients g_ij (stencil: one group per lattice offset, arrays (N + K,),
         or (1,) for fixed pairs; pair list: one group, (P, d)); for fixed
         particles computed once here and embedded as constants.
-      rates(geom, drho, u, params) -> (dδρ/dt (N,), du/dt (N, d)).
+      rates(geom, drho, u, params) -> (dδρ/dt (n,), du/dt (n, d)), on fields
+        of ``n = backend.n`` entries: N, or for the stencil N padded with
+        entries that stay 0 (see :class:`_Stencil`).
       continuity(geom, u) -> dδρ/dt;  acceleration(geom, drho, u, params) -> du/dt.
     """
     dtype = _dtype(scene)
@@ -302,12 +333,15 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
     def _vector(du):
         return du[:, None] if stencil else du
 
-    def _accumulate(geom, drho, u, params, want_rho, want_u):
+    out_mask = None if B.out_mask is None else jnp.asarray(B.out_mask, dtype)
+
+    def _accumulate(geom, drho, u, params, want_rho, want_u, keep=None):
         upad = B.pad(_fields(u))
         if want_u:
             Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / rho^2
             dpad = B.pad(drho) if extra_terms else None
         out_rho = out_u = 0.0
+        pair_terms = []
         for grp, (r, g) in zip(B.groups, geom):
             u_i, u_j = B.pick(grp, upad)
             uij = u_i - u_j
@@ -321,22 +355,28 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
                     with jax.named_scope(name):
                         d_i, d_j = B.pick(grp, dpad)
                         coef = coef + term(dot(uij, r), _r2(r), d_i, d_j, params)
-                A = m * col(coef) * g
+                pair_terms.append(m * col(coef) * g)
+        if want_u:
+            if stencil:  # each pair's momentum term once, read by both particles
+                pair_terms = materialize(pair_terms, keep)
+            for grp, A in zip(B.groups, pair_terms):
                 out_u = out_u + B.to_second(grp, A) - B.to_first(grp, A)
+        if out_mask is not None:
+            out_rho, out_u = out_rho * out_mask, out_u * out_mask
         return out_rho, (_vector(out_u) if want_u else None)
 
-    def rates(geom, drho, u, params):
+    def rates(geom, drho, u, params, keep=None):
         # two separate pair loops: measured 4 us/step against 14 us/step for one
         # loop sharing u_ij, which XLA splits into many materialised pieces
         d_rho = _accumulate(geom, drho, u, params, True, False)[0]
         d_rho, drho, u = lax.optimization_barrier((d_rho, drho, u))
-        return d_rho, _accumulate(geom, drho, u, params, False, True)[1]
+        return d_rho, _accumulate(geom, drho, u, params, False, True, keep)[1]
 
     def continuity(geom, u):
         return _accumulate(geom, None, u, None, True, False)[0]
 
-    def acceleration(geom, drho, u, params):
-        return _accumulate(geom, drho, u, params, False, True)[1]
+    def acceleration(geom, drho, u, params, keep=None):
+        return _accumulate(geom, drho, u, params, False, True, keep)[1]
 
     return Rates(geometry, rates, continuity, acceleration, B)
 
@@ -372,6 +412,14 @@ def make_step(scene: Scene, model: Model | None = None):
     limit = scene.runaway_drho
     x0 = jnp.asarray(model.lattice.x0, dtype)
     n_part, dim = model.lattice.x0.shape
+    n_store = R.backend.n  # stored entries: the N particles, then spares that stay 0
+
+    def real(a):
+        """The particles' entries of a stored field."""
+        return a if n_store == n_part else a[:n_part]
+
+    def stored(a):
+        return a if n_store == n_part else jnp.concatenate([a, jnp.zeros((n_store - n_part,) + a.shape[1:], a.dtype)])
 
     def drive(drho, u, t):
         for name, d in drivers:
@@ -402,11 +450,11 @@ def make_step(scene: Scene, model: Model | None = None):
 
     def init(params):
         p0, ux0 = initial_fields(scene, x0[:, 0])
-        u = jnp.zeros((n_part, dim), dtype).at[:, 0].set(ux0)
-        drho, u = drive(p0 / scene.c0**2, u, 0.0 * params.dt)
-        xi = jnp.zeros((n_part, dim), dtype) if moving else None
-        md = jnp.zeros((n_part,), dtype) if moving else None
-        bad = jnp.full((n_part,), -1, jnp.int32)
+        u = stored(jnp.zeros((n_part, dim), dtype).at[:, 0].set(ux0))
+        drho, u = drive(stored(p0 / scene.c0**2), u, 0.0 * params.dt)
+        xi = jnp.zeros((n_store, dim), dtype) if moving else None
+        md = jnp.zeros((n_store,), dtype) if moving else None
+        bad = jnp.full((n_store,), -1, jnp.int32)
         if scene.integrator == "liu":
             return _Carry(drho, u, drho, u, xi, jnp.abs(drho), bad, md)
         return _Carry(drho, None, None, u, xi, jnp.abs(drho), bad, md)
@@ -415,7 +463,9 @@ def make_step(scene: Scene, model: Model | None = None):
         dt = params.dt
         t = n.astype(dtype) * dt
         geom = R.geometry(c.xi)
-        Drho, Du = R.rates(geom, c.drho, c.u, params)
+        # the rates feed the half-step and the whole-step update: stored once
+        keep = n >= 0  # always true, but traced: see materialize
+        Drho, Du = materialize(R.rates(geom, c.drho, c.u, params, keep), keep)
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
         t_half = t + 0.5 * dt
         drho_h, u_h = drive(c.drho_h + f * Drho, c.u_h + f * Du, t_half)
@@ -427,7 +477,7 @@ def make_step(scene: Scene, model: Model | None = None):
     def step_symplectic(c: _Carry, n, params):
         dt = params.dt
         t = n.astype(dtype) * dt
-        a = R.acceleration(R.geometry(c.xi), c.drho, c.u_h, params)
+        a = R.acceleration(R.geometry(c.xi), c.drho, c.u_h, params, n >= 0)
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
         u_h = drive_u(c.u_h + f * a, t + 0.5 * dt)
         if moving:
@@ -442,7 +492,6 @@ def make_step(scene: Scene, model: Model | None = None):
     def observe(c: _Carry, n: int, params) -> Fields:
         """Whole-step fields at step ``n`` (static)."""
         t = jnp.asarray(n, dtype) * params.dt
-        x = x0 + c.xi if moving else x0
         if scene.integrator == "liu":
             u = c.u
         elif n == 0:
@@ -450,12 +499,15 @@ def make_step(scene: Scene, model: Model | None = None):
         else:
             a = R.acceleration(R.geometry(c.xi), c.drho, c.u_h, params)
             u = drive_u(c.u_h + 0.5 * params.dt * a, t)
-        return Fields(scene.c0**2 * c.drho, c.drho, u, x)
+        drho = real(c.drho)
+        return Fields(scene.c0**2 * drho, drho, real(u), positions(c))
 
     def positions(c: _Carry):
-        return x0 + c.xi if moving else x0
+        """Particle positions (N, d) (m)."""
+        return x0 + real(c.xi) if moving else x0
 
     init.positions = positions
+    init.real = real
     step = step_liu if scene.integrator == "liu" else step_symplectic
     return init, step, observe
 
@@ -532,7 +584,8 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
 
     def record(carry):
         x = init.positions(carry)
-        return {name: r.record(c0sq * carry.drho, carry.drho, x) for name, r in recs}
+        drho = init.real(carry.drho)
+        return {name: r.record(c0sq * drho, drho, x) for name, r in recs}
 
     def blocks(carry, start, q, L, params, rec):
         """``q`` blocks of ``L`` steps from ``start``; with ``rec`` each block first

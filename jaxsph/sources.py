@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 import numpy as np
 
-from .analytic import plane_wave, source_distance
+from .analytic import source_distance
 from .effects import Effect, register
 from .scene import Scene
 
@@ -25,6 +25,8 @@ class _Strip:
     src: object
     sel: object  # slice (contiguous) or int array
     s: np.ndarray  # (n_strip,) distance from the inner edge (m)
+    cos_ks: np.ndarray  # (n_strip,) P_A cos(k s)
+    sin_ks: np.ndarray  # (n_strip,) P_A sin(k s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,7 +40,13 @@ class SourceDrive:
     drive_u: bool
 
     def pressure(self, strip: _Strip, t):
-        return plane_wave(strip.src, jnp.asarray(strip.s, dtype=jnp.result_type(t)), t, self.c0)
+        """The strip's ``p = P_A sin(omega t - k s)`` (Pa) at time ``t`` (s), as
+        ``P_A (sin(omega t) cos(k s) - cos(omega t) sin(k s))`` with the
+        per-particle factors tabulated once in float64: two sines per step and
+        strip instead of one per particle (XLA:CPU calls a scalar sin)."""
+        dtype = jnp.result_type(t)
+        wt = strip.src.omega * t
+        return jnp.sin(wt) * jnp.asarray(strip.cos_ks, dtype) - jnp.cos(wt) * jnp.asarray(strip.sin_ks, dtype)
 
     def _put_all(self, f, vals):
         """Splice each strip's values into ``f``.  Contiguous strips go in with
@@ -89,7 +97,9 @@ def make_sources(scene: Scene, x0: np.ndarray) -> SourceDrive:
             sel = slice(int(idx[0]), int(idx[-1]) + 1)
         else:
             sel = idx
-        strips.append(_Strip(src, sel, np.asarray(source_distance(src, x[idx]))))
+        s = np.asarray(source_distance(src, x[idx]), np.float64)
+        ks = (src.omega / scene.c0) * s
+        strips.append(_Strip(src, sel, s, src.amplitude * np.cos(ks), src.amplitude * np.sin(ks)))
     return SourceDrive(tuple(strips), is_source, scene.c0, scene.rho0, scene.source_drive == "pu")
 
 

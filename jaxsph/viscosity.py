@@ -53,7 +53,8 @@ class MonaghanViscosity(Effect):
 
         def term(vr, r2, drho_i, drho_j, params):
             # non-zero only where u_ij . r_ij < 0, i.e. mu < 0: min(mu, 0) selects it
-            mu = jnp.minimum(h * vr / (r2 + phi2), 0.0)
+            # h / (|r|^2 + phi^2) first: a constant that XLA folds for fixed pairs
+            mu = jnp.minimum(vr * (h / (r2 + phi2)), 0.0)
             return (-params.alpha * c0 * mu + params.beta * mu * mu) * inv_rho_bar(drho_i, drho_j)
 
         return term
