@@ -8,6 +8,7 @@ is a different program from viscosity off, with the same numbers).
 """
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from .effects import Effect, register
@@ -40,16 +41,25 @@ class MonaghanViscosity(Effect):
         phi2 = (0.1 * h) ** 2
         n_newton = newton_passes(scene, float(jnp.finfo(dtype).eps) / 4)
 
-        def inv_rho_bar(drho_i, drho_j):
+        @jax.custom_jvp
+        def inv(rho_bar):
             # 1/rho_bar without a per-pair division (it cost 0.6 s of 1.3 s on
             # the propagation preset): Newton's y <- y (2 - rho_bar y) from 1/rho0
-            rho_bar = rho0 + 0.5 * (drho_i + drho_j)
-            if n_newton is None:
-                return 1.0 / rho_bar
             y = 1.0 / rho0
             for _ in range(n_newton):
                 y = y * (2.0 - rho_bar * y)
             return y
+
+        @inv.defjvp
+        def _inv_jvp(primals, tangents):
+            # d(1/x) = -dx / x^2 from the converged y, not the derivative of
+            # every Newton pass (a tangent three times as long)
+            y = inv(primals[0])
+            return y, -(y * y) * tangents[0]
+
+        def inv_rho_bar(drho_i, drho_j):
+            rho_bar = rho0 + 0.5 * (drho_i + drho_j)
+            return 1.0 / rho_bar if n_newton is None else inv(rho_bar)
 
         def term(vr, r2, drho_i, drho_j, params):
             # non-zero only where u_ij . r_ij < 0, i.e. mu < 0: min(mu, 0) selects it
