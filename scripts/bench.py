@@ -24,6 +24,81 @@ from jaxsph.io import atomic_write_text  # noqa: E402
 from jaxsph.solver import _compiled, default_params, make_model, static_key  # noqa: E402
 
 
+def straightforward_stencil(scene):
+    """The obvious JAX code of the liu step for a 1D lattice scene with fixed
+    particles, as the foundation issue describes its baseline: shifted slices
+    of zero-padded fields, both neighbours of every offset summed per particle
+    (no pair symmetry), kernel gradients hoisted, a divide per pair for
+    1/rho_bar, sources set with ``.at[].set``.  Returns ``run(alpha, beta) ->
+    p`` (jitted), to be timed in the same process as jaxsph."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    dtype = jnp.dtype(scene.dtype)
+    m = make_model(scene)
+    N, K = m.lattice.n, max(int(o[0]) for o in m.pairs.offsets)
+    kern, h, dx, c0, rho0, mass = scene.kernel_obj, scene.h, scene.dx, scene.c0, scene.rho0, scene.mass
+    # pair (i, i + s k): r_ij = -s k dx, grad_i W = dW/dr(k dx) sign(r_ij)
+    dW = [float(kern.dWdr(k * dx, h, 1)) for k in range(1, K + 1)]
+    phi2 = (0.1 * h) ** 2
+    strips = [(st.sel, jnp.asarray(st.s, dtype), st.src) for st in m.sources.strips]
+    dt = jnp.asarray(scene.dt, dtype)
+
+    def rates(drho, u, alpha, beta):
+        P = c0**2 * drho / (rho0 + drho) ** 2
+        up, Pp, dp = (jnp.pad(f, (K, K)) for f in (u, P, drho))
+        Dr, Du = jnp.zeros_like(drho), jnp.zeros_like(u)
+        idx = np.arange(N)
+        for k in range(1, K + 1):
+            for sgn in (1, -1):
+                lo = K + sgn * k
+                exists = jnp.asarray(((idx + sgn * k >= 0) & (idx + sgn * k < N)).astype(np.float64), dtype)
+                g = -sgn * dW[k - 1] * exists
+                r = -sgn * k * dx
+                uij = u - up[lo : lo + N]
+                mu = jnp.minimum(h * uij * r / (r * r + phi2), 0.0)
+                visc = (-alpha * c0 * mu + beta * mu * mu) / (rho0 + 0.5 * (drho + dp[lo : lo + N]))
+                Dr = Dr + mass * uij * g
+                Du = Du - mass * (P + Pp[lo : lo + N] + visc) * g
+        return Dr, Du
+
+    def drive(drho, u, t):
+        for sel, s_, src in strips:
+            p = src.amplitude * jnp.sin(src.omega * t - (src.omega / c0) * s_)
+            drho = drho.at[sel].set(p / c0**2)
+            u = u.at[sel].set(src.direction * p / (rho0 * c0))
+        return drho, u
+
+    def step(c, n, alpha, beta):
+        drho, u, drho_h, u_h = c
+        t = n.astype(dtype) * dt
+        Dr, Du = rates(drho, u, alpha, beta)
+        f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
+        drho_h, u_h = drive(drho_h + f * Dr, u_h + f * Du, t + 0.5 * dt)
+        drho, u = drive(drho_h + 0.5 * dt * Dr, u_h + 0.5 * dt * Du, t + dt)
+        return (drho, u, drho_h, u_h), None
+
+    @jax.jit
+    def run(alpha, beta):
+        d0, u0 = drive(jnp.zeros(N, dtype), jnp.zeros(N, dtype), jnp.zeros((), dtype))
+        c, _ = jax.lax.scan(lambda c, n: step(c, n, alpha, beta), (d0, u0, d0, u0),
+                            jnp.arange(scene.n_steps, dtype=jnp.int32))
+        return c0**2 * c[0]
+
+    return run
+
+
+def time_baseline(scene, repeats):
+    """(median s, max |p - p_jaxsph| / max |p|) of :func:`straightforward_stencil`."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    a, b = jnp.asarray(scene.alpha, scene.dtype), jnp.asarray(scene.beta, scene.dtype)
+    _, med, _, p = time_compiled(straightforward_stencil(scene), (a, b), repeats)
+    ref = np.asarray(js.simulate(scene, check=False).final.p)
+    return med, float(np.max(np.abs(np.asarray(p) - ref)) / np.max(np.abs(ref)))
+
+
 def time_scene(scene, repeats):
     compile_s, med, _, _ = time_compiled(_compiled(static_key(scene), False), (default_params(scene),), repeats)
     m = make_model(scene)
@@ -76,10 +151,23 @@ def main(argv=None):
                 and r["dtype"] == "float64" and r["pair_path"] == "auto")
     gen = rows[-1]
     lines += ["", f"General pair path / lattice fast path (propagation, fixed, viscous, float64): "
-                  f"{gen['run_s'] / base['run_s']:.2f}x the run time"]
+                  f"{gen['run_s'] / base['run_s']:.2f}x the run time", "",
+              "Against the straightforward stencil (scripts/bench.py: straightforward_stencil), same process, "
+              "propagation, fixed, viscous:", "",
+              "| dtype | straightforward s | jaxsph s | speed-up | max rel. difference of p |", "|---|---|---|---|---|"]
+    baseline = []
+    for dtype in ("float64", "float32"):
+        sc = js.propagation(alpha=0.05, beta=0.5, moving=False, dtype=dtype)
+        if a.quick:
+            sc = sc.replace(end_time=sc.end_time / 10, snapshots=())
+        t_b, diff = time_baseline(sc, a.repeats)
+        mine = next(r for r in rows if r["scene"] == "propagation" and not r["moving"] and r["viscosity"] == "monaghan"
+                    and r["dtype"] == dtype and r["pair_path"] == "auto")
+        baseline.append(dict(dtype=dtype, straightforward_s=t_b, jaxsph_s=mine["run_s"], max_rel_diff=diff))
+        lines.append(f"| {dtype} | {t_b:.3f} | {mine['run_s']:.3f} | {t_b / mine['run_s']:.2f}x | {diff:.1e} |")
     md = "\n".join(lines) + "\n"
     atomic_write_text(f"{a.out}/bench.md", md)
-    atomic_write_text(f"{a.out}/bench.json", json.dumps(dict(machine=machine, rows=rows), indent=1))
+    atomic_write_text(f"{a.out}/bench.json", json.dumps(dict(machine=machine, rows=rows, baseline=baseline), indent=1))
     print(md)
 
 
