@@ -39,6 +39,8 @@ class SourceDrive:
     rho0: float
     drive_u: bool
 
+    DENSE_MAX = 200_000
+
     def pressure(self, strip: _Strip, t):
         """The strip's ``p = P_A sin(omega t - k s)`` (Pa) at time ``t`` (s), as
         ``P_A (sin(omega t) cos(k s) - cos(omega t) sin(k s))`` with the
@@ -69,9 +71,48 @@ class SourceDrive:
             f = f.at[self.strips[q].sel].set(vals[q].astype(f.dtype))
         return f
 
+    def _dense(self, n: int, dtype):
+        """(mask, [(omega, C, S, direction)]) over ``n`` stored entries: the
+        strips' tabulated factors spread over the whole field, 0 elsewhere."""
+        N = len(self.is_source)
+        mask = np.zeros(n, bool)
+        mask[:N] = self.is_source
+        tabs = []
+        for st in self.strips:
+            C, S = np.zeros(n), np.zeros(n)
+            C[st.sel], S[st.sel] = st.cos_ks, st.sin_ks
+            tabs.append((st.src.omega, jnp.asarray(C, dtype), jnp.asarray(S, dtype), st.src.direction))
+        return jnp.asarray(mask), tabs
+
     def drive(self, drho, u, t):
-        """Set ``delta_rho`` (N,) and, with ``"pu"`` driving, ``u`` (N, d) of every
-        strip to the wave at time ``t``; either may be None to leave it out."""
+        """Set ``delta_rho`` (n,) and, with ``"pu"`` driving, ``u`` (n, d) of every
+        strip to the wave at time ``t``; either may be None to leave it out.
+        Fields may carry spare entries past the N particles (``n >= N``).
+
+        Up to ``DENSE_MAX`` particles the waves are evaluated over the whole
+        field from tabulated factors and selected onto the strips: one
+        elementwise loop that fuses into the update producing the field (the
+        interference preset, two strips, ran 2.1x faster than with the splice
+        below; the propagation preset the same)."""
+        f0 = drho if drho is not None else u
+        if len(self.is_source) <= self.DENSE_MAX:
+            dtype = f0.dtype
+            mask, tabs = self._dense(f0.shape[0], dtype)
+            p = 0.0
+            ux = 0.0
+            for omega, C, S, direction in tabs:
+                wt = omega * t
+                pq = jnp.sin(wt) * C - jnp.cos(wt) * S
+                p = p + pq
+                ux = ux + direction * pq
+            if drho is not None:
+                drho = jnp.where(mask, p / self.c0**2, drho)
+            if u is not None and self.drive_u:
+                ux = ux / (self.rho0 * self.c0)
+                val = ux[:, None] if u.shape[1] == 1 else jnp.concatenate(
+                    [ux[:, None], jnp.zeros((u.shape[0], u.shape[1] - 1), u.dtype)], axis=1)
+                u = jnp.where(mask[:, None], val, u)
+            return drho, u
         ps = [self.pressure(st, t) for st in self.strips]
         if drho is not None:
             drho = self._put_all(drho, [p / self.c0**2 for p in ps])

@@ -227,3 +227,23 @@ def test_plane_wave_in_2d_through_the_general_pair_path(moving):
     # a narrow pulse (0.4 m wide, 3 h): both runs miss it by ~21% in L2; the 2D kernels and pairs
     # give the 1D error to within 4% (measured RMS 0.0296 Pa in 2D, 0.0306 Pa in 1D)
     assert e2["l2_rel"] < 0.25 and 0.9 < e2["rms"] / e1["rms"] < 1.0, (e2, e1)
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+def test_dense_source_drive_equals_the_splice(dim, monkeypatch):
+    # two strips, one at each end, driving opposite ways: the whole-field select
+    # (small scenes) and the per-strip splice (beyond SourceDrive.DENSE_MAX)
+    from jaxsph.solver import default_params, make_run
+    from jaxsph.sources import SourceDrive
+
+    dom = (-2.0, 4.0) if dim == 1 else ((-2.0, 4.0), (0.0, 0.8))
+    sc = js.propagation(domain=dom, sources=(js.Source(-2.0, -1.0, 50.0, 300.0, 1), js.Source(3.0, 4.0, 30.0, 200.0, -1)),
+                        error_region=(-1.0, 3.0), end_time=0.004, moving=True, alpha=0.3, beta=1.0,
+                        pair_path="auto" if dim == 1 else "general")
+    p = default_params(sc)
+    a = jax.jit(make_run(sc))(p)
+    monkeypatch.setattr(SourceDrive, "DENSE_MAX", 0)
+    b = jax.jit(make_run(sc))(p)
+    assert float(jnp.max(jnp.abs(a.final.p))) > 1.0  # both waves have entered
+    for fa, fb in zip(a.final, b.final):
+        np.testing.assert_allclose(np.asarray(fa), np.asarray(fb), rtol=1e-12, atol=1e-14 * float(jnp.max(jnp.abs(fa)) + 1e-300))
