@@ -55,6 +55,10 @@ __all__ = [
 
 NO_BAD_STEP = int(np.iinfo(np.int32).max)
 
+#: Largest stored field length for which the stencil stores its momentum pair
+#: terms (see make_rates).
+PAIR_STORE_MAX = 4096
+
 
 class Params(NamedTuple):
     """Traced inputs: changing them never recompiles.
@@ -334,6 +338,12 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
         return du[:, None] if stencil else du
 
     out_mask = None if B.out_mask is None else jnp.asarray(B.out_mask, dtype)
+    # Store the momentum pair terms (rather than let both particles recompute
+    # them) where a term is dear and the arrays stay in cache.  Measured
+    # (interleaved, float64): propagation viscous 0.137 -> 0.122 s, moving
+    # 0.427 -> 0.284 s, but inviscid fixed 0.083 -> 0.102 s, and viscous
+    # pulse scenes of 5k and 100k particles 0.018 -> 0.021 s, 0.265 -> 0.449 s.
+    store_pairs = stencil and (bool(extra_terms) or scene.moving) and B.n <= PAIR_STORE_MAX
 
     def _accumulate(geom, drho, u, params, want_rho, want_u, keep=None):
         upad = B.pad(_fields(u))
@@ -357,7 +367,7 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
                         coef = coef + term(dot(uij, r), _r2(r), d_i, d_j, params)
                 pair_terms.append(m * col(coef) * g)
         if want_u:
-            if stencil:  # each pair's momentum term once, read by both particles
+            if store_pairs:  # each pair's momentum term once, read by both particles
                 pair_terms = materialize(pair_terms, keep)
             for grp, A in zip(B.groups, pair_terms):
                 out_u = out_u + B.to_second(grp, A) - B.to_first(grp, A)
