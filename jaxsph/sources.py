@@ -8,6 +8,7 @@ particle keeps its phase.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import jax.numpy as jnp
@@ -41,14 +42,19 @@ class SourceDrive:
 
     DENSE_MAX = 200_000
 
-    def pressure(self, strip: _Strip, t):
-        """The strip's ``p = P_A sin(omega t - k s)`` (Pa) at time ``t`` (s), as
-        ``P_A (sin(omega t) cos(k s) - cos(omega t) sin(k s))`` with the
+    @staticmethod
+    def _wave(omega, t, cos_ks, sin_ks):
+        """``p = P_A sin(omega t - k s)`` (Pa) at time ``t`` (s), as
+        ``P_A (sin(omega t) cos(k s) - cos(omega t) sin(k s))`` from the
         per-particle factors tabulated once in float64: two sines per step and
         strip instead of one per particle (XLA:CPU calls a scalar sin)."""
         dtype = jnp.result_type(t)
-        wt = strip.src.omega * t
-        return jnp.sin(wt) * jnp.asarray(strip.cos_ks, dtype) - jnp.cos(wt) * jnp.asarray(strip.sin_ks, dtype)
+        wt = omega * t
+        return jnp.sin(wt) * jnp.asarray(cos_ks, dtype) - jnp.cos(wt) * jnp.asarray(sin_ks, dtype)
+
+    def pressure(self, strip: _Strip, t):
+        """The strip's wave (n_strip,) at time ``t``."""
+        return self._wave(strip.src.omega, t, strip.cos_ks, strip.sin_ks)
 
     def _put_all(self, f, vals):
         """Splice each strip's values into ``f``.  Contiguous strips go in with
@@ -71,18 +77,19 @@ class SourceDrive:
             f = f.at[self.strips[q].sel].set(vals[q].astype(f.dtype))
         return f
 
-    def _dense(self, n: int, dtype):
-        """(mask, [(omega, C, S, direction)]) over ``n`` stored entries: the
-        strips' tabulated factors spread over the whole field, 0 elsewhere."""
-        N = len(self.is_source)
+    @functools.lru_cache(maxsize=8)
+    def _dense(self, n: int):
+        """(mask, [(strip, C, S)]) over ``n`` stored entries (numpy, built once
+        per length): the strips' tabulated factors spread over the whole
+        field, 0 elsewhere."""
         mask = np.zeros(n, bool)
-        mask[:N] = self.is_source
+        mask[: len(self.is_source)] = self.is_source
         tabs = []
         for st in self.strips:
             C, S = np.zeros(n), np.zeros(n)
             C[st.sel], S[st.sel] = st.cos_ks, st.sin_ks
-            tabs.append((st.src.omega, jnp.asarray(C, dtype), jnp.asarray(S, dtype), st.src.direction))
-        return jnp.asarray(mask), tabs
+            tabs.append((st, C, S))
+        return mask, tabs
 
     def drive(self, drho, u, t):
         """Set ``delta_rho`` (n,) and, with ``"pu"`` driving, ``u`` (n, d) of every
@@ -94,24 +101,17 @@ class SourceDrive:
         elementwise loop that fuses into the update producing the field (the
         interference preset, two strips, ran 2.1x faster than with the splice
         below; the propagation preset the same)."""
-        f0 = drho if drho is not None else u
         if len(self.is_source) <= self.DENSE_MAX:
-            dtype = f0.dtype
-            mask, tabs = self._dense(f0.shape[0], dtype)
-            p = 0.0
-            ux = 0.0
-            for omega, C, S, direction in tabs:
-                wt = omega * t
-                pq = jnp.sin(wt) * C - jnp.cos(wt) * S
-                p = p + pq
-                ux = ux + direction * pq
+            mask, tabs = self._dense((drho if drho is not None else u).shape[0])
+            p = ux = 0.0
+            for st, C, S in tabs:
+                pq = self._wave(st.src.omega, t, C, S)
+                p, ux = p + pq, ux + st.src.direction * pq
             if drho is not None:
                 drho = jnp.where(mask, p / self.c0**2, drho)
             if u is not None and self.drive_u:
-                ux = ux / (self.rho0 * self.c0)
-                val = ux[:, None] if u.shape[1] == 1 else jnp.concatenate(
-                    [ux[:, None], jnp.zeros((u.shape[0], u.shape[1] - 1), u.dtype)], axis=1)
-                u = jnp.where(mask[:, None], val, u)
+                val = jnp.pad((ux / (self.rho0 * self.c0))[:, None], ((0, 0), (0, u.shape[1] - 1)))
+                u = jnp.where(mask[:, None], val.astype(u.dtype), u)
             return drho, u
         ps = [self.pressure(st, t) for st in self.strips]
         if drho is not None:
