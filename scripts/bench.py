@@ -9,7 +9,6 @@ Writes ``OUT/bench.json`` and ``OUT/bench.md`` (atomically) and prints the table
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
@@ -20,7 +19,7 @@ jax.config.update("jax_enable_x64", True)
 
 import jaxsph as js  # noqa: E402
 from jaxsph.cost import time_compiled  # noqa: E402
-from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.io import write_report  # noqa: E402
 from jaxsph.solver import _compiled, default_params, make_model, static_key  # noqa: E402
 
 
@@ -147,8 +146,11 @@ def main(argv=None):
         lines.append(f"| {r['scene']} | {'moving' if r['moving'] else 'fixed'} | {r['viscosity']} | {r['dtype']} | "
                      f"{r['pair_path']} | {r['compile_s']:.2f} | {r['run_s']:.3f} | {r['particle_steps_per_s']:.3g} | "
                      f"{r['pair_interactions_per_s']:.3g} |")
-    base = next(r for r in rows if r["scene"] == "propagation" and not r["moving"] and r["viscosity"] == "monaghan"
-                and r["dtype"] == "float64" and r["pair_path"] == "auto")
+    def target_row(dtype):  # the target case: propagation, fixed, viscous, lattice path
+        return next(r for r in rows if r["scene"] == "propagation" and not r["moving"] and r["viscosity"] == "monaghan"
+                    and r["dtype"] == dtype and r["pair_path"] == "auto")
+
+    base = target_row("float64")
     gen = rows[-1]
     lines += ["", f"General pair path / lattice fast path (propagation, fixed, viscous, float64): "
                   f"{gen['run_s'] / base['run_s']:.2f}x the run time", "",
@@ -161,14 +163,10 @@ def main(argv=None):
         if a.quick:
             sc = sc.replace(end_time=sc.end_time / 10, snapshots=())
         t_b, diff = time_baseline(sc, a.repeats)
-        mine = next(r for r in rows if r["scene"] == "propagation" and not r["moving"] and r["viscosity"] == "monaghan"
-                    and r["dtype"] == dtype and r["pair_path"] == "auto")
+        mine = target_row(dtype)
         baseline.append(dict(dtype=dtype, straightforward_s=t_b, jaxsph_s=mine["run_s"], max_rel_diff=diff))
         lines.append(f"| {dtype} | {t_b:.3f} | {mine['run_s']:.3f} | {t_b / mine['run_s']:.2f}x | {diff:.1e} |")
-    md = "\n".join(lines) + "\n"
-    atomic_write_text(f"{a.out}/bench.md", md)
-    atomic_write_text(f"{a.out}/bench.json", json.dumps(dict(machine=machine, rows=rows, baseline=baseline), indent=1))
-    print(md)
+    print(write_report(a.out, "bench", lines, dict(machine=machine, rows=rows, baseline=baseline)))
 
 
 if __name__ == "__main__":

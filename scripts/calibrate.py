@@ -9,7 +9,6 @@ Writes OUT/calibration.md, OUT/calibration.json and OUT/<preset>.png (atomically
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
@@ -20,7 +19,7 @@ import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
 from jaxsph.calibrate import calibrate, landscape  # noqa: E402
-from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.io import write_report  # noqa: E402
 from jaxsph.plotting import plot_calibration  # noqa: E402
 
 
@@ -91,10 +90,7 @@ def main(argv=None):
         o = r["on_other"]
         lines.append(f"- {name}'s α_Π = {r['alpha_cal']:.4f} on {o['scene']}: ε_pre {o['eps']:.6e} "
                      f"(its own calibrated: {o['eps_own_best']:.6e}, {100 * (o['eps'] / o['eps_own_best'] - 1):.2f}% higher)")
-    md = "\n".join(lines) + "\n"
-    atomic_write_text(f"{a.out}/calibration.md", md)
-    atomic_write_text(f"{a.out}/calibration.json", json.dumps(out, indent=1))
-    print(md)
+    print(write_report(a.out, "calibration", lines, out))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ Writes OUT/convergence.md and OUT/convergence.json (atomically).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import jax
@@ -19,7 +18,7 @@ import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
 from jaxsph.analytic import theory_pressure  # noqa: E402
-from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.io import write_report  # noqa: E402
 from jaxsph.metrics import evaluate  # noqa: E402
 
 
@@ -80,10 +79,7 @@ def main(argv=None):
                      f" | {r['order']:.2f} | " + ", ".join(f"{v:.2e}" for v in r["phase_speed_error"]) + " |")
     lines += ["", "| integrator | self-convergence order in time (C = 0.4, 0.2, 0.1) |", "|---|---|"]
     lines += [f"| {r['integrator']} | {r['order']:.2f} |" for r in time_rows]
-    md = "\n".join(lines) + "\n"
-    atomic_write_text(f"{a.out}/convergence.md", md)
-    atomic_write_text(f"{a.out}/convergence.json", json.dumps(dict(space=rows, time=time_rows), indent=1))
-    print(md)
+    print(write_report(a.out, "convergence", lines, dict(space=rows, time=time_rows)))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ Writes OUT/effect_cost.md and OUT/effect_cost.json (atomically).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import jax
@@ -17,7 +16,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import jaxsph as js  # noqa: E402
-from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.io import write_report  # noqa: E402
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from bench import time_scene  # noqa: E402
@@ -51,10 +50,7 @@ def main(argv=None):
              "| effect on | compile s | run s | × the run with none |", "|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['effect']} | {r['compile_s']:.2f} | {r['run_s']:.3f} | {r['run_s'] / t0:.2f} |")
-    md = "\n".join(lines) + "\n"
-    atomic_write_text(f"{a.out}/effect_cost.md", md)
-    atomic_write_text(f"{a.out}/effect_cost.json", json.dumps(rows, indent=1))
-    print(md)
+    print(write_report(a.out, "effect_cost", lines, rows))
 
 
 if __name__ == "__main__":

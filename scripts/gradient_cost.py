@@ -10,7 +10,6 @@ steps.  Writes OUT/gradient_cost.md and .json (atomically).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import jax
@@ -22,7 +21,7 @@ import numpy as np  # noqa: E402
 import jaxsph as js  # noqa: E402
 from jaxsph.calibrate import _vg, make_loss  # noqa: E402
 from jaxsph.cost import time_compiled  # noqa: E402
-from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.io import write_report  # noqa: E402
 from jaxsph.solver import static_key  # noqa: E402
 
 
@@ -72,10 +71,7 @@ def main(argv=None):
     for r in rows:
         lines.append(f"| {r['scene']} | {'moving' if r['moving'] else 'fixed'} | {r['case']} | {r['compile_s']:.2f} | "
                      f"{r['run_s']:.3f} | {r['ratio']:.2f} | {r['peak_bytes'] / 2**20:.1f} |")
-    md = "\n".join(lines) + "\n"
-    atomic_write_text(f"{a.out}/gradient_cost.md", md)
-    atomic_write_text(f"{a.out}/gradient_cost.json", json.dumps(rows, indent=1))
-    print(md)
+    print(write_report(a.out, "gradient_cost", lines, rows))
 
 
 if __name__ == "__main__":

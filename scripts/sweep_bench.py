@@ -9,7 +9,6 @@ particles.  Each strategy is run once to compile, then timed (median).
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -18,7 +17,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import jaxsph as js  # noqa: E402
-from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.io import write_report  # noqa: E402
 from jaxsph.sweep import sweep  # noqa: E402
 
 
@@ -49,10 +48,7 @@ def main(argv=None):
     lines = [f"Propagation, fixed particles, float64, end time {sc.end_time} s; median of {a.repeats}.", "",
              "| sweep | vmap s | sequential s | vmap / sequential |", "|---|---|---|---|"]
     lines += [f"| {r['case']} | {r['vmap_s']:.2f} | {r['sequential_s']:.2f} | {r['ratio']:.2f} |" for r in rows]
-    md = "\n".join(lines) + "\n"
-    atomic_write_text(f"{a.out}/sweep_bench.md", md)
-    atomic_write_text(f"{a.out}/sweep_bench.json", json.dumps(rows, indent=1))
-    print(md)
+    print(write_report(a.out, "sweep_bench", lines, rows))
 
 
 if __name__ == "__main__":
