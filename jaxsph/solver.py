@@ -150,6 +150,37 @@ def materialize(tree, keep):
     return lax.cond(keep, lambda a: a, lambda a: jax.tree.map(jnp.zeros_like, a), tree)
 
 
+def store_in_branch(scene: Scene) -> bool:
+    """Whether stored arrays are computed inside the storing conditional
+    (:func:`stored_call`) rather than passed through it (:func:`materialize`).
+    Measured (propagation, viscous, interleaved in one process, medians of 4):
+    fixed float64 0.649 -> 0.453 s, fixed float32 0.242 -> 0.235 s, moving
+    float32 0.937 -> 0.831 s, but moving float64 1.158 -> 1.347 s, and the
+    general pair path (fixed, float64) 2.40 -> 2.51 s."""
+    return uses_stencil(scene) and not (scene.moving and _dtype(scene) == jnp.float64)
+
+
+def stored_call(fn, keep, args):
+    """``fn(*args)`` (a pytree of arrays) computed once into buffers, like
+    :func:`materialize`, but inside the conditional's branch: its loops write
+    the branch's outputs in place, where passing finished arrays through the
+    conditional copies each of them.  Differentiated, the tangent is that of
+    ``materialize(fn(*args), keep)`` (computing the tangents inside the branch
+    made reverse mode twice as slow)."""
+
+    @jax.custom_jvp
+    def call(keep, args):
+        return lax.cond(keep, lambda a: fn(*a), lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(fn, *a)), args)
+
+    @call.defjvp
+    def _jvp(primals, tangents):
+        keep, args = primals
+        out, dout = jax.jvp(lambda a: fn(*a), (args,), (tangents[1],))
+        return materialize((out, dout), keep)
+
+    return call(keep, args)
+
+
 class _Stencil:
     """1D lattice fast path.  The pairs of offset k are ``(i, i + k)``.  Each
     per-particle field is padded once by K sites (zeros, or wrapped on a
@@ -351,24 +382,31 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
             Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / rho^2
             dpad = B.pad(drho) if extra_terms else None
         out_rho = out_u = 0.0
-        pair_terms = []
-        for grp, (r, g) in zip(B.groups, geom):
-            u_i, u_j = B.pick(grp, upad)
-            uij = u_i - u_j
-            if want_rho:
-                c = m * dot(uij, g)
+        if want_rho:
+            for grp, (r, g) in zip(B.groups, geom):
+                u_i, u_j = B.pick(grp, upad)
+                c = m * dot(u_i - u_j, g)
                 out_rho = out_rho + B.to_first(grp, c) + B.to_second(grp, c)
-            if want_u:
-                P_i, P_j = B.pick(grp, Ppad)
-                coef = P_i + P_j
-                for name, term in extra_terms:
-                    with jax.named_scope(name):
-                        d_i, d_j = B.pick(grp, dpad)
-                        coef = coef + term(dot(uij, r), _r2(r), d_i, d_j, params)
-                pair_terms.append(m * col(coef) * g)
         if want_u:
-            if store_pairs:  # each pair's momentum term once, read by both particles
-                pair_terms = materialize(pair_terms, keep)
+            def momentum_terms(geom, upad, Ppad, dpad, params):
+                terms = []
+                for grp, (r, g) in zip(B.groups, geom):
+                    u_i, u_j = B.pick(grp, upad)
+                    P_i, P_j = B.pick(grp, Ppad)
+                    coef = P_i + P_j
+                    for name, term in extra_terms:
+                        with jax.named_scope(name):
+                            d_i, d_j = B.pick(grp, dpad)
+                            coef = coef + term(dot(u_i - u_j, r), _r2(r), d_i, d_j, params)
+                    terms.append(m * col(coef) * g)
+                return terms
+
+            args = (geom, upad, Ppad, dpad, params)
+            if store_pairs and keep is not None:  # each pair's momentum term once, read by both particles
+                pair_terms = (stored_call(momentum_terms, keep, args) if store_in_branch(scene)
+                              else materialize(momentum_terms(*args), keep))
+            else:
+                pair_terms = momentum_terms(*args)
             for grp, A in zip(B.groups, pair_terms):
                 out_u = out_u + B.to_second(grp, A) - B.to_first(grp, A)
         if out_mask is not None:
@@ -420,6 +458,7 @@ def make_step(scene: Scene, model: Model | None = None):
     drivers = [(e.name, e.drive(scene, model)) for e in active_effects(scene) if e.drive is not None]
     moving = scene.moving
     limit = scene.runaway_drho
+    in_branch = store_in_branch(scene)
     x0 = jnp.asarray(model.lattice.x0, dtype)
     n_part, dim = model.lattice.x0.shape
     n_store = R.backend.n  # stored entries: the N particles, then spares that stay 0
@@ -475,7 +514,10 @@ def make_step(scene: Scene, model: Model | None = None):
         geom = R.geometry(c.xi)
         # the rates feed the half-step and the whole-step update: stored once
         keep = n >= 0  # always true, but traced: see materialize
-        Drho, Du = materialize(R.rates(geom, c.drho, c.u, params, keep), keep)
+        if in_branch:
+            Drho, Du = stored_call(R.rates, keep, (geom, c.drho, c.u, params, keep))
+        else:
+            Drho, Du = materialize(R.rates(geom, c.drho, c.u, params, keep), keep)
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
         t_half = t + 0.5 * dt
         drho_h, u_h = drive(c.drho_h + f * Drho, c.u_h + f * Du, t_half)

@@ -65,7 +65,7 @@ def test_float32_agrees_with_float64(prop_runs):
     sc32 = js.propagation(dtype="float32")
     r32 = js.simulate(sc32)
     assert r32.final.p.dtype == jnp.float32
-    # measured: max |p32 - p64| = 9.4e-6 P; eps_pre agrees to 4.4e-5 relative
+    # measured: max |p32 - p64| = 1.2e-5 P; eps_pre agrees to 4.1e-5 relative
     d = float(jnp.max(jnp.abs(r32.final.p.astype(jnp.float64) - prop_runs[True].final.p))) / 50.0
     assert d < 1e-4
     e32, e64 = evaluate(sc32, r32)["eps_pre"], evaluate(js.propagation(), prop_runs[True])["eps_pre"]
