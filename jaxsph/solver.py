@@ -152,12 +152,13 @@ def materialize(tree, keep):
 
 def store_in_branch(scene: Scene) -> bool:
     """Whether stored arrays are computed inside the storing conditional
-    (:func:`stored_call`) rather than passed through it (:func:`materialize`).
-    Measured (propagation, viscous, interleaved in one process, medians of 4):
-    fixed float64 0.649 -> 0.453 s, fixed float32 0.242 -> 0.235 s, moving
-    float32 0.937 -> 0.831 s, but moving float64 1.158 -> 1.347 s, and the
-    general pair path (fixed, float64) 2.40 -> 2.51 s."""
-    return uses_stencil(scene) and not (scene.moving and _dtype(scene) == jnp.float64)
+    (:func:`stored_call`) rather than passed through it (:func:`materialize`):
+    on the lattice path.  Measured (propagation, viscous, interleaved in one
+    process, medians of 3, pass-through -> in branch): fixed float64 0.483 ->
+    0.425 s, float32 0.231 -> 0.205 s; moving float64 1.108 -> 1.015 s,
+    float32 0.867 -> 0.707 s.  The general pair path got slower (2.40 ->
+    2.51 s) and keeps passing arrays through."""
+    return uses_stencil(scene)
 
 
 def stored_call(fn, keep, args):
@@ -348,7 +349,10 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
         for g in B.groups:
             r_np = np.asarray(B.r0[g], np.float64)
             g_np = np.asarray(_grad(r_np, _valid(g)))
-            fixed.append((jnp.asarray(r_np, dtype), jnp.asarray(g_np, dtype)))
+            # a lattice offset's separation is one number: a Python float, so that
+            # XLA sees a literal and folds what depends on it (h / (r^2 + phi^2))
+            r_c = float(r_np[0]) if stencil else jnp.asarray(r_np, dtype)
+            fixed.append((r_c, jnp.asarray(g_np, dtype)))
 
         def geometry(xi):
             return fixed
@@ -388,9 +392,12 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
                 c = m * dot(u_i - u_j, g)
                 out_rho = out_rho + B.to_first(grp, c) + B.to_second(grp, c)
         if want_u:
-            def momentum_terms(geom, upad, Ppad, dpad, params):
+            def momentum_terms(geom_traced, upad, Ppad, dpad, params):
+                # fixed pairs' geometry stays a closed-over constant (folded),
+                # not an operand of the storing conditional
                 terms = []
-                for grp, (r, g) in zip(B.groups, geom):
+                geom_ = geom if geom_traced is None else geom_traced
+                for grp, (r, g) in zip(B.groups, geom_):
                     u_i, u_j = B.pick(grp, upad)
                     P_i, P_j = B.pick(grp, Ppad)
                     coef = P_i + P_j
@@ -401,7 +408,7 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
                     terms.append(m * col(coef) * g)
                 return terms
 
-            args = (geom, upad, Ppad, dpad, params)
+            args = (geom if scene.moving else None, upad, Ppad, dpad, params)
             if store_pairs and keep is not None:  # each pair's momentum term once, read by both particles
                 pair_terms = (stored_call(momentum_terms, keep, args) if store_in_branch(scene)
                               else materialize(momentum_terms(*args), keep))
@@ -514,8 +521,9 @@ def make_step(scene: Scene, model: Model | None = None):
         geom = R.geometry(c.xi)
         # the rates feed the half-step and the whole-step update: stored once
         keep = n >= 0  # always true, but traced: see materialize
-        if in_branch:
-            Drho, Du = stored_call(R.rates, keep, (geom, c.drho, c.u, params, keep))
+        if in_branch:  # fixed pairs' geometry closed over, so that XLA folds it
+            Drho, Du = stored_call(lambda g, *a: R.rates(geom if g is None else g, *a), keep,
+                                   (geom if moving else None, c.drho, c.u, params, keep))
         else:
             Drho, Du = materialize(R.rates(geom, c.drho, c.u, params, keep), keep)
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
