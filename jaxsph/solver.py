@@ -169,15 +169,16 @@ def stored_call(fn, keep, args):
     ``materialize(fn(*args), keep)`` (computing the tangents inside the branch
     made reverse mode twice as slow)."""
 
-    @jax.custom_jvp
-    def call(keep, args):
+    def primal(keep, args):
         return lax.cond(keep, lambda a: fn(*a), lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(fn, *a)), args)
+
+    call = jax.custom_jvp(primal)
 
     @call.defjvp
     def _jvp(primals, tangents):
         keep, args = primals
-        out, dout = jax.jvp(lambda a: fn(*a), (args,), (tangents[1],))
-        return materialize((out, dout), keep)
+        _, dout = jax.jvp(lambda a: fn(*a), (args,), (tangents[1],))
+        return primal(keep, args), materialize(dout, keep)
 
     return call(keep, args)
 
