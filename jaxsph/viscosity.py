@@ -62,9 +62,12 @@ class MonaghanViscosity(Effect):
             return 1.0 / rho_bar if n_newton is None else inv(rho_bar)
 
         def term(vr, r2, drho_i, drho_j, params):
-            # non-zero only where u_ij . r_ij < 0, i.e. mu < 0: min(mu, 0) selects it
-            # h / (|r|^2 + phi^2) first: a constant that XLA folds for fixed pairs
-            mu = jnp.minimum(vr * (h / (r2 + phi2)), 0.0)
+            # non-zero only where u_ij . r_ij < 0, i.e. mu < 0.  A select, not
+            # min(mu, 0): the derivative of min splits ties (mu = 0, every pair
+            # at rest) as 1/2 through a division, a separate loop per offset
+            # under jvp.  h / (|r|^2 + phi^2) first: a constant for fixed pairs.
+            x = vr * (h / (r2 + phi2))
+            mu = jnp.where(x < 0.0, x, 0.0)
             return (-params.alpha * c0 * mu + params.beta * mu * mu) * inv_rho_bar(drho_i, drho_j)
 
         return term
