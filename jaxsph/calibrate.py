@@ -33,7 +33,7 @@ from .analytic import theory_pressure
 from .metrics import eps_pre, scene_error_mask
 from .scene import Scene
 from .sensors import sensor_sites
-from .solver import default_params, make_model, make_run, static_key
+from .solver import default_params, forward_mode_only, make_model, make_run, static_key
 
 __all__ = ["Target", "load_target", "make_loss", "value_and_grad", "calibrate", "landscape", "Calibration",
            "PARAMS", "DEFAULT_SCALE"]
@@ -127,7 +127,8 @@ def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: 
         def vg(theta_free, theta_all):
             # one primal run, all tangents pushed through it together (vmap of jvp)
             basis = jnp.eye(len(idx), dtype=theta_free.dtype)
-            vals, grads = jax.vmap(lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,)))(basis)
+            with forward_mode_only():  # traced here, differentiated forward only
+                vals, grads = jax.vmap(lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,)))(basis)
             return vals[0], grads
     elif mode == "reverse":
         def vg(theta_free, theta_all):

@@ -22,6 +22,8 @@ added to both particles, its momentum term with opposite signs.
 """
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
 import warnings
 from typing import Callable, NamedTuple
@@ -161,13 +163,33 @@ def store_in_branch(scene: Scene) -> bool:
     return uses_stencil(scene)
 
 
-def stored_call(fn, keep, args):
+_FORWARD_ONLY = contextvars.ContextVar("jaxsph_forward_only", default=False)
+
+
+@contextlib.contextmanager
+def forward_mode_only():
+    """Trace-time hint: what is traced inside is differentiated in forward
+    mode only (``jvp``, ``jacfwd``), so :func:`stored_call` may compute the
+    tangents inside its conditional as well (fixed particles: forward-mode
+    value + gradient -9%).  Under reverse mode that conditional would be split
+    and every residual stored (measured 2x slower), so reverse-mode code does
+    not use it; the numbers are the same either way."""
+    token = _FORWARD_ONLY.set(True)
+    try:
+        yield
+    finally:
+        _FORWARD_ONLY.reset(token)
+
+
+def stored_call(fn, keep, args, tangents_inside: bool = False):
     """``fn(*args)`` (a pytree of arrays) computed once into buffers, like
     :func:`materialize`, but inside the conditional's branch: its loops write
     the branch's outputs in place, where passing finished arrays through the
-    conditional copies each of them.  Differentiated, the tangent is that of
-    ``materialize(fn(*args), keep)`` (computing the tangents inside the branch
-    made reverse mode twice as slow)."""
+    conditional copies each of them.  Differentiated, the primal is computed
+    the same way and the tangents are passed through a conditional (computing
+    them inside one made reverse mode 2x slower), or, with
+    ``tangents_inside`` under :func:`forward_mode_only`, computed inside one
+    too."""
 
     def primal(keep, args):
         return lax.cond(keep, lambda a: fn(*a), lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(fn, *a)), args)
@@ -177,6 +199,13 @@ def stored_call(fn, keep, args):
     @call.defjvp
     def _jvp(primals, tangents):
         keep, args = primals
+        if tangents_inside and _FORWARD_ONLY.get():
+            def tangent(at):
+                return jax.jvp(lambda a: fn(*a), (at[0],), (at[1],))[1]
+
+            zeros = jax.eval_shape(tangent, (args, tangents[1]))
+            dout = lax.cond(keep, tangent, lambda at: jax.tree.map(jnp.zeros_like, zeros), (args, tangents[1]))
+            return primal(keep, args), dout
         _, dout = jax.jvp(lambda a: fn(*a), (args,), (tangents[1],))
         return primal(keep, args), materialize(dout, keep)
 
@@ -411,7 +440,7 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
 
             args = (geom if scene.moving else None, upad, Ppad, dpad, params)
             if store_pairs and keep is not None:  # each pair's momentum term once, read by both particles
-                pair_terms = (stored_call(momentum_terms, keep, args) if store_in_branch(scene)
+                pair_terms = (stored_call(momentum_terms, keep, args, not scene.moving) if store_in_branch(scene)
                               else materialize(momentum_terms(*args), keep))
             else:
                 pair_terms = momentum_terms(*args)
@@ -524,7 +553,7 @@ def make_step(scene: Scene, model: Model | None = None):
         keep = n >= 0  # always true, but traced: see materialize
         if in_branch:  # fixed pairs' geometry closed over, so that XLA folds it
             Drho, Du = stored_call(lambda g, *a: R.rates(geom if g is None else g, *a), keep,
-                                   (geom if moving else None, c.drho, c.u, params, keep))
+                                   (geom if moving else None, c.drho, c.u, params, keep), not moving)
         else:
             Drho, Du = materialize(R.rates(geom, c.drho, c.u, params, keep), keep)
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
