@@ -43,6 +43,30 @@ def test_gradients_match_central_differences(name, moving):
     assert abs(float(gf[1])) < 1e-2 * abs(float(gf[0]))
 
 
+@pytest.mark.parametrize("moving", [False, True])
+def test_forward_mode_hint_changes_program_not_numbers(moving):
+    """calibrate's forward-mode gradient traces under forward_mode_only(), which
+    computes tangents inside the storing conditionals (fixed particles): the
+    same gradient as plain jacfwd of the loss, which stores them outside."""
+    sc = short("propagation", moving=moving, end_time=0.02)
+    loss = make_loss(sc)
+    th = jax.numpy.asarray([0.03, 0.5])
+    plain = jax.jit(jax.jacfwd(lambda t: loss(t[0], t[1])))(th)
+    _, hinted = value_and_grad(sc, 0.03, 0.5, mode="forward")
+    np.testing.assert_allclose(np.asarray(hinted), np.asarray(plain), rtol=1e-11)
+
+    def jvp_program(hint):
+        def f(t):
+            if hint:
+                with js.solver.forward_mode_only():
+                    return jax.jvp(lambda z: loss(z[0], z[1]), (t,), (jax.numpy.ones_like(t),))
+            return jax.jvp(lambda z: loss(z[0], z[1]), (t,), (jax.numpy.ones_like(t),))
+        return str(jax.make_jaxpr(f)(th))
+
+    # the hint changes the traced program for fixed particles only (moving: slower, not used)
+    assert (jvp_program(True) != jvp_program(False)) == (not moving)
+
+
 def test_one_free_parameter_gives_its_partial():
     sc = short("propagation", end_time=0.02)
     _, g2 = value_and_grad(sc, 0.03, 0.5)
