@@ -76,8 +76,13 @@ def load_target(path) -> Target:
     raise ValueError(f"target: {path!r} has neither sensor_p/sensor_x/sensor_t nor p/x arrays")
 
 
-def make_loss(scene: Scene, target: Target | None = None, remat_block: int | None = None) -> Callable:
+def make_loss(scene: Scene, target: Target | None = None, remat_block: int | None = None,
+              unroll: int | None = 1) -> Callable:
     """``loss(alpha, beta) -> ε_pre`` (traced, differentiable).
+
+    ``unroll``: steps per loop iteration (:func:`jaxsph.make_run`); 1 by
+    default, since the loss is built to be differentiated; ``None`` takes the
+    forward run's default, for losses only evaluated (``landscape``).
 
     Theory: ``(1/n) sqrt(Σ((p - p_th)/P)^2)`` over the error region at the end
     time, theory at the particles' positions.  Field target: the same against
@@ -86,7 +91,7 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
     """
     if scene.viscosity != "monaghan":
         scene = scene.replace(viscosity="monaghan")
-    run = make_run(scene, remat_block=remat_block)
+    run = make_run(scene, remat_block=remat_block, unroll=unroll)
     base = default_params(scene)
     mask = np.nonzero(scene_error_mask(scene))[0]
     if target is not None and target.kind == "sensors":
@@ -163,7 +168,7 @@ def landscape(scene: Scene, alphas, betas, target: Target | None = None, progres
     """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)).
     One compiled loss, run point by point (on one CPU device that is faster
     than vmapping the grid: ``scripts/sweep_bench.py``)."""
-    loss = jax.jit(make_loss(scene, target))
+    loss = jax.jit(make_loss(scene, target, unroll=None))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     E = np.empty((len(alphas), len(betas)))
     for i, a in enumerate(alphas):

@@ -60,6 +60,7 @@ NO_BAD_STEP = int(np.iinfo(np.int32).max)
 #: Largest stored field length for which the stencil stores its momentum pair
 #: terms (see make_rates).
 PAIR_STORE_MAX = 4096
+SCAN_UNROLL = 2
 
 
 class Params(NamedTuple):
@@ -618,7 +619,7 @@ def _recorders(scene: Scene, model: Model):
 
 
 def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
-             unroll: int = 1, remat_block: int | None = None, masked: bool = False):
+             unroll: int | None = None, remat_block: int | None = None, masked: bool = False):
     """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
 
     The loop is ``lax.scan`` over static step ranges, split at the snapshot
@@ -633,6 +634,13 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
     this many under ``jax.checkpoint``: the backward pass keeps one carry per
     block and recomputes the block's steps, so memory grows with
     ``n_steps / remat_block + remat_block`` states instead of ``n_steps``.
+
+    ``unroll``: time steps per iteration of the compiled loop; default
+    ``SCAN_UNROLL`` (2: one loop iteration's fixed cost shared by two steps;
+    propagation at 1/4 of its end time, fixed 0.117 -> 0.101 s, moving 0.312
+    -> 0.249 s).  Differentiated programs are faster with 1 (with 2,
+    forward-mode gradients with moving particles +13%, reverse mode +16%), so
+    the calibration's loss uses 1.
     """
     model = make_model(scene)
     init, step, observe = make_step(scene, model)
@@ -662,7 +670,7 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
 
         def flat(c, s0, m):
             ns = s0 + jnp.arange(m, dtype=jnp.int32)
-            c, _ = lax.scan(body, c, ns, unroll=unroll)
+            c, _ = lax.scan(body, c, ns, unroll=SCAN_UNROLL if unroll is None else unroll)
             return c
 
         if remat_block is None or length <= remat_block:

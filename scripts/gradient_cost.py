@@ -46,7 +46,7 @@ def main(argv=None):
                 sc = sc.replace(end_time=sc.end_time / 10)
             key = static_key(sc)
             th = jnp.asarray([0.03, 0.5])
-            loss = make_loss(key)
+            loss = make_loss(key, unroll=None)  # the forward run as it runs undifferentiated
             cases = [("forward run + eps_pre", lambda t: loss(t[0], t[1]), (th,))]
             f1 = _vg.__wrapped__(key, ("alpha",), "forward", None, None)
             f2 = _vg.__wrapped__(key, ("alpha", "beta"), "forward", None, None)
