@@ -82,7 +82,8 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
 
     ``unroll``: steps per loop iteration (:func:`jaxsph.make_run`); 1 by
     default, since the loss is built to be differentiated; ``None`` takes the
-    forward run's default, for losses only evaluated (``landscape``).
+    forward run's default (:func:`jaxsph.solver.default_unroll`), for losses
+    only evaluated (``landscape``).
 
     Theory: ``(1/n) sqrt(Σ((p - p_th)/P)^2)`` over the error region at the end
     time, theory at the particles' positions.  Field target: the same against

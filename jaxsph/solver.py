@@ -60,7 +60,6 @@ NO_BAD_STEP = int(np.iinfo(np.int32).max)
 #: Largest stored field length for which the stencil stores its momentum pair
 #: terms (see make_rates).
 PAIR_STORE_MAX = 4096
-SCAN_UNROLL = 2
 
 
 class Params(NamedTuple):
@@ -618,6 +617,17 @@ def _recorders(scene: Scene, model: Model):
     return recs, (strides.pop() if strides else None)
 
 
+def default_unroll(scene: Scene) -> int:
+    """Time steps per iteration of the compiled loop for an undifferentiated
+    run: 2 on the lattice path with fixed particles, where the loop
+    iteration's fixed cost shared by two steps pays; else 1.  Measured (full
+    presets, interleaved in one process, best of 2, unroll 2 / unroll 1):
+    fixed particles 0.89-0.98 (propagation viscous float64 0.419 -> 0.392 s);
+    moving particles 0.93-1.19 (inviscid float64 1.16 and 1.19); the general
+    pair path 1.46."""
+    return 2 if uses_stencil(scene) and not scene.moving else 1
+
+
 def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
              unroll: int | None = None, remat_block: int | None = None, masked: bool = False):
     """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
@@ -636,11 +646,9 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
     ``n_steps / remat_block + remat_block`` states instead of ``n_steps``.
 
     ``unroll``: time steps per iteration of the compiled loop; default
-    ``SCAN_UNROLL`` (2: one loop iteration's fixed cost shared by two steps;
-    propagation at 1/4 of its end time, fixed 0.117 -> 0.101 s, moving 0.312
-    -> 0.249 s).  Differentiated programs are faster with 1 (with 2,
-    forward-mode gradients with moving particles +13%, reverse mode +16%), so
-    the calibration's loss uses 1.
+    :func:`default_unroll`.  Differentiated programs are faster with 1 (with
+    2, forward-mode gradients with moving particles +13%, reverse mode +16%),
+    so the calibration's loss uses 1.
     """
     model = make_model(scene)
     init, step, observe = make_step(scene, model)
@@ -670,7 +678,7 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
 
         def flat(c, s0, m):
             ns = s0 + jnp.arange(m, dtype=jnp.int32)
-            c, _ = lax.scan(body, c, ns, unroll=SCAN_UNROLL if unroll is None else unroll)
+            c, _ = lax.scan(body, c, ns, unroll=default_unroll(scene) if unroll is None else unroll)
             return c
 
         if remat_block is None or length <= remat_block:
