@@ -653,6 +653,7 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
     model = make_model(scene)
     init, step, observe = make_step(scene, model)
     snap_steps, N = _segments(scene)
+    n_unroll = default_unroll(scene) if unroll is None else unroll
     if masked and (scene.snapshots or scene.sensors):
         raise ValueError("snapshots/sensors: a masked (Courant-sweep) run records neither; their step "
                          "indices differ per lane; sweep without them or over alpha and beta only")
@@ -678,7 +679,7 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
 
         def flat(c, s0, m):
             ns = s0 + jnp.arange(m, dtype=jnp.int32)
-            c, _ = lax.scan(body, c, ns, unroll=default_unroll(scene) if unroll is None else unroll)
+            c, _ = lax.scan(body, c, ns, unroll=n_unroll)
             return c
 
         if remat_block is None or length <= remat_block:
@@ -705,14 +706,16 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
             y = record(c) if rec else None
             return steps(c, s0, L, params), y
 
+        # blocks shorter than the unroll (a sensor read every step) unroll here
+        ub = n_unroll if L < n_unroll else 1
         if progress is None:
-            return lax.scan(block, carry, jnp.arange(q, dtype=jnp.int32))
+            return lax.scan(block, carry, jnp.arange(q, dtype=jnp.int32), unroll=ub)
         m = max(1, chunk // L)
         groups, rest = divmod(q, m)
         ys = []
         if groups:
             def group(c, g):
-                c, y = lax.scan(block, c, g * m + jnp.arange(m, dtype=jnp.int32))
+                c, y = lax.scan(block, c, g * m + jnp.arange(m, dtype=jnp.int32), unroll=ub)
                 # the carry's first value rides along so the callback waits for the group
                 jax.debug.callback(_report, start + (g + 1) * m * L, c.drho[0])
                 return c, y
@@ -720,7 +723,7 @@ def make_run(scene: Scene, progress: Callable[[int, int], None] | None = None, c
             carry, y = lax.scan(group, carry, jnp.arange(groups, dtype=jnp.int32))
             ys.append(None if y is None else jax.tree.map(lambda a: a.reshape((groups * m,) + a.shape[2:]), y))
         if rest:
-            carry, y = lax.scan(block, carry, groups * m + jnp.arange(rest, dtype=jnp.int32))
+            carry, y = lax.scan(block, carry, groups * m + jnp.arange(rest, dtype=jnp.int32), unroll=ub)
             jax.debug.callback(_report, start + q * L, carry.drho[0])
             ys.append(y)
         if not rec:
