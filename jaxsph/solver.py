@@ -181,6 +181,15 @@ def forward_mode_only():
         _FORWARD_ONLY.reset(token)
 
 
+def store(scene: Scene, fn, keep, args):
+    """``fn(*args)`` computed once into buffers: by :func:`stored_call` where
+    :func:`store_in_branch` says so (tangents inside its conditional for fixed
+    particles, under :func:`forward_mode_only`), else :func:`materialize`."""
+    if store_in_branch(scene):
+        return stored_call(fn, keep, args, tangents_inside=not scene.moving)
+    return materialize(fn(*args), keep)
+
+
 def stored_call(fn, keep, args, tangents_inside: bool = False):
     """``fn(*args)`` (a pytree of arrays) computed once into buffers, like
     :func:`materialize`, but inside the conditional's branch: its loops write
@@ -189,7 +198,19 @@ def stored_call(fn, keep, args, tangents_inside: bool = False):
     the same way and the tangents are passed through a conditional (computing
     them inside one made reverse mode 2x slower), or, with
     ``tangents_inside`` under :func:`forward_mode_only`, computed inside one
-    too."""
+    too.  Leaves of ``args`` that are not traced (fixed geometry) are closed
+    over, not passed: as operands they would be given zero tangents, which
+    the tangents-inside branch computes with (forward-mode value + gradient,
+    propagation fixed, 1/4 length: 0.37 s closed over, 0.53 s passed)."""
+    leaves, tree = jax.tree.flatten(args)
+    traced = [isinstance(x, jax.core.Tracer) for x in leaves]
+    user_fn = fn
+
+    def fn(*dyn):  # the traced leaves only
+        it = iter(dyn)
+        return user_fn(*jax.tree.unflatten(tree, [next(it) if t else x for x, t in zip(leaves, traced)]))
+
+    args = tuple(x for x, t in zip(leaves, traced) if t)
 
     def primal(keep, args):
         return lax.cond(keep, lambda a: fn(*a), lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(fn, *a)), args)
@@ -422,12 +443,9 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
                 c = m * dot(u_i - u_j, g)
                 out_rho = out_rho + B.to_first(grp, c) + B.to_second(grp, c)
         if want_u:
-            def momentum_terms(geom_traced, upad, Ppad, dpad, params):
-                # fixed pairs' geometry stays a closed-over constant (folded),
-                # not an operand of the storing conditional
+            def momentum_terms(geom, upad, Ppad, dpad, params):
                 terms = []
-                geom_ = geom if geom_traced is None else geom_traced
-                for grp, (r, g) in zip(B.groups, geom_):
+                for grp, (r, g) in zip(B.groups, geom):
                     u_i, u_j = B.pick(grp, upad)
                     P_i, P_j = B.pick(grp, Ppad)
                     coef = P_i + P_j
@@ -438,10 +456,9 @@ def make_rates(scene: Scene, pairs: Pairs) -> Rates:
                     terms.append(m * col(coef) * g)
                 return terms
 
-            args = (geom if scene.moving else None, upad, Ppad, dpad, params)
+            args = (geom, upad, Ppad, dpad, params)
             if store_pairs and keep is not None:  # each pair's momentum term once, read by both particles
-                pair_terms = (stored_call(momentum_terms, keep, args, not scene.moving) if store_in_branch(scene)
-                              else materialize(momentum_terms(*args), keep))
+                pair_terms = store(scene, momentum_terms, keep, args)
             else:
                 pair_terms = momentum_terms(*args)
             for grp, A in zip(B.groups, pair_terms):
@@ -495,7 +512,6 @@ def make_step(scene: Scene, model: Model | None = None):
     drivers = [(e.name, e.drive(scene, model)) for e in active_effects(scene) if e.drive is not None]
     moving = scene.moving
     limit = scene.runaway_drho
-    in_branch = store_in_branch(scene)
     x0 = jnp.asarray(model.lattice.x0, dtype)
     n_part, dim = model.lattice.x0.shape
     n_store = R.backend.n  # stored entries: the N particles, then spares that stay 0
@@ -551,11 +567,7 @@ def make_step(scene: Scene, model: Model | None = None):
         geom = R.geometry(c.xi)
         # the rates feed the half-step and the whole-step update: stored once
         keep = n >= 0  # always true, but traced: see materialize
-        if in_branch:  # fixed pairs' geometry closed over, so that XLA folds it
-            Drho, Du = stored_call(lambda g, *a: R.rates(geom if g is None else g, *a), keep,
-                                   (geom if moving else None, c.drho, c.u, params, keep), not moving)
-        else:
-            Drho, Du = materialize(R.rates(geom, c.drho, c.u, params, keep), keep)
+        Drho, Du = store(scene, R.rates, keep, (geom, c.drho, c.u, params, keep))
         f = jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
         t_half = t + 0.5 * dt
         drho_h, u_h = drive(c.drho_h + f * Drho, c.u_h + f * Du, t_half)
