@@ -1,6 +1,7 @@
 """Calibration: gradients against central finite differences (float64), forward
 = reverse, history and exact resume, projection, and the calibrated alpha_Pi
 against a brute-force scan (shortened scenes)."""
+import contextlib
 import json
 
 import jax
@@ -57,10 +58,8 @@ def test_forward_mode_hint_changes_program_not_numbers(moving):
 
     def jvp_program(hint):
         def f(t):
-            if hint:
-                with js.solver.forward_mode_only():
-                    return jax.jvp(lambda z: loss(z[0], z[1]), (t,), (jax.numpy.ones_like(t),))
-            return jax.jvp(lambda z: loss(z[0], z[1]), (t,), (jax.numpy.ones_like(t),))
+            with js.solver.forward_mode_only() if hint else contextlib.nullcontext():
+                return jax.jvp(lambda z: loss(z[0], z[1]), (t,), (jax.numpy.ones_like(t),))
         return str(jax.make_jaxpr(f)(th))
 
     # the hint changes the traced program for fixed particles only (moving: slower, not used)
