@@ -22,7 +22,7 @@ from .analysis import amplification, stability_limit
 from .metrics import evaluate
 from .solver import _compiled, default_params, make_model, static_key
 
-__all__ = ["time_compiled", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit"]
+__all__ = ["time_compiled", "time_interleaved", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit"]
 
 
 def time_compiled(fn, args, repeats: int = 3):
@@ -37,6 +37,23 @@ def time_compiled(fn, args, repeats: int = 3):
         out = jax.block_until_ready(exe(*args))
         ts.append(time.perf_counter() - t0)
     return c, statistics.median(ts), exe, out
+
+
+def time_interleaved(executables: dict, repeats: int = 5, progress=None):
+    """Run compiled programs in turn, ``repeats`` rounds, so that a change in
+    the machine's speed falls on all of them alike.  ``executables``: key ->
+    (compiled, args).  Returns (key -> list of run seconds, key -> last output);
+    ``progress(round, repeats)`` after each round."""
+    times = {k: [] for k in executables}
+    outputs = {}
+    for rep in range(repeats):
+        for k, (exe, args) in executables.items():
+            t0 = time.perf_counter()
+            outputs[k] = jax.block_until_ready(exe(*args))
+            times[k].append(time.perf_counter() - t0)
+        if progress is not None:
+            progress(rep + 1, repeats)
+    return times, outputs
 
 
 def time_run(scene, repeats: int = 3):

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 
 import jax
 
@@ -26,6 +25,7 @@ import jax.numpy as jnp  # noqa: E402
 
 import jaxsph as js  # noqa: E402
 from jaxsph.calibrate import _vg, make_loss  # noqa: E402
+from jaxsph.cost import time_interleaved  # noqa: E402
 from jaxsph.effects import register, registered  # noqa: E402
 from jaxsph.io import write_report  # noqa: E402
 from jaxsph.solver import static_key  # noqa: E402
@@ -64,6 +64,10 @@ def _programs(scene):
             "value + grad, alpha and beta": (_vg.__wrapped__(key, ("alpha", "beta"), "forward", None, None), (th, th))}
 
 
+def _progress(done, total):
+    print(f"  round {done}/{total}", file=sys.stderr, flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
@@ -84,17 +88,8 @@ def main(argv=None):
                 exes[(variant, what)] = (fn.lower(*args).compile(), args)
     finally:
         register(real)
-    times = {k: [] for k in exes}
-    grads = {}
-    for rep in range(a.repeats):
-        for k, (exe, args) in exes.items():
-            t0 = time.perf_counter()
-            out = jax.block_until_ready(exe(*args))
-            times[k].append(time.perf_counter() - t0)
-            if isinstance(out, tuple):
-                grads[k] = [float(g) for g in jnp.ravel(out[1])]
-        if not a.quiet:
-            print(f"  repeat {rep + 1}/{a.repeats}", file=sys.stderr, flush=True)
+    times, outs = time_interleaved(exes, a.repeats, None if a.quiet else _progress)
+    grads = {k: [float(g) for g in jnp.ravel(o[1])] for k, o in outs.items() if isinstance(o, tuple)}
     base = statistics.median(times[("real", "forward run + eps_pre")])
     rows, lines = [], ["| tangent pair term | what | run s (median) | × forward | gradient |", "|---|---|---|---|---|"]
     for (variant, what), ts in times.items():

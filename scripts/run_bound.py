@@ -16,13 +16,13 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
 import jaxsph as js  # noqa: E402
+from jaxsph.cost import time_interleaved  # noqa: E402
 from jaxsph.effects import register, registered  # noqa: E402
 from jaxsph.io import write_report  # noqa: E402
 from jaxsph.solver import default_params, make_run  # noqa: E402
@@ -34,6 +34,10 @@ class OneMultiply(MonaghanViscosity):
 
     def pair_momentum(self, scene, dtype):
         return lambda vr, r2, d_i, d_j, params: params.alpha * vr
+
+
+def _progress(done, total):
+    print(f"  round {done}/{total}", file=sys.stderr, flush=True)
 
 
 def main(argv=None):
@@ -52,19 +56,11 @@ def main(argv=None):
                 kw = dict(alpha=0.03, beta=0.5) if viscous else {}
                 sc = js.propagation(moving=False, snapshots=(), dtype=dtype, **kw)
                 p = default_params(sc)
-                exes[(dtype, label)] = (jax.jit(make_run(sc)).lower(p).compile(), p)
+                exes[(dtype, label)] = (jax.jit(make_run(sc)).lower(p).compile(), (p,))
     finally:
         register(real)
-    times = {k: [] for k in exes}
-    p_end = {}
-    for rep in range(a.repeats):
-        for k, (exe, p) in exes.items():
-            t0 = time.perf_counter()
-            res = jax.block_until_ready(exe(p))
-            times[k].append(time.perf_counter() - t0)
-            p_end[k] = float(abs(res.final.p).max())
-        if not a.quiet:
-            print(f"  repeat {rep + 1}/{a.repeats}", file=sys.stderr, flush=True)
+    times, outs = time_interleaved(exes, a.repeats, None if a.quiet else _progress)
+    p_end = {k: float(abs(r.final.p).max()) for k, r in outs.items()}
     rows = []
     lines = ["| dtype | viscous pair term | run s (median) | × Monaghan | max abs(p) at the end (Pa) |", "|---|---|---|---|---|"]
     for (dtype, label), ts in times.items():
