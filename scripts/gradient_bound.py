@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+from types import SimpleNamespace
 
 import jax
 
@@ -40,7 +41,7 @@ class BoundViscosity(MonaghanViscosity):
 
         @jax.custom_jvp
         def term(vr, r2, d_i, d_j, alpha, beta):
-            return real(vr, r2, d_i, d_j, _P(alpha, beta))
+            return real(vr, r2, d_i, d_j, SimpleNamespace(alpha=alpha, beta=beta))
 
         @term.defjvp
         def _jvp(primals, tangents):
@@ -48,11 +49,6 @@ class BoundViscosity(MonaghanViscosity):
             return term(*primals), 1e-3 * (dvr + dd_i + dd_j) + 1e-3 * (da + db)
 
         return lambda vr, r2, d_i, d_j, params: term(vr, r2, d_i, d_j, params.alpha, params.beta)
-
-
-class _P:
-    def __init__(self, alpha, beta):
-        self.alpha, self.beta = alpha, beta
 
 
 def _programs(scene):
