@@ -149,7 +149,13 @@ def materialize(tree, keep):
     """
     if keep is None:
         return tree
-    return lax.cond(keep, lambda a: a, lambda a: jax.tree.map(jnp.zeros_like, a), tree)
+    return _kept(keep, lambda a: a, tree)
+
+
+def _kept(keep, f, operand):
+    """``f(operand)`` in the true branch of a conditional on ``keep`` (always
+    true, traced); zeros of its shape in the other, which never runs."""
+    return lax.cond(keep, f, lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(f, a)), operand)
 
 
 def store_in_branch(scene: Scene) -> bool:
@@ -213,7 +219,7 @@ def stored_call(fn, keep, args, tangents_inside: bool = False):
     args = tuple(x for x, t in zip(leaves, traced) if t)
 
     def primal(keep, args):
-        return lax.cond(keep, lambda a: fn(*a), lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(fn, *a)), args)
+        return _kept(keep, lambda a: fn(*a), args)
 
     call = jax.custom_jvp(primal)
 
@@ -224,9 +230,7 @@ def stored_call(fn, keep, args, tangents_inside: bool = False):
             def tangent(at):
                 return jax.jvp(lambda a: fn(*a), (at[0],), (at[1],))[1]
 
-            zeros = jax.eval_shape(tangent, (args, tangents[1]))
-            dout = lax.cond(keep, tangent, lambda at: jax.tree.map(jnp.zeros_like, zeros), (args, tangents[1]))
-            return primal(keep, args), dout
+            return primal(keep, args), _kept(keep, tangent, (args, tangents[1]))
         _, dout = jax.jvp(lambda a: fn(*a), (args,), (tangents[1],))
         return primal(keep, args), materialize(dout, keep)
 
