@@ -11,7 +11,7 @@ semi-discrete frequency is ``omega = c0 k_e``: the phase-speed error is
 ``k_e/k - 1`` (zero for k_e = k).  Each integrator then maps ``z = i omega dt``
 to an amplification factor G per step:
 
-- ``liu`` (predictor, rate, update; PHYSICS.md §3): the state (φ^{n-1/2}, φ^{n-1})
+- ``liu`` (predictor, rate, update; docs/physics.md §3): the state (φ^{n-1/2}, φ^{n-1})
   evolves by [[1+z, z^2/2], [1, z/2]]; its physical root has
   ``|G| = 1 + θ^4/4 + ...`` (θ = omega dt): **weakly unstable at every
   Courant number**, the growth per step falling as θ^4.

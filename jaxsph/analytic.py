@@ -1,4 +1,4 @@
-"""The theoretical acoustic pressure of the scenes (PHYSICS.md §4).
+"""The theoretical acoustic pressure of the scenes (docs/physics.md §4).
 
 Knows nothing of SPH: plane waves from source strips, and the d'Alembert
 solution of an initial pulse on a periodic domain.  Works on numpy or JAX

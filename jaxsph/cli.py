@@ -129,7 +129,8 @@ def cmd_run(args) -> int:
     from .analytic import theory_pressure
     from .io import atomic_savez
     from .metrics import evaluate, scene_error_mask
-    from .solver import default_params, make_model, problems, simulate_timed
+    from .solver import default_params, effect_names, make_model, problems, simulate_timed
+    from .sources import make_sources
 
     scene = build_scene(args)
     model = make_model(scene)
@@ -162,7 +163,7 @@ def cmd_run(args) -> int:
         "h": scene.h,
         "moving": scene.moving,
         "end_time": scene.end_time,
-        "effects": list(scene.effects),
+        "effects": list(effect_names(scene)),
         "provenance": {
             "jaxsph": __version__,
             "jax": jax.__version__,
@@ -175,7 +176,7 @@ def cmd_run(args) -> int:
         arrays = dict(
             t=np.asarray(res.t), p=np.asarray(res.final.p), drho=np.asarray(res.final.drho),
             u=np.asarray(res.final.u), x=np.asarray(res.final.x), x0=model.lattice.x0,
-            is_source=model.sources.is_source, error_mask=scene_error_mask(scene),
+            is_source=make_sources(scene, model.lattice.x0).is_source, error_mask=scene_error_mask(scene),
             p_theory=np.asarray(theory_pressure(scene, res.final.x[:, 0], res.t)),
         )
         if res.snapshots is not None:
@@ -217,7 +218,7 @@ def cmd_calibrate(args) -> int:
     jax.config.update("jax_enable_x64", True)
     import numpy as np
 
-    from .calibrate import calibrate, landscape, load_target
+    from .calibration import calibrate, landscape, load_target
 
     scene = build_scene(args)
     free = tuple(f.strip() for f in args.free.split(",") if f.strip())
@@ -288,7 +289,7 @@ def cmd_sweep(args) -> int:
     import io
 
     from .io import atomic_write_text
-    from .sweep import SWEEP_COLUMNS, sweep
+    from .sweeps import SWEEP_COLUMNS, sweep
 
     lists = {k: getattr(args, "sw_" + k) for k in ("courant", "alpha", "beta", "dx", "kernel", "integrator")}
     scene = build_scene(args)
@@ -470,7 +471,7 @@ def make_parser():
     w.add_argument("--json", action="store_true")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
-    st = sub.add_parser("study", help="rerun the study of PHYSICS.md section 7")
+    st = sub.add_parser("study", help="rerun the study of docs/physics.md §7")
     st.add_argument("--out", default="study", metavar="DIR")
     st.add_argument("--quick", action="store_true", help="end times / 10 and coarse grids (under 90 s)")
     st.add_argument("--quiet", action="store_true")

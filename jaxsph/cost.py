@@ -7,7 +7,7 @@ of ``repeats`` runs with compile time apart; ``pareto(rows)`` marks the
 settings no other setting beats in both time and error; ``headline(rows)``
 finds the least time that reaches the accuracy of the study's settings
 (cubic, dx = 0.04, h = 0.13, C = 0.04, liu).  Resolutions are compared by
-the RMS error (ε_pre carries 1/sqrt(n), PHYSICS.md §6).
+the RMS error (ε_pre carries 1/sqrt(n), docs/physics.md §6).
 """
 from __future__ import annotations
 
@@ -20,9 +20,10 @@ import numpy as np
 from . import scene as S
 from .analysis import amplification, stability_limit
 from .metrics import evaluate
-from .solver import _compiled, default_params, make_model, static_key
+from .solver import compiled, default_params, make_model
 
-__all__ = ["time_compiled", "time_interleaved", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit"]
+__all__ = ["time_compiled", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit",
+           "accuracy_cost"]
 
 
 def time_compiled(fn, args, repeats: int = 3):
@@ -39,26 +40,9 @@ def time_compiled(fn, args, repeats: int = 3):
     return c, statistics.median(ts), exe, out
 
 
-def time_interleaved(executables: dict, repeats: int = 5, progress=None):
-    """Run compiled programs in turn, ``repeats`` rounds, so that a change in
-    the machine's speed falls on all of them alike.  ``executables``: key ->
-    (compiled, args).  Returns (key -> list of run seconds, key -> last output);
-    ``progress(round, repeats)`` after each round."""
-    times = {k: [] for k in executables}
-    outputs = {}
-    for rep in range(repeats):
-        for k, (exe, args) in executables.items():
-            t0 = time.perf_counter()
-            outputs[k] = jax.block_until_ready(exe(*args))
-            times[k].append(time.perf_counter() - t0)
-        if progress is not None:
-            progress(rep + 1, repeats)
-    return times, outputs
-
-
 def time_run(scene, repeats: int = 3):
     """(compile s, median run s, metrics dict, result) of one scene."""
-    c, t, _, res = time_compiled(_compiled(static_key(scene), False), (default_params(scene),), repeats)
+    c, t, _, res = time_compiled(compiled(scene).fn, (default_params(scene),), repeats)
     return c, t, evaluate(scene, res), res
 
 
@@ -120,6 +104,12 @@ def measure(preset: str, quick: bool = False, repeats: int = 3, alpha_cal: float
     return rows
 
 
+def accuracy_cost(preset: str, quick: bool = False, repeats: int = 3, progress=None) -> list[dict]:
+    """The rows of :func:`measure` for ``preset``, marked by :func:`pareto`
+    (what ``jaxsph cost`` tabulates and plots)."""
+    return pareto(measure(preset, quick=quick, repeats=repeats, progress=progress))
+
+
 def pareto(rows, key: str = "rms"):
     """Mark ``pareto=True`` on rows that no other row beats in both run time and ``key``."""
     for r in rows:
@@ -157,7 +147,7 @@ def scaling(sizes=(1_000, 10_000, 100_000, 1_000_000), steps: int = 200, repeats
         L = n * 0.04
         sc = S.pulse(domain=(0.0, L), pulse=S.Pulse(L / 2, 2.0, 50.0, 0), moving=False,
                      end_time=steps * 0.04 * 0.13 / 340)
-        _, t, exe, _ = time_compiled(_compiled(static_key(sc), False), (default_params(sc),), repeats)
+        _, t, exe, _ = time_compiled(compiled(sc).fn, (default_params(sc),), repeats)
         m = exe.memory_analysis()
         out.append(dict(n_particles=make_model(sc).lattice.n, n_steps=sc.n_steps, s_per_step=t / sc.n_steps,
                         memory_bytes=m.temp_size_in_bytes + m.output_size_in_bytes + m.argument_size_in_bytes))

@@ -1,39 +1,48 @@
-"""Effects: what a scene may switch on, each decided in Python at trace time.
+"""Effects: what a scene may switch on, passed to the solver explicitly.
 
-An effect is an object with a ``name``, an ``enabled(scene)`` test, and any of
-three hooks the solver calls while it builds the step (never inside it):
+The solver is built from a scene and a tuple of effect objects
+(:func:`jaxsph.default_effects` derives the usual one from the scene's
+fields: viscosity, source strips, sensors).  Nothing is registered anywhere:
+an effect not in the tuple leaves no operation in the compiled program, and
+the compile cache keys on the tuple, so a different effect is a different
+program.
 
-- ``pair_momentum(scene)`` -> ``f(vr, r2, drho_i, drho_j, params)``: an extra
-  term added to ``p_i/rho_i^2 + p_j/rho_j^2`` in the momentum equation's pair
-  sum (``vr = u_ij . r_ij``, ``r2 = |r_ij|^2``).  Monaghan viscosity is one.
-- ``drive(scene, model)`` -> ``f(drho, u, t) -> (drho, u)``: called after every
-  update with the time each quantity lives at (either field may be None).
-  Source strips are one.
-- ``recorder(scene, model)`` -> :class:`Recorder`: values recorded every
-  ``stride`` steps from the whole-step state, returned stacked in the result
-  (memory: records x values, never particles x steps).  Sensors are one.
+An effect is a frozen dataclass (hashable by value) with a ``name`` and any
+of three hooks, called while the step is built (never inside it):
 
-An effect that is not enabled is never asked for its hooks, so it leaves no
-operation in the compiled program.  Each hook runs inside
-``jax.named_scope(effect.name)``, which names its operations in the jaxpr and
-the HLO (the tests use that to prove an effect that is off is absent).
+- ``pair_momentum(scene, dtype, tuning) -> term(vr, r2, drho_i, drho_j, params)``:
+  a pair term Π_ij added to ``p_i/ρ_i² + p_j/ρ_j²`` in the momentum sum,
+  with ``vr = u_ij · r_ij`` (m²/s), ``r2 = |r_ij|²`` (m²), the pair's δρ
+  (kg/m³) and the traced :class:`~jaxsph.Params`.  Shapes: one value per pair.
+- ``drive(scene, lattice, tuning) -> f(drho, u, t) -> (drho, u)``: applied
+  after every update at the time ``t`` (s) each quantity lives at; either
+  field may be None (leave it alone).  Fields are (n,) and (n, d) with
+  ``n >= N`` (spare entries past the particles must stay as they are).
+- ``recorder(scene, lattice) -> Recorder``: values recorded every ``stride``
+  steps; returned stacked in ``Result.records[name]``.
 
-Adding an effect is one module that defines it and calls :func:`register`
-(see README, "Extending jaxsph").
+Each hook's operations run inside ``jax.named_scope(name)``, which names them
+in the jaxpr and the HLO (the tests prove an effect that is off is absent).
+Two things a scene switches on are not effects, by design: moving particles
+change the integrator's state and every pair's geometry (the ``moving``
+field picks another state and another ``geometry``), and snapshots are a
+saving schedule of the loop (:mod:`jaxsph.solver.schedule`); both are still
+compiled only when declared.  docs/extending.md adds an effect end to end.
 """
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from dataclasses import dataclass
+from typing import Callable, ClassVar, NamedTuple
 
-__all__ = ["Effect", "Recorder", "register", "registered", "active_effects"]
+__all__ = ["Effect", "Recorder"]
 
 
 class Recorder(NamedTuple):
     """What a recording effect contributes.
 
-    stride: record at the whole steps ``n = 0, stride, 2 stride, ...`` (<= n_steps).
-    record: ``f(p, drho, u, x) -> pytree`` of the values to keep at one step
-      (p, drho (N,); u, x (N, d)).
+    stride: record at the whole steps ``n = 0, stride, 2 stride, ...``.
+    record: ``f(p, drho, x) -> pytree`` of the values kept at one step
+      (p (Pa), drho (kg/m³): (N,); x (m): (N, d)).
     meta: static numpy data returned beside the records (e.g. sensor positions).
     """
 
@@ -42,38 +51,11 @@ class Recorder(NamedTuple):
     meta: dict
 
 
+@dataclass(frozen=True)
 class Effect:
-    """Base class; override ``enabled`` and the hooks the effect needs."""
+    """Base class of effects: a frozen dataclass; override the hooks it needs."""
 
-    name: str = "effect"
-
-    def enabled(self, scene) -> bool:  # pragma: no cover - overridden
-        return False
-
-    pair_momentum = None
-    drive = None
-    recorder = None
-
-
-_REGISTRY: dict[str, Effect] = {}
-
-
-def register(effect: Effect) -> Effect:
-    """Add ``effect`` to the registry (a later one of the same name replaces it)."""
-    _REGISTRY[effect.name] = effect
-    return effect
-
-
-def registered() -> dict:
-    return dict(_REGISTRY)
-
-
-def active_effects(scene) -> list[Effect]:
-    """The registered effects that ``scene`` switches on, in registration order."""
-    _load_builtin()
-    return [e for e in _REGISTRY.values() if e.enabled(scene)]
-
-
-def _load_builtin():
-    # the built-in effects register themselves on import
-    from . import sensors, sources, viscosity  # noqa: F401
+    name: ClassVar[str] = "effect"
+    pair_momentum: ClassVar[Callable | None] = None
+    drive: ClassVar[Callable | None] = None
+    recorder: ClassVar[Callable | None] = None

@@ -1,4 +1,4 @@
-"""SPH smoothing kernels W(r, h) in 1, 2 and 3 dimensions (PHYSICS.md §2).
+"""SPH smoothing kernels W(r, h) in 1, 2 and 3 dimensions (docs/physics.md §2).
 
 Each kernel is written as ``W(r) = alpha_d(h) * w(q)`` with ``q = |r|/h``.  The
 gradient with respect to the first particle's position is
@@ -15,6 +15,8 @@ The Gaussian is truncated at ``q = 3`` and *not* renormalised: it misses
 2.2e-5 (1D), 1.2e-4 (2D) and 4.4e-4 (3D) of its mass (``Kernel.mass_deficit``).
 """
 from __future__ import annotations
+
+from types import MappingProxyType
 
 import math
 from dataclasses import dataclass
@@ -127,7 +129,7 @@ gaussian = Kernel(
     (math.erfc(3.0), math.exp(-9.0), math.erfc(3.0) + 6.0 / math.sqrt(math.pi) * math.exp(-9.0)),
 )
 
-KERNELS = {k.name: k for k in (cubic, quintic, gaussian)}
+KERNELS = MappingProxyType({k.name: k for k in (cubic, quintic, gaussian)})
 
 
 def get_kernel(name: str) -> Kernel:

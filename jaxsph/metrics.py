@@ -1,4 +1,4 @@
-"""Error norms against the theory, and the acoustic energy (PHYSICS.md §6).
+"""Error norms against the theory, and the acoustic energy (docs/physics.md §6).
 
 All functions take JAX or numpy arrays and are differentiable.
 """

@@ -1,4 +1,4 @@
-"""The static description of a simulation: :class:`Scene` (PHYSICS.md §1-§5).
+"""The static description of a simulation: :class:`Scene` (docs/physics.md §1-§5).
 
 A ``Scene`` is a frozen, hashable dataclass: everything that fixes the shape
 and the structure of the compiled program lives here (domain, spacing, kernel,
@@ -13,6 +13,10 @@ of steps) have their defaults here but are passed to the solver as
 Units are SI throughout: metres, seconds, kg/m^3, Pa, rad/s.
 """
 from __future__ import annotations
+
+from types import MappingProxyType
+
+from types import MappingProxyType
 
 import dataclasses
 import math
@@ -130,7 +134,7 @@ class Source:
 
 @dataclass(frozen=True)
 class Pulse:
-    """A smooth compact initial pulse on a periodic domain (PHYSICS.md §4).
+    """A smooth compact initial pulse on a periodic domain (docs/physics.md §4).
 
     ``p0(x) = amplitude * (1 - xi^2)^6`` for ``|xi| < 1``, ``xi = (x - center)/half_width``,
     else 0 (C^5 smooth).  ``direction = 0`` starts with ``u = 0`` (two halves
@@ -152,14 +156,14 @@ class Pulse:
         object.__setattr__(self, "direction", int(self.direction))
 
 
-_CHOICES = {
+_CHOICES = MappingProxyType({
     "integrator": ("liu", "symplectic"),
     "dt_scale": ("h", "dx"),
     "source_drive": ("pu", "p"),
     "viscosity": ("off", "monaghan"),
     "dtype": ("float64", "float32"),
     "pair_path": ("auto", "lattice", "general"),
-}
+})
 
 
 @dataclass(frozen=True)
@@ -379,18 +383,6 @@ class Scene:
         return RUNAWAY_FACTOR * self.amplitude_scale / self.c0**2
 
     @property
-    def effects(self) -> tuple[str, ...]:
-        """Names of the effects this scene switches on."""
-        from .effects import active_effects
-
-        names = [e.name for e in active_effects(self)]
-        if self.moving:
-            names.append("motion")
-        if self.snapshots:
-            names.append("snapshots")
-        return tuple(names)
-
-    @property
     def snapshot_steps(self) -> tuple[int, ...]:
         """Step index of each snapshot, ``round(t / dt)``."""
         return tuple(int(round(t / self.dt)) for t in self.snapshots)
@@ -493,7 +485,7 @@ def pulse(alpha=None, beta=None, **overrides) -> Scene:
     return _with_viscosity(base, alpha, beta, overrides)
 
 
-PRESETS = {"propagation": propagation, "interference": interference, "pulse": pulse}
+PRESETS = MappingProxyType({"propagation": propagation, "interference": interference, "pulse": pulse})
 
 
 def scene_from_dict(table: dict) -> Scene:

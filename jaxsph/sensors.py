@@ -1,15 +1,18 @@
-"""Pressure sensors, an effect — and the worked example of adding one.
+"""Pressure sensors, an effect.
 
 A sensor records the acoustic pressure at the particle site nearest to its
-position (along axis 0), at the whole steps ``n = 0, stride, 2 stride, ...``.
-The records come back stacked, shape (n_records, n_sensors): memory grows with
-sensors x recorded steps, never with particles x steps.
+position (along axis 0), at the whole steps ``n = 0, stride, 2 stride, ...``
+(``scene.sensors``, ``scene.sensor_stride``).  The records come back stacked,
+shape (n_records, n_sensors): memory grows with sensors x recorded steps,
+never with particles x steps.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .effects import Effect, Recorder, register
+from .effects import Effect, Recorder
 
 __all__ = ["Sensors", "sensor_sites"]
 
@@ -20,19 +23,14 @@ def sensor_sites(scene, x0) -> np.ndarray:
     return np.array([int(np.argmin(np.abs(x - s))) for s in scene.sensors], dtype=np.int32)
 
 
+@dataclass(frozen=True)
 class Sensors(Effect):
     name = "sensors"
 
-    def enabled(self, scene):
-        return bool(scene.sensors)
-
-    def recorder(self, scene, model):
-        idx = sensor_sites(scene, model.lattice.x0)
+    def recorder(self, scene, lattice):
+        idx = sensor_sites(scene, lattice.x0)
 
         def record(p, drho, x):
             return p[idx]
 
-        return Recorder(scene.sensor_stride, record, {"index": idx, "x": model.lattice.x0[idx, 0]})
-
-
-register(Sensors())
+        return Recorder(scene.sensor_stride, record, {"index": idx, "x": lattice.x0[idx, 0]})

@@ -1,4 +1,4 @@
-"""Source strips driven inside the time loop (PHYSICS.md §4).
+"""Source strips driven inside the time loop (docs/physics.md §4), an effect.
 
 After every update the particles of a strip are set to the travelling plane
 wave at the time the quantity lives at: ``delta_rho = p / c0^2`` and (with
@@ -8,17 +8,16 @@ particle keeps its phase.
 """
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import jax.numpy as jnp
 import numpy as np
 
 from .analytic import source_distance
-from .effects import Effect, register
+from .effects import Effect
 from .scene import Scene
 
-__all__ = ["SourceDrive", "make_sources"]
+__all__ = ["SourceDrive", "SourceStrips", "make_sources"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,8 +38,6 @@ class SourceDrive:
     c0: float
     rho0: float
     drive_u: bool
-
-    DENSE_MAX = 200_000
 
     @staticmethod
     def _wave(omega, t, cos_ks, sin_ks):
@@ -77,11 +74,9 @@ class SourceDrive:
             f = f.at[self.strips[q].sel].set(vals[q].astype(f.dtype))
         return f
 
-    @functools.lru_cache(maxsize=8)
-    def _dense(self, n: int):
-        """(mask, [(strip, C, S)]) over ``n`` stored entries (numpy, built once
-        per length): the strips' tabulated factors spread over the whole
-        field, 0 elsewhere."""
+    def dense(self, n: int):
+        """(mask, [(strip, C, S)]) over ``n`` stored entries (numpy): the
+        strips' tabulated factors spread over the whole field, 0 elsewhere."""
         mask = np.zeros(n, bool)
         mask[: len(self.is_source)] = self.is_source
         tabs = []
@@ -91,38 +86,48 @@ class SourceDrive:
             tabs.append((st, C, S))
         return mask, tabs
 
-    def drive(self, drho, u, t):
-        """Set ``delta_rho`` (n,) and, with ``"pu"`` driving, ``u`` (n, d) of every
-        strip to the wave at time ``t``; either may be None to leave it out.
-        Fields may carry spare entries past the N particles (``n >= N``).
+    def drive(self, dense_max: int = 0):
+        """``f(drho, u, t)``: set ``delta_rho`` (n,) and, with ``"pu"`` driving,
+        ``u`` (n, d) of every strip to the wave at time ``t``; either may be
+        None to leave it out.  Fields may carry spare entries past the N
+        particles (``n >= N``).  Up to ``dense_max`` particles the waves are
+        evaluated over the whole field from tabulated factors and selected
+        onto the strips (one elementwise loop that fuses into the update
+        producing the field); above it each strip is spliced in."""
+        if len(self.is_source) <= dense_max:
+            tables = {}
 
-        Up to ``DENSE_MAX`` particles the waves are evaluated over the whole
-        field from tabulated factors and selected onto the strips: one
-        elementwise loop that fuses into the update producing the field (the
-        interference preset, two strips, ran 2.1x faster than with the splice
-        below; the propagation preset the same)."""
-        if len(self.is_source) <= self.DENSE_MAX:
-            mask, tabs = self._dense((drho if drho is not None else u).shape[0])
-            p = ux = 0.0
-            for st, C, S in tabs:
-                pq = self._wave(st.src.omega, t, C, S)
-                p, ux = p + pq, ux + st.src.direction * pq
+            def dense_drive(drho, u, t):
+                n = (drho if drho is not None else u).shape[0]
+                if n not in tables:
+                    tables[n] = self.dense(n)
+                mask, tabs = tables[n]
+                p = ux = 0.0
+                for st, C, S in tabs:
+                    pq = self._wave(st.src.omega, t, C, S)
+                    p, ux = p + pq, ux + st.src.direction * pq
+                if drho is not None:
+                    drho = jnp.where(mask, p / self.c0**2, drho)
+                if u is not None and self.drive_u:
+                    val = jnp.pad((ux / (self.rho0 * self.c0))[:, None], ((0, 0), (0, u.shape[1] - 1)))
+                    u = jnp.where(mask[:, None], val.astype(u.dtype), u)
+                return drho, u
+
+            return dense_drive
+
+        def splice_drive(drho, u, t):
+            ps = [self.pressure(st, t) for st in self.strips]
             if drho is not None:
-                drho = jnp.where(mask, p / self.c0**2, drho)
+                drho = self._put_all(drho, [p / self.c0**2 for p in ps])
             if u is not None and self.drive_u:
-                val = jnp.pad((ux / (self.rho0 * self.c0))[:, None], ((0, 0), (0, u.shape[1] - 1)))
-                u = jnp.where(mask[:, None], val.astype(u.dtype), u)
+                vals = []
+                for st, p in zip(self.strips, ps):
+                    ux = st.src.direction * p / (self.rho0 * self.c0)
+                    vals.append(jnp.zeros((len(st.s), u.shape[1]), ux.dtype).at[:, 0].set(ux))
+                u = self._put_all(u, vals)
             return drho, u
-        ps = [self.pressure(st, t) for st in self.strips]
-        if drho is not None:
-            drho = self._put_all(drho, [p / self.c0**2 for p in ps])
-        if u is not None and self.drive_u:
-            vals = []
-            for st, p in zip(self.strips, ps):
-                ux = st.src.direction * p / (self.rho0 * self.c0)
-                vals.append(jnp.zeros((len(st.s), u.shape[1]), ux.dtype).at[:, 0].set(ux))
-            u = self._put_all(u, vals)
-        return drho, u
+
+        return splice_drive
 
 
 def make_sources(scene: Scene, x0: np.ndarray) -> SourceDrive:
@@ -144,16 +149,11 @@ def make_sources(scene: Scene, x0: np.ndarray) -> SourceDrive:
     return SourceDrive(tuple(strips), is_source, scene.c0, scene.rho0, scene.source_drive == "pu")
 
 
+@dataclass(frozen=True)
 class SourceStrips(Effect):
     """The effect that drives the scene's source strips after every update."""
 
     name = "sources"
 
-    def enabled(self, scene):
-        return bool(scene.sources)
-
-    def drive(self, scene, model):
-        return model.sources.drive
-
-
-register(SourceStrips())
+    def drive(self, scene, lattice, tuning):
+        return make_sources(scene, lattice.x0).drive(tuning.dense_drive_max)

@@ -1,4 +1,4 @@
-"""The study of PHYSICS.md §7, rerun: ``run_study(out_dir)``.
+"""The study of docs/physics.md §7, rerun: ``run_study(out_dir)``.
 
 Writes into ``out_dir`` (atomically): ``table2.csv``/``table2.md`` (ε_pre and
 RMS for both scenes, α_Π 0..0.08 by 0.01 at β_Π = 0.5, and α_Π = β_Π = 0),
@@ -16,11 +16,11 @@ import time
 import numpy as np
 
 from . import scene as S
-from .calibrate import calibrate
+from .calibration import calibrate
 from .io import atomic_savefig, atomic_write_text
 from .metrics import evaluate
 from .solver import simulate
-from .sweep import sweep
+from .sweeps import sweep
 
 __all__ = ["run_study"]
 
@@ -216,5 +216,5 @@ def _report(res, alphas, betas) -> str:
              f"{100 * worst[2]:.4f}% (at {worst[0]} = {worst[1]}): β_Π barely matters in these linear scenes, "
              "because μ_ij² is second order in the tiny velocity differences.")
     L.append("")
-    L.append("ε_pre carries a 1/√n: across Δx compare the RMS error (PHYSICS.md §6).")
+    L.append("ε_pre carries a 1/√n: across Δx compare the RMS error (docs/physics.md §6).")
     return "\n".join(L) + "\n"

@@ -1,76 +1,42 @@
-"""Monaghan artificial viscosity (PHYSICS.md §1), an effect.
+"""Monaghan artificial viscosity (docs/physics.md §1), an effect.
 
-    Pi_ij = (-alpha c0 mu_ij + beta mu_ij^2) / rho_bar_ij   where u_ij . r_ij < 0, else 0
-    mu_ij = h u_ij . r_ij / (|r_ij|^2 + phi^2),  phi = 0.1 h,  rho_bar_ij = (rho_i + rho_j)/2
+    Π_ij = (−α_Π c0 μ_ij + β_Π μ_ij²) / ρ̄_ij   where u_ij · r_ij < 0, else 0
+    μ_ij = h u_ij · r_ij / (|r_ij|² + φ²),  φ = 0.1 h,  ρ̄_ij = (ρ_i + ρ_j)/2
 
-On when ``scene.viscosity == "monaghan"`` (alpha = beta = 0 with Monaghan on
-is a different program from viscosity off, with the same numbers).
+α_Π and β_Π are the traced ``params.alpha`` and ``params.beta``.  With the
+effect passed and α_Π = β_Π = 0 the program differs from viscosity off, with
+the same numbers.
 """
 from __future__ import annotations
 
-import jax
+from dataclasses import dataclass
+
 import jax.numpy as jnp
 
-from .effects import Effect, register
+from .effects import Effect
 
-__all__ = ["MonaghanViscosity", "newton_passes"]
-
-
-def newton_passes(scene, eps: float):
-    """Newton passes that give 1/rho_bar to round-off ``eps`` for every state
-    below the runaway threshold, or None (divide) where that threshold is 0.5
-    relative density or more.  Each pass squares the relative error
-    ``e = (rho_bar - rho0)/rho0``."""
-    e_max = scene.runaway_drho / scene.rho0
-    if e_max >= 0.5:
-        return None
-    n = 0
-    while e_max ** (2**n) > eps:
-        n += 1
-    return n
+__all__ = ["MonaghanViscosity"]
 
 
+@dataclass(frozen=True)
 class MonaghanViscosity(Effect):
+    """Monaghan's Π_ij; ``phi_factor``: φ / h (0.1 in the standard form)."""
+
     name = "viscosity"
+    phi_factor: float = 0.1
 
-    def enabled(self, scene):
-        return scene.viscosity == "monaghan"
-
-    def pair_momentum(self, scene, dtype):
+    def pair_momentum(self, scene, dtype, tuning):
         h, c0, rho0 = scene.h, scene.c0, scene.rho0
-        phi2 = (0.1 * h) ** 2
-        n_newton = newton_passes(scene, float(jnp.finfo(dtype).eps) / 4)
-
-        @jax.custom_jvp
-        def inv(rho_bar):
-            # 1/rho_bar without a per-pair division (it cost 0.6 s of 1.3 s on
-            # the propagation preset): Newton's y <- y (2 - rho_bar y) from 1/rho0
-            y = 1.0 / rho0
-            for _ in range(n_newton):
-                y = y * (2.0 - rho_bar * y)
-            return y
-
-        @inv.defjvp
-        def _inv_jvp(primals, tangents):
-            # d(1/x) = -dx / x^2 from the converged y, not the derivative of
-            # every Newton pass (a tangent three times as long)
-            y = inv(primals[0])
-            return y, -(y * y) * tangents[0]
-
-        def inv_rho_bar(drho_i, drho_j):
-            rho_bar = rho0 + 0.5 * (drho_i + drho_j)
-            return 1.0 / rho_bar if n_newton is None else inv(rho_bar)
+        phi2 = (self.phi_factor * h) ** 2
+        # 1/ρ̄ for every state below the scene's runaway threshold
+        inv = tuning.reciprocal(rho0, scene.runaway_drho / rho0, dtype)
 
         def term(vr, r2, drho_i, drho_j, params):
-            # non-zero only where u_ij . r_ij < 0, i.e. mu < 0.  A select, not
-            # min(mu, 0): the derivative of min splits ties (mu = 0, every pair
-            # at rest) as 1/2 through a division, a separate loop per offset
-            # under jvp.  h / (|r|^2 + phi^2) first: a constant for fixed pairs.
+            # μ only where u_ij · r_ij < 0.  A select, not min(μ, 0): the
+            # derivative of min splits ties (every pair at rest) through a division.
             x = vr * (h / (r2 + phi2))
             mu = jnp.where(x < 0.0, x, 0.0)
-            return (-params.alpha * c0 * mu + params.beta * mu * mu) * inv_rho_bar(drho_i, drho_j)
+            rho_bar = rho0 + 0.5 * (drho_i + drho_j)
+            return (-params.alpha * c0 * mu + params.beta * mu * mu) * inv(rho_bar)
 
         return term
-
-
-register(MonaghanViscosity())

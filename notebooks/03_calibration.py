@@ -30,7 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import jaxsph as js
-from jaxsph.calibrate import calibrate, landscape, value_and_grad
+from jaxsph.calibration import calibrate, landscape, value_and_grad
 
 small = os.environ.get("JAXSPH_NOTEBOOK_SIZE") == "small"
 sc = js.propagation(moving=False, end_time=0.01 if small else 0.05, alpha=0.0, beta=0.5)

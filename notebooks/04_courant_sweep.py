@@ -29,7 +29,7 @@ if os.environ.get("MPLBACKEND") is None:
 import matplotlib.pyplot as plt
 
 import jaxsph as js
-from jaxsph.sweep import sweep
+from jaxsph.sweeps import sweep
 
 small = os.environ.get("JAXSPH_NOTEBOOK_SIZE") == "small"
 sc = js.interference(end_time=0.015 if small else 0.15, snapshots=(), moving=not small)

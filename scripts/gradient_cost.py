@@ -19,7 +19,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
-from jaxsph.calibrate import _vg, make_loss  # noqa: E402
+from jaxsph.calibration import _vg, make_loss  # noqa: E402
 from jaxsph.cost import time_compiled  # noqa: E402
 from jaxsph.io import write_report  # noqa: E402
 from jaxsph.solver import static_key  # noqa: E402

@@ -18,7 +18,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jaxsph as js  # noqa: E402
 from jaxsph.io import write_report  # noqa: E402
-from jaxsph.sweep import sweep  # noqa: E402
+from jaxsph.sweeps import sweep  # noqa: E402
 
 
 def main(argv=None):

@@ -1,7 +1,6 @@
 """Calibration: gradients against central finite differences (float64), forward
 = reverse, history and exact resume, projection, and the calibrated alpha_Pi
 against a brute-force scan (shortened scenes)."""
-import contextlib
 import json
 
 import jax
@@ -9,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxsph as js
-from jaxsph.calibrate import calibrate, landscape, load_target, make_loss, value_and_grad
+from jaxsph.calibration import calibrate, landscape, load_target, make_loss, value_and_grad
 
 
 def short(name, **kw):
@@ -45,25 +44,17 @@ def test_gradients_match_central_differences(name, moving):
 
 
 @pytest.mark.parametrize("moving", [False, True])
-def test_forward_mode_hint_changes_program_not_numbers(moving):
-    """calibrate's forward-mode gradient traces under forward_mode_only(), which
-    computes tangents inside the storing conditionals (fixed particles): the
-    same gradient as plain jacfwd of the loss, which stores them outside."""
+def test_forward_mode_tuning_gives_the_plain_programs_gradient(moving):
+    """calibrate's forward-mode gradient runs with tangents inside the storing
+    conditionals (gradient_tuning): the same gradient, to 1e-11, as jacfwd of
+    the loss built with no performance device at all (Tuning.plain())."""
     sc = short("propagation", moving=moving, end_time=0.02)
-    loss = make_loss(sc)
+    loss = make_loss(sc, tuning=js.Tuning.plain())
     th = jax.numpy.asarray([0.03, 0.5])
     plain = jax.jit(jax.jacfwd(lambda t: loss(t[0], t[1])))(th)
-    _, hinted = value_and_grad(sc, 0.03, 0.5, mode="forward")
-    np.testing.assert_allclose(np.asarray(hinted), np.asarray(plain), rtol=1e-11)
-
-    def jvp_program(hint):
-        def f(t):
-            with js.solver.forward_mode_only() if hint else contextlib.nullcontext():
-                return jax.jvp(lambda z: loss(z[0], z[1]), (t,), (jax.numpy.ones_like(t),))
-        return str(jax.make_jaxpr(f)(th))
-
-    # the hint changes the traced program for fixed particles only (moving: slower, not used)
-    assert (jvp_program(True) != jvp_program(False)) == (not moving)
+    v, tuned = value_and_grad(sc, 0.03, 0.5, mode="forward")
+    np.testing.assert_allclose(np.asarray(tuned), np.asarray(plain), rtol=1e-11)
+    assert float(v) == pytest.approx(float(loss(0.03, 0.5)), rel=1e-12)
 
 
 def test_one_free_parameter_gives_its_partial():

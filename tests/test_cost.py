@@ -72,17 +72,3 @@ def test_bisection_finds_the_symplectic_limit():
     assert 0.9 * lim < m <= lim * 1.02  # measured 1.89 against the analysed 1.925 over 2.5 s
 
 
-def test_time_interleaved_runs_each_program_each_round():
-    import jax
-    import jax.numpy as jnp
-
-    from jaxsph.cost import time_interleaved
-
-    x = jnp.arange(5.0)
-    exes = {"square": (jax.jit(lambda a: a * a).lower(x).compile(), (x,)),
-            "sum": (jax.jit(lambda a, b: a + b).lower(x, x).compile(), (x, x))}
-    rounds = []
-    times, outs = time_interleaved(exes, 3, lambda done, total: rounds.append((done, total)))
-    assert rounds == [(1, 3), (2, 3), (3, 3)]
-    assert all(len(t) == 3 and min(t) > 0 for t in times.values())
-    assert outs["square"].tolist() == [0.0, 1.0, 4.0, 9.0, 16.0] and outs["sum"].tolist() == [0.0, 2.0, 4.0, 6.0, 8.0]

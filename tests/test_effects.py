@@ -6,7 +6,6 @@ import numpy as np
 
 import jaxsph as js
 from jaxsph.analytic import theory_pressure
-from jaxsph.effects import registered
 from jaxsph.sensors import sensor_sites
 from jaxsph.solver import default_params, make_model, make_run
 
@@ -121,8 +120,52 @@ def test_sensor_record_at_last_step_equals_final_field():
     np.testing.assert_array_equal(np.asarray(r.final.p), np.asarray(js.simulate(sc.replace(sensors=())).final.p))
 
 
-def test_registry_lists_the_builtin_effects():
-    js.pulse().effects  # loads the built-ins
-    assert {"viscosity", "sources", "sensors"} <= set(registered())
-    assert set(js.propagation(alpha=0.1, sensors=(1.0,)).effects) == {"viscosity", "sources", "sensors", "motion"}
-    assert set(js.pulse(moving=False).effects) == set()
+def test_default_effects_follow_the_scene_fields():
+    assert [e.name for e in js.default_effects(js.propagation(alpha=0.1, sensors=(1.0,)))] == [
+        "viscosity", "sources", "sensors"]
+    assert js.default_effects(js.pulse(moving=False)) == ()
+    assert set(js.effect_names(js.propagation(alpha=0.1, sensors=(1.0,)))) == {"viscosity", "sources", "sensors",
+                                                                                 "motion"}
+    assert js.effect_names(js.pulse(moving=False)) == ()
+
+
+def test_a_different_effect_on_the_same_scene_is_a_different_program():
+    """The compile cache keys on the effects: a viscosity effect swapped after
+    a run gives the new program's numbers, those of a fresh make_run."""
+    sc = js.pulse(alpha=0.5, beta=1.0, end_time=0.004, moving=False)
+    first = js.simulate(sc)
+    wide = (js.MonaghanViscosity(phi_factor=3.0),)
+    swapped = js.simulate(sc, effects=wide)
+    fresh = jax.jit(make_run(sc, effects=wide))(default_params(sc))
+    np.testing.assert_array_equal(np.asarray(swapped.final.p), np.asarray(fresh.final.p))
+    assert float(jnp.max(jnp.abs(swapped.final.p - first.final.p))) > 1e-6 * 50.0
+    # and back: the default program again, unchanged
+    np.testing.assert_array_equal(np.asarray(js.simulate(sc).final.p), np.asarray(first.final.p))
+
+
+def test_no_effects_is_standard_sph():
+    """effects=() compiles standard SPH even where the scene declares viscosity."""
+    sc = js.pulse(alpha=0.5, beta=1.0, end_time=0.004, moving=False)
+    a = js.simulate(sc, effects=())
+    b = js.simulate(sc.replace(viscosity="off", alpha=0.0, beta=0.0))
+    np.testing.assert_array_equal(np.asarray(a.final.p), np.asarray(b.final.p))
+    assert not _has_effects(sc, (), "viscosity") and _has_effects(sc, None, "viscosity")
+
+
+def _has_effects(scene, effects, name):
+    jx = jax.make_jaxpr(make_run(scene, effects))(default_params(scene)).jaxpr
+    return any(name in str(e.source_info.name_stack).split("/") for e in _eqns(jx))
+
+
+def test_tuning_changes_the_program_not_the_numbers():
+    """Every performance device off (Tuning.plain) gives the tuned run's
+    numbers to round-off, on both integrators, fixed and moving, with sources
+    and viscosity."""
+    for moving in (False, True):
+        for integ in ("liu", "symplectic"):
+            sc = js.propagation(end_time=0.01, moving=moving, integrator=integ, alpha=0.05, beta=0.5)
+            a = js.simulate(sc)
+            b = js.simulate(sc, tuning=js.Tuning.plain())
+            scale = float(jnp.max(jnp.abs(a.final.p)))
+            assert scale > 1.0
+            np.testing.assert_allclose(np.asarray(b.final.p), np.asarray(a.final.p), rtol=0, atol=1e-12 * scale)

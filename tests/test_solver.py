@@ -10,7 +10,7 @@ import pytest
 
 import jaxsph as js
 from jaxsph.metrics import acoustic_energy, evaluate
-from jaxsph.solver import _compiled, static_key
+from jaxsph.solver import compiled
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +147,7 @@ def test_viscosity_dissipates_energy():
 def test_second_run_with_other_alpha_beta_does_not_recompile():
     sc = js.pulse(alpha=0.01, beta=0.5, end_time=0.005)
     js.simulate(sc)
-    fn = _compiled(static_key(sc), False)
+    fn = compiled(sc).fn
     n0 = fn._cache_size()
     r1 = js.simulate(sc, alpha=0.2, beta=1.5)
     r2 = js.simulate(sc.replace(alpha=0.3))  # other defaults: same static key
@@ -230,11 +230,10 @@ def test_plane_wave_in_2d_through_the_general_pair_path(moving):
 
 
 @pytest.mark.parametrize("dim", [1, 2])
-def test_dense_source_drive_equals_the_splice(dim, monkeypatch):
+def test_dense_source_drive_equals_the_splice(dim):
     # two strips, one at each end, driving opposite ways: the whole-field select
-    # (small scenes) and the per-strip splice (beyond SourceDrive.DENSE_MAX)
-    from jaxsph.solver import default_params, make_run
-    from jaxsph.sources import SourceDrive
+    # (small scenes) and the per-strip splice (beyond Tuning.dense_drive_max)
+    from jaxsph.solver import default_params, default_tuning, make_run
 
     dom = (-2.0, 4.0) if dim == 1 else ((-2.0, 4.0), (0.0, 0.8))
     sc = js.propagation(domain=dom, sources=(js.Source(-2.0, -1.0, 50.0, 300.0, 1), js.Source(3.0, 4.0, 30.0, 200.0, -1)),
@@ -242,8 +241,7 @@ def test_dense_source_drive_equals_the_splice(dim, monkeypatch):
                         pair_path="auto" if dim == 1 else "general")
     p = default_params(sc)
     a = jax.jit(make_run(sc))(p)
-    monkeypatch.setattr(SourceDrive, "DENSE_MAX", 0)
-    b = jax.jit(make_run(sc))(p)
+    b = jax.jit(make_run(sc, tuning=default_tuning(sc).replace(dense_drive_max=0)))(p)
     assert float(jnp.max(jnp.abs(a.final.p))) > 1.0  # both waves have entered
     for fa, fb in zip(a.final, b.final):
         np.testing.assert_allclose(np.asarray(fa), np.asarray(fb), rtol=1e-12, atol=1e-14 * float(jnp.max(jnp.abs(fa)) + 1e-300))

@@ -11,7 +11,7 @@ import pytest
 import jaxsph as js
 from jaxsph.cli import main
 from jaxsph.metrics import evaluate
-from jaxsph.sweep import sweep
+from jaxsph.sweeps import sweep
 
 SC = js.propagation(end_time=0.02, moving=False)
 
@@ -53,7 +53,7 @@ def test_bad_values_fail_before_compiling():
 def test_sharded_over_two_devices_gives_one_devices_numbers():
     code = (
         "import jax, json\njax.config.update('jax_enable_x64', True)\nimport jaxsph as js\n"
-        "from jaxsph.sweep import sweep\nassert len(jax.devices()) == 2\n"
+        "from jaxsph.sweeps import sweep\nassert len(jax.devices()) == 2\n"
         "r = sweep(js.propagation(end_time=0.02, moving=False), courant=[0.02, 0.05, 0.06, 0.08], strategy='auto')\n"
         "print(json.dumps([x['eps_pre'] for x in r]))\n"
     )

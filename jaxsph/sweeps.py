@@ -9,6 +9,7 @@ into one table.  With several devices the lane axis is sharded over them.
 """
 from __future__ import annotations
 
+import functools
 import itertools
 import time
 from typing import Callable
@@ -45,13 +46,10 @@ def _shard(params: Params):
     return jax.tree.map(lambda x: jax.device_put(x, sh), params)
 
 
-_vmapped_cache: dict = {}
-
-
+@functools.lru_cache(maxsize=16)
 def _vmapped(key: Scene):
-    if key not in _vmapped_cache:
-        _vmapped_cache[key] = jax.jit(jax.vmap(make_run(key, masked=True)))
-    return _vmapped_cache[key]
+    """The compiled batched run of a static scene (cached like :func:`jaxsph.simulate`)."""
+    return jax.jit(jax.vmap(make_run(key, masked=True)))
 
 
 def sweep(scene: Scene, *, courant=None, alpha=None, beta=None, dx=None, kernel=None, integrator=None,

@@ -1,6 +1,6 @@
 """Gradient calibration of the Monaghan viscosity (α_Π, β_Π) against ε_pre.
 
-The loss is ε_pre (PHYSICS.md §6) of the run's final pressure against the
+The loss is ε_pre (docs/physics.md §6) of the run's final pressure against the
 analytic solution, or against a reference loaded from a file (a finer run's
 saved field, or recorded sensor traces).  Its gradient is taken in forward
 mode by default (two parameters: ``jacfwd`` pushes both tangents through one
@@ -16,6 +16,8 @@ The optimiser works in scaled coordinates ``z = θ / scale`` (default scale
 0.01 for α_Π, 0.5 for β_Π), so one learning rate suits both.
 """
 from __future__ import annotations
+
+from types import MappingProxyType
 
 import dataclasses
 import functools
@@ -33,13 +35,13 @@ from .analytic import theory_pressure
 from .metrics import eps_pre, scene_error_mask
 from .scene import Scene
 from .sensors import sensor_sites
-from .solver import default_params, forward_mode_only, make_model, make_run, static_key
+from .solver import Tuning, default_params, default_tuning, make_model, make_run, static_key
 
 __all__ = ["Target", "load_target", "make_loss", "value_and_grad", "calibrate", "landscape", "Calibration",
-           "PARAMS", "DEFAULT_SCALE"]
+           "PARAMS", "DEFAULT_SCALE", "gradient_tuning"]
 
 PARAMS = ("alpha", "beta")
-DEFAULT_SCALE = {"alpha": 0.01, "beta": 0.5}
+DEFAULT_SCALE = MappingProxyType({"alpha": 0.01, "beta": 0.5})
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -76,14 +78,21 @@ def load_target(path) -> Target:
     raise ValueError(f"target: {path!r} has neither sensor_p/sensor_x/sensor_t nor p/x arrays")
 
 
+def gradient_tuning(scene: Scene, mode: str = "forward") -> Tuning:
+    """The tuning of a differentiated run: one step per loop iteration (two
+    made forward mode with moving particles 13% slower, reverse mode 16%)
+    and, in forward mode, tangents computed inside the storing conditional."""
+    return default_tuning(scene).replace(unroll=1, tangents_in_branch=mode == "forward")
+
+
 def make_loss(scene: Scene, target: Target | None = None, remat_block: int | None = None,
-              unroll: int | None = 1) -> Callable:
+              tuning: Tuning | None = None) -> Callable:
     """``loss(alpha, beta) -> ε_pre`` (traced, differentiable).
 
-    ``unroll``: steps per loop iteration (:func:`jaxsph.make_run`); 1 by
-    default, since the loss is built to be differentiated; ``None`` takes the
-    forward run's default (:func:`jaxsph.solver.default_unroll`), for losses
-    only evaluated (``landscape``).
+    ``tuning``: the run's performance devices; default
+    ``gradient_tuning(scene, "reverse")``, right for any differentiation
+    (:func:`value_and_grad` passes the forward-mode one where it applies; pass
+    the forward run's :func:`jaxsph.solver.default_tuning` for a loss only evaluated).
 
     Theory: ``(1/n) sqrt(Σ((p - p_th)/P)^2)`` over the error region at the end
     time, theory at the particles' positions.  Field target: the same against
@@ -92,7 +101,8 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
     """
     if scene.viscosity != "monaghan":
         scene = scene.replace(viscosity="monaghan")
-    run = make_run(scene, remat_block=remat_block, unroll=unroll)
+    run = make_run(scene, tuning=gradient_tuning(scene, "reverse") if tuning is None else tuning,
+                   remat_block=remat_block)
     base = default_params(scene)
     mask = np.nonzero(scene_error_mask(scene))[0]
     if target is not None and target.kind == "sensors":
@@ -122,7 +132,7 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
 
 @functools.lru_cache(maxsize=32)
 def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None):
-    loss = make_loss(key, target, remat_block)
+    loss = make_loss(key, target, remat_block, gradient_tuning(key, mode))
     idx = [PARAMS.index(f) for f in free]
 
     def f(theta_free, theta_all):
@@ -133,8 +143,7 @@ def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: 
         def vg(theta_free, theta_all):
             # one primal run, all tangents pushed through it together (vmap of jvp)
             basis = jnp.eye(len(idx), dtype=theta_free.dtype)
-            with forward_mode_only():  # traced here, differentiated forward only
-                vals, grads = jax.vmap(lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,)))(basis)
+            vals, grads = jax.vmap(lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,)))(basis)
             return vals[0], grads
     elif mode == "reverse":
         def vg(theta_free, theta_all):
@@ -169,7 +178,7 @@ def landscape(scene: Scene, alphas, betas, target: Target | None = None, progres
     """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)).
     One compiled loss, run point by point (on one CPU device that is faster
     than vmapping the grid: ``scripts/sweep_bench.py``)."""
-    loss = jax.jit(make_loss(scene, target, unroll=None))
+    loss = jax.jit(make_loss(scene, target, tuning=default_tuning(scene)))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     E = np.empty((len(alphas), len(betas)))
     for i, a in enumerate(alphas):

@@ -1,0 +1,285 @@
+"""The solver's API: :func:`make_run` (the pure function ``Params -> Result``),
+:func:`simulate` (compiled once per program, cached), :func:`problems`.
+
+Data flow: :class:`~jaxsph.scene.Scene` and its effects → lattice and pairs
+(:mod:`.model`) → :func:`~.rates.make_rates` → :func:`~.integrators.make_integrator`
+→ the run schedule (:mod:`.schedule`) → :class:`~.types.Result`.  Every Python
+``if`` on the scene or the effects runs at trace time.
+"""
+from __future__ import annotations
+
+import functools
+import time
+import warnings
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ..scene import RUNAWAY_FACTOR, Scene
+from ..sensors import Sensors
+from ..sources import SourceStrips
+from ..viscosity import MonaghanViscosity
+from .integrators import make_integrator
+from .model import make_model
+from .rates import make_rates
+from .schedule import Stepper, execute, make_plan
+from .tuning import Tuning, default_tuning
+from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
+
+__all__ = ["default_effects", "effect_names", "make_run", "compiled", "simulate", "simulate_timed", "problems",
+           "static_key", "Timing", "UnstableCourantWarning"]
+
+
+def default_effects(scene: Scene) -> tuple:
+    """The effects the scene's fields declare: Monaghan viscosity
+    (``viscosity = "monaghan"``), the source strips (``sources``) and the
+    pressure sensors (``sensors``), in that order."""
+    out = []
+    if scene.viscosity == "monaghan":
+        out.append(MonaghanViscosity())
+    if scene.sources:
+        out.append(SourceStrips())
+    if scene.sensors:
+        out.append(Sensors())
+    return tuple(out)
+
+
+def effect_names(scene: Scene, effects=None) -> tuple:
+    """Names of what the compiled program contains beyond standard SPH on
+    fixed particles: the effects, then ``motion`` and ``snapshots``."""
+    effects = default_effects(scene) if effects is None else effects
+    names = [e.name for e in effects]
+    if scene.moving:
+        names.append("motion")
+    if scene.snapshots:
+        names.append("snapshots")
+    return tuple(names)
+
+
+def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
+             progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
+             remat_block: int | None = None, masked: bool = False):
+    """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
+
+    effects: the tuple of effect objects (default :func:`default_effects`).
+    tuning: the performance devices (default :func:`~.tuning.default_tuning`).
+    progress: ``progress(steps_done, n_steps)``, called from the host every
+      ``chunk`` steps (default ~2% of the run), through ``jax.debug.callback``
+      with unbatched arguments, so vmap and jvp do not repeat it.
+    remat_block: for reverse-mode gradients, the steps are scanned in blocks
+      of this many under ``jax.checkpoint``: memory grows with
+      ``n_steps / remat_block + remat_block`` states instead of ``n_steps``.
+    masked: Courant-sweep lanes; each lane updates while ``n < params.n_active``.
+    """
+    effects = default_effects(scene) if effects is None else tuple(effects)
+    tuning = default_tuning(scene) if tuning is None else tuning
+    if masked and (scene.snapshots or scene.sensors):
+        raise ValueError("snapshots/sensors: a masked (Courant-sweep) run records neither; their step "
+                         "indices differ per lane; sweep without them or over alpha and beta only")
+    model = make_model(scene)
+    rates = make_rates(scene, model.pairs, effects, tuning)
+    drives = [(e.name, e.drive(scene, model.lattice, tuning)) for e in effects if e.drive is not None]
+    integ = make_integrator(scene, model, rates, drives, tuning)
+    recs = [(e.name, e.recorder(scene, model.lattice)) for e in effects if e.recorder is not None]
+    strides = {r.stride for _, r in recs}
+    if len(strides) > 1:
+        raise ValueError(f"recorders: effects {[n for n, _ in recs]} ask for different strides {sorted(strides)}")
+    stride = strides.pop() if strides else None
+    N = scene.n_steps
+    if progress is not None and chunk is None:
+        chunk = max(1, N // 50)
+    plan = make_plan(N, scene.snapshot_steps, stride, chunk if progress is not None else None)
+    c0sq = scene.c0**2
+
+    def record(state):
+        drho = integ.density(state)
+        x = integ.positions(state)
+        return {name: r.record(c0sq * drho, drho, x) for name, r in recs}
+
+    def report(done, state):
+        # the state's first value rides along so the callback waits for the block
+        jax.debug.callback(lambda d, _: progress(int(d), N), done, state.drho[0])
+
+    def run(params: Params) -> Result:
+        def step(state, n):
+            new = integ.step(state, n, params)
+            if masked:  # a lane whose own steps are done keeps its state
+                live = n < params.n_active
+                new = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, state)
+            return new
+
+        stepper = Stepper(step, record if recs else None, report if progress is not None else None,
+                          tuning.unroll, remat_block)
+        state = integ.init(params)
+        snaps, records = [], []
+        for k, seg in enumerate(plan.segments):
+            for stretch in seg:
+                state, y = execute(stepper, state, stretch)
+                if y is not None:
+                    records.append(y)
+            if k < len(plan.snapshots):
+                snaps.append(integ.observe(state, plan.snapshots[k], params))
+        if plan.record_last:
+            records.append(jax.tree.map(lambda a: a[None], record(state)))
+        final = integ.observe(state, N, params)
+        dt = params.dt
+        if snaps:
+            snapshots = jax.tree.map(lambda *a: jnp.stack(a), *snaps)
+            times = jnp.stack([jnp.asarray(s, dt.dtype) * dt for s in plan.snapshots])
+        else:
+            snapshots = times = None
+        if recs:
+            rec_out = jax.tree.map(lambda *a: jnp.concatenate(a), *records)
+            rec_times = jnp.arange(0, N + 1, stride, dtype=jnp.int32).astype(dt.dtype) * dt
+        else:
+            rec_out = rec_times = None
+        mon = state.mon
+        return Result(
+            t=(params.n_active if masked else N) * dt,
+            final=final,
+            snapshots=snapshots,
+            snapshot_times=times,
+            peak_drho=jnp.max(mon.peak),
+            first_bad_step=jnp.min(jnp.where(mon.bad < 0, NO_BAD_STEP, mon.bad)),
+            max_displacement=jnp.max(mon.maxdisp) if scene.moving else jnp.zeros((), dt.dtype),
+            records=rec_out,
+            record_times=rec_times,
+        )
+
+    return run
+
+
+def static_key(scene: Scene) -> Scene:
+    """The scene with its traced defaults (α_Π, β_Π) zeroed: the scene's part of the compile key."""
+    return scene.replace(alpha=0.0, beta=0.0)
+
+
+class _Compiled(NamedTuple):
+    """A cached program and the progress slot its host callback reads (one per
+    program: XLA calls host callbacks from its own threads)."""
+
+    fn: Callable
+    sink: list
+
+
+@functools.lru_cache(maxsize=32)
+def _compile(key: Scene, effects: tuple, tuning: Tuning, with_progress: bool) -> _Compiled:
+    sink: list = [None]
+
+    def relay(done, total):
+        if sink[0] is not None:
+            sink[0](done, total)
+
+    return _Compiled(jax.jit(make_run(key, effects, tuning, progress=relay if with_progress else None)), sink)
+
+
+def compiled(scene: Scene, effects=None, tuning: Tuning | None = None, with_progress: bool = False):
+    """The jitted ``run(params)`` of a program, cached on everything that
+    changes it: the static scene, the effects and the tuning."""
+    effects = default_effects(scene) if effects is None else tuple(effects)
+    tuning = default_tuning(scene) if tuning is None else tuning
+    return _compile(static_key(scene), effects, tuning, with_progress)
+
+
+def _params(scene, params, alpha, beta, dt):
+    p = default_params(scene) if params is None else params
+    dtype = dtype_of(scene)
+    return Params(*(jnp.asarray(v if o is None else o, dtype) for v, o in zip(p[:3], (alpha, beta, dt))))
+
+
+def _call(c: _Compiled, fn, p, progress):
+    c.sink[0] = progress
+    try:
+        return jax.block_until_ready(fn(p))
+    finally:
+        c.sink[0] = None
+
+
+def _check(scene, res, check):
+    if check:
+        msgs = problems(scene, res)
+        if msgs:
+            raise SimulationError("; ".join(msgs))
+
+
+def simulate(scene: Scene, params: Params | None = None, *, alpha=None, beta=None, dt=None, effects=None,
+             tuning: Tuning | None = None, progress: Callable[[int, int], None] | None = None,
+             check: bool = True) -> Result:
+    """Run ``scene`` (jit-compiled once per program, cached).
+
+    ``alpha``, ``beta``, ``dt`` override the scene's defaults (or pass a whole
+    :class:`Params`); none of them recompiles.  ``effects``, ``tuning``: as
+    :func:`make_run`.  ``progress(done, total)`` is called from the host during
+    the run.  With ``check`` (default) a run that went unstable or left the
+    validity of its pairs raises :class:`SimulationError` naming the step and
+    the quantity.
+    """
+    p = _params(scene, params, alpha, beta, dt)
+    _warn_courant(scene)
+    c = compiled(scene, effects, tuning, progress is not None)
+    res = _call(c, c.fn, p, progress)
+    _check(scene, res, check)
+    return res
+
+
+class Timing(NamedTuple):
+    compile_s: float
+    run_s: float
+
+
+def simulate_timed(scene: Scene, params: Params | None = None, *, effects=None, tuning: Tuning | None = None,
+                   progress=None, check: bool = True):
+    """Like :func:`simulate`, but compiles explicitly and times compile and run
+    apart.  Returns ``(Result, Timing)``."""
+    p = _params(scene, params, None, None, None)
+    _warn_courant(scene)
+    c = compiled(scene, effects, tuning, progress is not None)
+    t0 = time.perf_counter()
+    exe = c.fn.lower(p).compile()
+    t1 = time.perf_counter()
+    res = _call(c, exe, p, progress)
+    t2 = time.perf_counter()
+    _check(scene, res, check)
+    return res, Timing(t1 - t0, t2 - t1)
+
+
+def problems(scene: Scene, result: Result) -> list[str]:
+    """Plain-language reasons why ``result`` should not be trusted (empty if none)."""
+    from ..analysis import courant_warning
+
+    out = []
+    bad = int(result.first_bad_step)
+    if bad != NO_BAD_STEP:
+        limit = RUNAWAY_FACTOR * scene.amplitude_scale
+        why = courant_warning(scene)
+        cause = (f"likely cause: {why.split(': ', 1)[1]}" if why else
+                 f"likely cause: not the Courant number ({scene.courant:g} is inside the analysed limit); "
+                 f"the amplitude, a source driven with p alone, or too little viscosity for this scene")
+        out.append(
+            f"the run went unstable at step {bad} of {scene.n_steps} (t = {bad * scene.dt:.4g} s): the pressure "
+            f"became non-finite or exceeded {limit:g} Pa ({RUNAWAY_FACTOR:g}x the driven amplitude); {cause}"
+        )
+    elif not bool(jnp.all(jnp.isfinite(result.final.p))):
+        out.append("the final pressure has non-finite values")
+    if scene.moving:
+        skin = make_model(scene).pairs.skin
+        md = float(result.max_displacement)
+        if not 2 * md < skin:
+            out.append(
+                f"moving particles left the validity of their fixed pairs: max displacement {md:g} m, "
+                f"but it must stay below half the pair skin ({skin / 2:g} m); use fixed particles or a smaller amplitude"
+            )
+    return out
+
+
+class UnstableCourantWarning(UserWarning):
+    """The scene's Courant number is above its integrator's analysed limit."""
+
+
+def _warn_courant(scene: Scene):
+    from ..analysis import courant_warning
+
+    msg = courant_warning(scene)
+    if msg:
+        warnings.warn(msg, UnstableCourantWarning, stacklevel=3)

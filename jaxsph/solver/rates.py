@@ -1,0 +1,133 @@
+"""The SPH rates of linearised acoustics (docs/physics.md §1), written once
+for both pair backends.
+
+With ``m = ρ0 Δx^d``, ``r_ij = x_i − x_j``, ``u_ij = u_i − u_j``, ``g_ij = ∇_i W_ij``
+and the acoustic pressure ``p = c0² δρ``:
+
+    continuity   dδρ_i/dt = Σ_j m u_ij · g_ij
+    momentum     du_i/dt  = −Σ_j m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij,   ρ = ρ0 + δρ
+
+``Π_ij`` is the sum of the pair terms of the effects passed in (Monaghan's
+artificial viscosity is one; none: standard SPH).  Each unordered pair is
+visited once: ``g_ji = −g_ij`` and ``u_ji = −u_ij``, so its continuity term goes
+to both particles with the same sign and its momentum term with opposite signs.
+"""
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..pairs import Pairs
+from ..scene import Scene
+from .backends import Stencil, make_backend
+from .tuning import Tuning, store
+from .types import dtype_of
+
+__all__ = ["Rates", "make_rates"]
+
+
+class Rates(NamedTuple):
+    """The traced pair sums of a scene (see :func:`make_rates`).
+
+    geometry(xi) -> per pair group (r_ij, g_ij): separations (m) and kernel
+      gradients (1/m^(d+1)); for fixed particles computed once, constants.
+    continuity(geom, u) -> dδρ/dt, (n,) (kg/m³/s).
+    acceleration(geom, drho, u, params, keep=None) -> du/dt, (n, d) (m/s²).
+    rates(geom, drho, u, params, keep=None) -> both.
+    n: entries per stored field (N and spares that stay 0).
+    ``keep``: the always-true traced predicate of the storing conditional, or
+    None (:mod:`jaxsph.solver.tuning`).
+    """
+
+    geometry: Callable
+    continuity: Callable
+    acceleration: Callable
+    rates: Callable
+    n: int
+
+
+def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()) -> Rates:
+    """Pair sums of the SPH equations for ``scene`` over ``pairs``, with the
+    momentum pair terms of ``effects`` added to the pressure term."""
+    dtype = dtype_of(scene)
+    kern = scene.kernel_obj
+    dim, h, m, c0, rho0 = scene.dim, scene.h, scene.mass, scene.c0, scene.rho0
+    B = make_backend(scene, pairs, tuning.pad_multiple)
+    stencil = isinstance(B, Stencil)
+
+    def kernel_gradient(r, valid):
+        g = B.grad(kern, r, h, dim)
+        return g if valid is None else g * valid
+
+    if scene.moving:
+        valid = [None if B.valid is None else jnp.asarray(v, dtype) for v in (B.valid or [None] * len(B.groups))]
+
+        @jax.named_scope("kernel_evaluation")
+        def geometry(xi):
+            xi = B.pad(B.components(xi))
+            out = []
+            for g in B.groups:
+                xi_i, xi_j = B.pick(g, xi)
+                r = jnp.asarray(B.r0[g], dtype) + (xi_i - xi_j)
+                out.append((r, kernel_gradient(r, valid[g])))
+            return out
+    else:
+        fixed = []
+        for g in B.groups:
+            r = np.asarray(B.r0[g], np.float64)
+            grad = np.asarray(kernel_gradient(r, None if B.valid is None else B.valid[g]))
+            r_c = float(r[0]) if stencil and tuning.literal_separations else jnp.asarray(r, dtype)
+            fixed.append((r_c, jnp.asarray(grad, dtype)))
+
+        def geometry(xi):
+            return fixed
+
+    pair_terms_of_effects = [(e.name, e.pair_momentum(scene, dtype, tuning)) for e in effects
+                             if getattr(e, "pair_momentum", None) is not None]
+    # store each pair's momentum term once for both particles where it is dear
+    store_pairs = stencil and (bool(pair_terms_of_effects) or scene.moving) and B.n <= tuning.store_pairs_max
+
+    def continuity(geom, u):
+        upad = B.pad(B.components(u))
+        out = 0.0
+        for grp, (r, g) in zip(B.groups, geom):
+            u_i, u_j = B.pick(grp, upad)
+            c = m * B.dot(u_i - u_j, g)
+            out = out + B.to_first(grp, c) + B.to_second(grp, c)
+        return B.mask_out(out, dtype)
+
+    def momentum_pair_terms(geom, upad, Ppad, dpad, params):
+        """Per group: m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij."""
+        terms = []
+        for grp, (r, g) in zip(B.groups, geom):
+            u_i, u_j = B.pick(grp, upad)
+            P_i, P_j = B.pick(grp, Ppad)
+            coef = P_i + P_j
+            for name, term in pair_terms_of_effects:
+                with jax.named_scope(name):
+                    d_i, d_j = B.pick(grp, dpad)
+                    coef = coef + term(B.dot(u_i - u_j, r), B.r2(r), d_i, d_j, params)
+            terms.append(B.times(m * coef, g))
+        return terms
+
+    def acceleration(geom, drho, u, params, keep=None):
+        upad = B.pad(B.components(u))
+        Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / ρ²
+        dpad = B.pad(drho) if pair_terms_of_effects else None
+        args = (geom, upad, Ppad, dpad, params)
+        if store_pairs and keep is not None:
+            A = store(tuning, momentum_pair_terms, keep, args, fixed=not scene.moving)
+        else:
+            A = momentum_pair_terms(*args)
+        out = 0.0
+        for grp, a in zip(B.groups, A):
+            out = out + B.to_second(grp, a) - B.to_first(grp, a)
+        return B.vector(B.mask_out(out, dtype))
+
+    def rates(geom, drho, u, params, keep=None):
+        return continuity(geom, u), acceleration(geom, drho, u, params, keep)
+
+    return Rates(geometry, continuity, acceleration, rates, B.n)

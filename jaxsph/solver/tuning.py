@@ -1,0 +1,175 @@
+"""Every backend-specific performance device of the solver, in one place.
+
+The physics (``rates``, ``integrators``) is written as the equations read;
+it asks this module for the few places where XLA:CPU needs help, through one
+explicit value, :class:`Tuning`, that ``make_run`` receives.  Each device
+changes the compiled program, never the numbers beyond round-off (the tests
+run every preset with :meth:`Tuning.plain` and compare), and each says what
+it buys and where; ``scripts/tuning_ab.py`` measures each one against the
+same program without it (docs/performance.md has today's table).
+
+The one mechanism several devices share is the **storing conditional**.
+XLA:CPU fuses a producer into every consumer and recomputes it once per
+consumer (the rates feed two updates; a pair term is read by both its
+particles).  A fusion cannot cross a conditional, so computing arrays inside
+the branch of a ``lax.cond`` whose predicate is always true but traced (the
+step index ``n >= 0``) stores them once.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+__all__ = ["Tuning", "default_tuning", "store"]
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The performance devices in force (frozen, hashable: part of the compile key).
+
+    store_rates: liu's rates through a storing conditional, computed once for
+      its two updates (lattice path, fixed and moving).
+    store_pairs_max: store each momentum pair term once for both its particles
+      where the term is dear (viscosity on or moving particles) and the stored
+      fields are at most this long (beyond it they leave the caches); 0: never.
+    in_branch: compute stored arrays inside the conditional's branch instead of
+      passing finished arrays through it (each passed array is copied).
+    tangents_in_branch: under forward-mode differentiation only (calibrate's
+      ``jvp``), compute the tangents inside the conditional too (fixed
+      particles).  Wrong for reverse mode's speed, never for its numbers.
+    literal_separations: a fixed lattice offset's separation as a Python float,
+      so XLA folds what depends on it (``h / (r² + φ²)``).
+    pad_multiple: stencil fields padded to a multiple of this many entries,
+      so XLA:CPU's two-thread split of a loop stays vectorised; 1: no padding.
+    unroll: time steps per iteration of the compiled loop.
+    newton_reciprocal: 1/ρ̄ in the viscosity by Newton passes from 1/ρ0
+      instead of a division per pair.
+    dense_drive_max: up to this many particles, sources are driven by one
+      whole-field select from tabulated factors (fuses into the update);
+      above it, by splicing the strips in.
+    """
+
+    store_rates: bool = True
+    store_pairs_max: int = 4096
+    in_branch: bool = True
+    tangents_in_branch: bool = False
+    literal_separations: bool = True
+    pad_multiple: int = 16
+    unroll: int = 1
+    newton_reciprocal: bool = True
+    dense_drive_max: int = 200_000
+
+    def replace(self, **changes) -> "Tuning":
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def plain(cls) -> "Tuning":
+        """No device at all: the program as the equations are written."""
+        return cls(store_rates=False, store_pairs_max=0, in_branch=False, tangents_in_branch=False,
+                   literal_separations=False, pad_multiple=1, unroll=1, newton_reciprocal=False,
+                   dense_drive_max=0)
+
+    # ------------------------------------------------------------ helpers
+    def reciprocal(self, x0: float, e_max: float, dtype):
+        """``f(x) = 1/x`` for ``x`` within relative ``e_max`` of ``x0``: Newton's
+        ``y <- y (2 - x y)`` from ``1/x0``, each pass squaring the relative
+        error, as many passes as reach round-off (a division where
+        ``e_max >= 0.5`` or the device is off).  Its tangent is ``-y² dx``
+        from the converged ``y``, not the derivative of every pass."""
+        eps = float(jnp.finfo(dtype).eps) / 4
+        if not self.newton_reciprocal or e_max >= 0.5:
+            return lambda x: 1.0 / x
+        n = 0
+        while e_max ** (2**n) > eps:
+            n += 1
+
+        @jax.custom_jvp
+        def inv(x):
+            y = 1.0 / x0
+            for _ in range(n):
+                y = y * (2.0 - x * y)
+            return y
+
+        @inv.defjvp
+        def _inv_jvp(primals, tangents):
+            y = inv(primals[0])
+            return y, -(y * y) * tangents[0]
+
+        return inv
+
+
+def default_tuning(scene) -> Tuning:
+    """The devices that pay on ``scene``'s path (measured: docs/performance.md).
+
+    Lattice path: everything, two steps per loop iteration with fixed
+    particles.  General pair path: the rates passed through the storing
+    conditional, nothing else.
+    """
+    from .backends import uses_stencil
+
+    if uses_stencil(scene):
+        return Tuning(unroll=1 if scene.moving else 2)
+    return Tuning(store_pairs_max=0, in_branch=False, pad_multiple=1)
+
+
+# ---------------------------------------------------------------- storing
+def _kept(keep, f, operand):
+    """``f(operand)`` in the true branch of a conditional on ``keep`` (always
+    true, traced); zeros of its shape in the other, which never runs."""
+    return lax.cond(keep, f, lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(f, a)), operand)
+
+
+def _through(tree, keep):
+    """Finished arrays passed through a storing conditional."""
+    return _kept(keep, lambda a: a, tree)
+
+
+def _in_branch(fn, keep, args, tangents_inside: bool):
+    """``fn(*args)`` computed inside the storing conditional's branch.
+    Differentiated, the primal is computed the same way and the tangents are
+    passed through a conditional, or with ``tangents_inside`` computed inside
+    one too.  Leaves of ``args`` that are not traced (fixed geometry) are
+    closed over: as operands they would get zero tangents that are computed with."""
+    leaves, tree = jax.tree.flatten(args)
+    traced = [isinstance(x, jax.core.Tracer) for x in leaves]
+
+    def call_fn(*dyn):
+        it = iter(dyn)
+        return fn(*jax.tree.unflatten(tree, [next(it) if t else x for x, t in zip(leaves, traced)]))
+
+    dyn_args = tuple(x for x, t in zip(leaves, traced) if t)
+
+    def primal(keep, a):
+        return _kept(keep, lambda b: call_fn(*b), a)
+
+    call = jax.custom_jvp(primal)
+
+    @call.defjvp
+    def _jvp(primals, tangents):
+        keep, a = primals
+        if tangents_inside:
+            def tangent(at):
+                return jax.jvp(lambda b: call_fn(*b), (at[0],), (at[1],))[1]
+
+            return primal(keep, a), _kept(keep, tangent, (a, tangents[1]))
+        _, dout = jax.jvp(lambda b: call_fn(*b), (a,), (tangents[1],))
+        return primal(keep, a), _through(dout, keep)
+
+    return call(keep, dyn_args)
+
+
+def store(tuning: Tuning, fn, keep, args, *, fixed: bool):
+    """``fn(*args)`` (a pytree of arrays) computed once into buffers.
+
+    ``keep`` is the traced always-true predicate, or None to compute
+    ``fn(*args)`` as it is.  ``fixed``: the particles are fixed (the only
+    case where ``tangents_in_branch`` pays)."""
+    if keep is None:
+        return fn(*args)
+    if tuning.in_branch:
+        return _in_branch(fn, keep, args, tangents_inside=tuning.tangents_in_branch and fixed)
+    return _through(fn(*args), keep)
