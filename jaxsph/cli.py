@@ -82,7 +82,7 @@ def build_scene(args):
     from . import scene as S
 
     if args.scene in S.PRESETS:
-        base = S.PRESETS[args.scene]()
+        base = None
     elif os.path.exists(args.scene) or args.scene.endswith(".toml"):
         base = S.load_scene(args.scene)
     else:
@@ -93,14 +93,17 @@ def build_scene(args):
         v = getattr(args, k, None)
         if v is not None:
             ch[k] = v
+    ref = S.PRESETS[args.scene]() if base is None else base
     if args.alpha is not None or args.beta is not None:
         ch["viscosity"] = "monaghan"
-        ch["alpha"] = args.alpha if args.alpha is not None else (base.alpha if base.viscosity == "monaghan" else 0.0)
-        ch["beta"] = args.beta if args.beta is not None else (base.beta if base.viscosity == "monaghan" else 0.0)
+        ch["alpha"] = args.alpha if args.alpha is not None else (ref.alpha if ref.viscosity == "monaghan" else 0.0)
+        ch["beta"] = args.beta if args.beta is not None else (ref.beta if ref.viscosity == "monaghan" else 0.0)
     if args.viscosity is not None:
         ch["viscosity"] = args.viscosity
     if args.float32:
         ch["dtype"] = "float32"
+    if base is None:  # a preset adapts its own settings to what was changed
+        return S.PRESETS[args.scene](**ch)
     return base.replace(**ch) if ch else base
 
 

@@ -11,7 +11,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_savez", "atomic_savefig", "write_report"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_savez", "atomic_savefig"]
 
 
 @contextlib.contextmanager
@@ -55,15 +55,3 @@ def atomic_savefig(fig, path, **kw) -> None:
     fmt = Path(path).suffix.lstrip(".") or "png"
     fig.savefig(buf, format=fmt, **kw)
     atomic_write_bytes(path, buf.getvalue())
-
-
-def write_report(out_dir, stem: str, lines, data) -> str:
-    """A benchmark's report: ``OUT/stem.md`` (the markdown ``lines`` joined)
-    and ``OUT/stem.json`` (``data``), each written atomically.  Returns the
-    markdown."""
-    import json
-
-    md = "\n".join(lines) + "\n"
-    atomic_write_text(Path(out_dir) / f"{stem}.md", md)
-    atomic_write_text(Path(out_dir) / f"{stem}.json", json.dumps(data, indent=1))
-    return md

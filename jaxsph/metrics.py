@@ -12,7 +12,8 @@ from .pairs import make_lattice
 from .scene import Scene
 from .sources import make_sources
 
-__all__ = ["eps_pre", "rms_error", "l2_relative", "linf_over_P", "acoustic_energy", "error_mask", "errors"]
+__all__ = ["eps_pre", "rms_error", "l2_relative", "linf_over_P", "acoustic_energy", "error_mask", "errors",
+           "evaluate", "scene_error_mask", "phase_speed_error", "fitted_order"]
 
 
 def eps_pre(p, p_th, P):
@@ -89,3 +90,26 @@ def evaluate(scene: Scene, result) -> dict:
     out["energy"] = float(acoustic_energy(result.final.p, result.final.u, scene))
     out["n_error"] = int(mask.sum())
     return out
+
+
+def phase_speed_error(scene: Scene, result) -> float:
+    """Relative phase-speed error ``(c - c0)/c0`` of a pulse run: the shift of
+    the theory that best aligns it with the final pressure (least squares
+    over shifts of ±0.05 m, refined by a parabola), over ``c0 t``."""
+    x = np.asarray(result.final.x[:, 0])
+    p = np.asarray(result.final.p)
+    t = float(result.t)
+    shifts = np.linspace(-0.05, 0.05, 2001)
+    err = [np.sum((p - np.asarray(theory_pressure(scene, x - s, t))) ** 2) for s in shifts]
+    k = int(np.argmin(err))
+    if 0 < k < len(shifts) - 1:
+        y0, y1, y2 = err[k - 1], err[k], err[k + 1]
+        s = shifts[k] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * (shifts[1] - shifts[0])
+    else:
+        s = shifts[k]
+    return float(s / (scene.c0 * t))
+
+
+def fitted_order(h, err) -> float:
+    """The slope of ``log err`` against ``log h`` by least squares: the convergence order."""
+    return float(np.polyfit(np.log(np.asarray(h, float)), np.log(np.asarray(err, float)), 1)[0])

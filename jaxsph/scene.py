@@ -20,6 +20,7 @@ from types import MappingProxyType
 
 import dataclasses
 import math
+import warnings
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,10 +35,12 @@ __all__ = [
     "propagation",
     "interference",
     "pulse",
+    "convergence_pulse",
     "load_scene",
     "scene_from_dict",
     "PRESETS",
     "RUNAWAY_FACTOR",
+    "PresetAdjusted",
 ]
 
 _TOL = 1e-9  # relative tolerance used when matching positions to lattice sites
@@ -409,6 +412,10 @@ def _from_table(cls, table: dict, where: str):
 
 
 # ----------------------------------------------------------------- presets
+class PresetAdjusted(UserWarning):
+    """A preset dropped some of its own settings that no longer fit what the user changed."""
+
+
 def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
     """Presets run standard SPH unless alpha or beta is given (then Monaghan,
     the other defaulting to 0)."""
@@ -418,6 +425,14 @@ def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
     if unknown:
         raise ValueError(f"unknown scene field(s) {sorted(unknown)}")
     base.update(overrides)
+    if "snapshots" not in overrides and base.get("snapshots"):
+        T = base.get("end_time", Scene.end_time)
+        keep = tuple(t for t in base["snapshots"] if t <= T * (1 + 1e-12))
+        if len(keep) < len(base["snapshots"]):
+            dropped = ", ".join(f"{t:g}" for t in base["snapshots"] if t not in keep)
+            warnings.warn(f"snapshots: the {base['name']} preset's snapshots at {dropped} s lie past end_time = {T:g} s "
+                          "and are dropped", PresetAdjusted, stacklevel=3)
+            base["snapshots"] = keep
     return Scene(**base)
 
 
@@ -483,6 +498,17 @@ def pulse(alpha=None, beta=None, **overrides) -> Scene:
         moving=True,
     )
     return _with_viscosity(base, alpha, beta, overrides)
+
+
+def convergence_pulse(**overrides) -> Scene:
+    """The convergence scene of the verification (docs/verification.md): a
+    right-going 0.5 Pa pulse of half-width 3 m on a periodic [0, 20) m
+    domain, 0.02 s, fixed particles, C = 0.1 (smooth enough that the error
+    is the scheme's, not the pulse's)."""
+    base = dict(domain=(0.0, 20.0), pulse=Pulse(10.0, 3.0, 0.5, 1), error_P=0.5, end_time=0.02, moving=False,
+                courant=0.1)
+    base.update(overrides)
+    return pulse(**base)
 
 
 PRESETS = MappingProxyType({"propagation": propagation, "interference": interference, "pulse": pulse})

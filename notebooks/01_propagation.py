@@ -12,7 +12,7 @@
 
 # %% [markdown]
 # # Propagation: the field at 0.25 s, with and without viscosity
-# The study's propagation scene (PHYSICS.md §5). Set `JAXSPH_NOTEBOOK_SIZE=small` for a short run.
+# The study's propagation scene (docs/physics.md §5). Set `JAXSPH_NOTEBOOK_SIZE=small` for a short run.
 
 # %%
 import os

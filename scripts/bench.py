@@ -9,7 +9,6 @@ Writes ``OUT/bench.json`` and ``OUT/bench.md`` (atomically) and prints the table
 from __future__ import annotations
 
 import argparse
-import platform
 import sys
 import time
 
@@ -19,8 +18,8 @@ jax.config.update("jax_enable_x64", True)
 
 import jaxsph as js  # noqa: E402
 from jaxsph.cost import time_compiled  # noqa: E402
-from jaxsph.io import write_report  # noqa: E402
-from jaxsph.solver import _compiled, default_params, make_model, static_key  # noqa: E402
+from jaxsph.solver import compiled, default_params, make_model  # noqa: E402
+from timing import machine as machine_name, write_report  # noqa: E402
 
 
 def straightforward_stencil(scene):
@@ -99,7 +98,7 @@ def time_baseline(scene, repeats):
 
 
 def time_scene(scene, repeats):
-    compile_s, med, _, _ = time_compiled(_compiled(static_key(scene), False), (default_params(scene),), repeats)
+    compile_s, med, _, _ = time_compiled(compiled(scene).fn, (default_params(scene),), repeats)
     m = make_model(scene)
     return dict(compile_s=compile_s, run_s=med, n_particles=m.lattice.n, n_steps=scene.n_steps,
                 particle_steps_per_s=m.lattice.n * scene.n_steps / med,
@@ -137,8 +136,7 @@ def main(argv=None):
             print(f"[{k + 1}/{len(cases)}] {preset} {'moving' if moving else 'fixed'} visc={'on' if visc else 'off'} "
                   f"{dtype} {path}: compile {r['compile_s']:.2f} s, run {r['run_s']:.3f} s "
                   f"({el / (k + 1) * (len(cases) - k - 1):.0f} s left)", file=sys.stderr, flush=True)
-    machine = f"{platform.processor() or platform.machine()}, {jax.device_count()} {jax.default_backend()} device(s), " \
-              f"jax {jax.__version__}"
+    machine = machine_name()
     lines = [f"Machine: {machine}; median of {a.repeats} runs.", "",
              "| scene | particles | viscosity | dtype | pairs | compile s | run s | particle-steps/s | pair interactions/s |",
              "|---|---|---|---|---|---|---|---|---|"]

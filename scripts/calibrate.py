@@ -18,8 +18,8 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
+from timing import write_report  # noqa: E402
 from jaxsph.calibration import calibrate, landscape  # noqa: E402
-from jaxsph.io import write_report  # noqa: E402
 from jaxsph.plotting import plot_calibration  # noqa: E402
 
 

@@ -17,32 +17,9 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
-from jaxsph.analytic import theory_pressure  # noqa: E402
-from jaxsph.io import write_report  # noqa: E402
-from jaxsph.metrics import evaluate  # noqa: E402
-
-
-def pulse(**kw):
-    base = dict(domain=(0.0, 20.0), pulse=js.Pulse(10.0, 3.0, 0.5, 1), error_P=0.5, end_time=0.02, moving=False,
-                courant=0.1)
-    base.update(kw)
-    return js.pulse(**base)
-
-
-def phase_speed_error(sc, res):
-    """Relative phase-speed error (c - c0)/c0 from the shift that best aligns the pulse with its theory."""
-    x = np.asarray(res.final.x[:, 0])
-    p = np.asarray(res.final.p)
-    t = float(res.t)
-    shifts = np.linspace(-0.05, 0.05, 2001)
-    err = [np.sum((p - np.asarray(theory_pressure(sc, x - s, t))) ** 2) for s in shifts]
-    k = int(np.argmin(err))
-    if 0 < k < len(shifts) - 1:  # parabolic refinement
-        y0, y1, y2 = err[k - 1], err[k], err[k + 1]
-        s = shifts[k] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * (shifts[1] - shifts[0])
-    else:
-        s = shifts[k]
-    return s / (sc.c0 * t)
+from timing import write_report  # noqa: E402
+from jaxsph.metrics import evaluate, fitted_order, phase_speed_error  # noqa: E402
+from jaxsph.scene import convergence_pulse as pulse  # noqa: E402
 
 
 def main(argv=None):
@@ -60,7 +37,7 @@ def main(argv=None):
             r = js.simulate(sc)
             rms.append(evaluate(sc, r)["rms"])
             cerr.append(phase_speed_error(sc, r))
-        order = float(np.polyfit(np.log(dxs), np.log(rms), 1)[0])
+        order = fitted_order(dxs, rms)
         rows.append(dict(kernel=kern, h_over_dx=ratio, dx=dxs, rms=rms, phase_speed_error=cerr, order=order))
         if not a.quiet:
             print(f"{kern} h/dx={ratio}: order {order:.2f}", file=sys.stderr, flush=True)

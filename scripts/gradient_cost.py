@@ -21,8 +21,8 @@ import numpy as np  # noqa: E402
 import jaxsph as js  # noqa: E402
 from jaxsph.calibration import _vg, make_loss  # noqa: E402
 from jaxsph.cost import time_compiled  # noqa: E402
-from jaxsph.io import write_report  # noqa: E402
-from jaxsph.solver import static_key  # noqa: E402
+from jaxsph.solver import default_tuning, static_key  # noqa: E402
+from timing import write_report  # noqa: E402
 
 
 def _time(fn, args, repeats):
@@ -46,7 +46,7 @@ def main(argv=None):
                 sc = sc.replace(end_time=sc.end_time / 10)
             key = static_key(sc)
             th = jnp.asarray([0.03, 0.5])
-            loss = make_loss(key, unroll=None)  # the forward run as it runs undifferentiated
+            loss = make_loss(key, tuning=default_tuning(key))  # the forward run as it runs undifferentiated
             cases = [("forward run + eps_pre", lambda t: loss(t[0], t[1]), (th,))]
             f1 = _vg.__wrapped__(key, ("alpha",), "forward", None, None)
             f2 = _vg.__wrapped__(key, ("alpha", "beta"), "forward", None, None)

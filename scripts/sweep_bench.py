@@ -17,7 +17,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 import jaxsph as js  # noqa: E402
-from jaxsph.io import write_report  # noqa: E402
+from timing import write_report  # noqa: E402
 from jaxsph.sweeps import sweep  # noqa: E402
 
 

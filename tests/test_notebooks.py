@@ -12,9 +12,15 @@ import pytest
 NB = sorted((Path(__file__).parent.parent / "notebooks").glob("0*.py"))
 
 
-def test_there_are_five_notebooks():
-    assert [p.stem for p in NB] == ["01_propagation", "02_interference", "03_calibration", "04_courant_sweep",
-                                    "05_accuracy_cost"]
+def test_every_notebook_has_both_halves_of_its_pair():
+    """Each .py source has its .ipynb and each .ipynb its .py (a notebook added
+    or removed on one side only fails here), and the README lists each."""
+    here = Path(__file__).parent.parent / "notebooks"
+    assert NB, "no notebooks found"
+    assert {p.stem for p in here.glob("*.ipynb")} == {p.stem for p in NB}
+    readme = (here.parent / "README.md").read_text()
+    for p in NB:
+        assert p.stem.split("_", 1)[1].replace("_", " ") in readme.lower().replace("-", " "), p.stem
 
 
 @pytest.mark.parametrize("path", NB, ids=[p.stem for p in NB])

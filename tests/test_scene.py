@@ -126,3 +126,19 @@ def test_sizes_beyond_any_machine_are_refused_with_the_field():
         js.propagation(dx=1e-7, h=1.3e-7)
     with pytest.raises(ValueError, match=r"courant: .*steps to end_time"):
         js.propagation(courant=1e-12)
+
+
+def test_a_preset_drops_its_own_snapshots_past_a_shorter_end_time():
+    with pytest.warns(js.scene.PresetAdjusted, match="0.12, 0.15"):
+        sc = js.interference(end_time=0.1)
+    assert sc.snapshots == (0.0, 0.03, 0.06, 0.09)
+    with pytest.raises(ValueError, match="snapshots"):  # what the user gives explicitly is still refused
+        js.interference(end_time=0.1, snapshots=(0.0, 0.12))
+
+
+def test_the_cli_adapts_the_preset_and_says_so(capsys):
+    from jaxsph.cli import main
+
+    assert main(["run", "interference", "--end-time", "0.004", "--quiet", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: snapshots") == 1 and "0.03" in err

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import jaxsph as js
-from jaxsph.metrics import acoustic_energy, evaluate
+from jaxsph.metrics import acoustic_energy, evaluate, fitted_order
+from jaxsph.scene import convergence_pulse
 from jaxsph.solver import compiled
 
 
@@ -72,16 +73,12 @@ def test_float32_agrees_with_float64(prop_runs):
     assert abs(e32 / e64 - 1) < 5e-4  # three significant digits and more
 
 
-def _pulse(**kw):
-    base = dict(domain=(0.0, 20.0), pulse=js.Pulse(10.0, 3.0, 0.5, 1), error_P=0.5, end_time=0.02, moving=False,
-                courant=0.1)
-    base.update(kw)
-    return js.pulse(**base)
+_pulse = convergence_pulse
 
 
 def _order(kernel, ratio, dxs=(0.04, 0.02, 0.01)):
     rms = [evaluate(sc, js.simulate(sc))["rms"] for sc in (_pulse(kernel=kernel, dx=dx, h=ratio * dx) for dx in dxs)]
-    return np.polyfit(np.log(dxs), np.log(rms), 1)[0], rms
+    return fitted_order(dxs, rms), rms
 
 
 @pytest.mark.parametrize("kernel,ratio", [("quintic", 3.25), ("cubic", 3.0)])

@@ -107,17 +107,22 @@ def test_float32_long_run_drift_from_float64():
 
 
 def test_amplitude_ratio_1000_to_1_is_stable():
-    sc = js.interference(sources=(js.Source(-10.0, 0.0, 30.0, 100.0, 1), js.Source(70.0, 80.0, 0.03, 100.0, -1)),
-                         snapshots=(), moving=False)
+    small_src = js.Source(70.0, 80.0, 0.03, 100.0, -1)
+    sc = js.interference(sources=(js.Source(-10.0, 0.0, 30.0, 100.0, 1), small_src), snapshots=(), moving=False)
     r = js.simulate(sc)
     e = evaluate(sc, r)
     assert e["linf"] < 0.15
-    x, p = np.asarray(r.final.x[:, 0]), np.asarray(r.final.p)
-    th = np.asarray(theory_pressure(sc, x, float(r.t)))
-    small = (x > 52) & (x < 69)  # only the 0.03 Pa wave, ahead of the 30 Pa front at 51 m
-    # measured: the big wave's smeared front leaks 0.27 Pa ahead of itself, 9x the small wave:
-    # the small wave is stable but not resolved beside a 1000x larger one
-    assert np.max(np.abs(p[small] - th[small])) < 0.5
+    # the big wave's smeared front leaks ~0.27 Pa ahead of itself, 9x the small wave, so the
+    # small wave is not resolved in the field itself; by (near) linearity it is in the
+    # difference between this run and the same run without the small source
+    big = js.simulate(sc.replace(sources=sc.sources[:1]))
+    x = np.asarray(r.final.x[:, 0])
+    diff = np.asarray(r.final.p) - np.asarray(big.final.p)
+    th_small = np.asarray(theory_pressure(sc.replace(sources=(small_src,)), x, float(r.t)))
+    ahead = (x > 52) & (x < 69)  # ahead of the 30 Pa front at 51 m: only the 0.03 Pa wave
+    assert np.max(np.abs(th_small[ahead])) > 0.029
+    # measured: 0.74% of its amplitude (the small wave's own dispersion error); 100% if it were lost
+    assert np.max(np.abs(diff[ahead] - th_small[ahead])) < 0.1 * 0.03
 
 
 def test_large_displacement_near_the_pair_limit_and_tensile_regime():

@@ -1,0 +1,70 @@
+"""The benchmarks' one shared helper: compile apart, time interleaved, report.
+
+Every number a benchmark prints is a median over rounds in which the programs
+being compared run in turn, so that a change in the machine's speed (±30%
+within an hour on the project's VM) falls on all of them alike.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import jax
+
+from jaxsph.io import atomic_write_text
+
+__all__ = ["compile_fn", "time_interleaved", "medians", "machine", "write_report", "progress_printer"]
+
+
+def compile_fn(fn, args):
+    """``(executable, compile seconds)`` of the jitted ``fn`` for ``args``."""
+    t0 = time.perf_counter()
+    exe = fn.lower(*args).compile()
+    return exe, time.perf_counter() - t0
+
+
+def time_interleaved(executables: dict, repeats: int = 5, progress=None):
+    """Run compiled programs in turn for ``repeats`` rounds.  ``executables``:
+    key -> (compiled, args).  Returns (key -> list of run seconds, key -> last
+    output); ``progress(round, repeats)`` after each round."""
+    times = {k: [] for k in executables}
+    outputs = {}
+    for rep in range(repeats):
+        for k, (exe, args) in executables.items():
+            t0 = time.perf_counter()
+            outputs[k] = jax.block_until_ready(exe(*args))
+            times[k].append(time.perf_counter() - t0)
+        if progress is not None:
+            progress(rep + 1, repeats)
+    return times, outputs
+
+
+def medians(times: dict) -> dict:
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def machine() -> str:
+    return (f"{platform.processor() or platform.machine()}, {jax.device_count()} {jax.default_backend()} device(s), "
+            f"jax {jax.__version__}")
+
+
+def write_report(out_dir, stem: str, lines, data) -> str:
+    """``OUT/stem.md`` (the markdown ``lines``) and ``OUT/stem.json`` (``data``),
+    each written atomically.  Returns the markdown."""
+    md = "\n".join(lines) + "\n"
+    atomic_write_text(Path(out_dir) / f"{stem}.md", md)
+    atomic_write_text(Path(out_dir) / f"{stem}.json", json.dumps(data, indent=1))
+    return md
+
+
+def progress_printer(quiet: bool):
+    """``show(label)``: one line on stderr with the time since the start, or None when quiet."""
+    import sys
+
+    if quiet:
+        return lambda label: None
+    t0 = time.perf_counter()
+    return lambda label: print(f"  {label} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
