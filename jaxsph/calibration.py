@@ -35,10 +35,10 @@ from .analytic import theory_pressure
 from .metrics import eps_pre, scene_error_mask
 from .scene import Scene
 from .sensors import sensor_sites
-from .solver import Tuning, default_params, default_tuning, make_model, make_run, static_key
+from .solver import SimulationError, Tuning, default_params, default_tuning, diagnose, make_model, make_run, static_key
 
 __all__ = ["Target", "load_target", "make_loss", "value_and_grad", "calibrate", "landscape", "Calibration",
-           "PARAMS", "DEFAULT_SCALE", "gradient_tuning"]
+           "PARAMS", "DEFAULT_SCALE", "gradient_tuning", "CalibrationUnstable"]
 
 PARAMS = ("alpha", "beta")
 DEFAULT_SCALE = MappingProxyType({"alpha": 0.01, "beta": 0.5})
@@ -86,8 +86,13 @@ def gradient_tuning(scene: Scene, mode: str = "forward") -> Tuning:
 
 
 def make_loss(scene: Scene, target: Target | None = None, remat_block: int | None = None,
-              tuning: Tuning | None = None) -> Callable:
+              tuning: Tuning | None = None, with_monitors: bool = False) -> Callable:
     """``loss(alpha, beta) -> ε_pre`` (traced, differentiable).
+
+    ``with_monitors``: return ``(ε_pre, (first_bad_step, max_displacement,
+    finite))`` instead, the run's own monitors (:func:`jaxsph.solver.diagnose`
+    reads them), so that a differentiated run that blew up or left its pairs
+    is caught like a forward run.
 
     ``tuning``: the run's performance devices; default
     ``gradient_tuning(scene, "reverse")``, right for any differentiation
@@ -115,6 +120,12 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
 
     def loss(alpha, beta):
         r = run(base._replace(alpha=alpha, beta=beta))
+        e = _eps(r)
+        if not with_monitors:
+            return e
+        return e, (r.first_bad_step, r.max_displacement, jnp.all(jnp.isfinite(r.final.p)))
+
+    def _eps(r):
         if target is None:
             pm = r.final.p[mask]
             return eps_pre(pm, theory_pressure(scene, r.final.x[mask, 0], r.t), scene.error_P)
@@ -132,7 +143,8 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
 
 @functools.lru_cache(maxsize=32)
 def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None):
-    loss = make_loss(key, target, remat_block, gradient_tuning(key, mode))
+    """The compiled ``vg(theta_free, theta_all) -> (ε_pre, gradient, monitors)``."""
+    loss = make_loss(key, target, remat_block, gradient_tuning(key, mode), with_monitors=True)
     idx = [PARAMS.index(f) for f in free]
 
     def f(theta_free, theta_all):
@@ -143,11 +155,13 @@ def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: 
         def vg(theta_free, theta_all):
             # one primal run, all tangents pushed through it together (vmap of jvp)
             basis = jnp.eye(len(idx), dtype=theta_free.dtype)
-            vals, grads = jax.vmap(lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,)))(basis)
-            return vals[0], grads
+            vals, grads, mons = jax.vmap(
+                lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,), has_aux=True))(basis)
+            return vals[0], grads, jax.tree.map(lambda m: m[0], mons)
     elif mode == "reverse":
         def vg(theta_free, theta_all):
-            return jax.value_and_grad(f)(theta_free, theta_all)
+            (v, mons), g = jax.value_and_grad(f, has_aux=True)(theta_free, theta_all)
+            return v, g, mons
     else:
         raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
     return jax.jit(vg)
@@ -161,16 +175,25 @@ def _check_free(free):
 
 
 def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", target: Target | None = None,
-                   remat_block: int | None = None):
+                   remat_block: int | None = None, check: bool = True):
     """ε_pre at (alpha, beta) and its gradient with respect to the ``free``
-    parameters (array in ``PARAMS`` order).  Compiled once per static scene."""
+    parameters (array in ``PARAMS`` order).  Compiled once per static scene.
+    With ``check`` (default) a run that went unstable, left its pairs or gave
+    a non-finite value or gradient raises :class:`~jaxsph.SimulationError`."""
     free = _check_free(free)
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     if mode == "reverse" and remat_block is None:
         remat_block = max(1, int(np.sqrt(scene.n_steps)))
     theta = jnp.asarray([alpha, beta], dt)
     fn = _vg(static_key(scene), free, mode, target, remat_block if mode == "reverse" else None)
-    v, g = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
+    v, g, (bad, md, finite) = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
+    if check:
+        sc = scene if scene.viscosity == "monaghan" else scene.replace(viscosity="monaghan")
+        msgs = diagnose(sc.replace(alpha=float(alpha), beta=float(beta)), int(bad), float(md), bool(finite))
+        if not msgs and not (np.isfinite(float(v)) and np.all(np.isfinite(np.asarray(g)))):
+            msgs = ["eps_pre or its gradient is not finite"]
+        if msgs:
+            raise SimulationError("; ".join(msgs))
     return v, g
 
 
@@ -187,6 +210,11 @@ def landscape(scene: Scene, alphas, betas, target: Target | None = None, progres
             if progress is not None:
                 progress(i * len(betas) + j + 1, E.size)
     return E
+
+
+class CalibrationUnstable(SimulationError):
+    """A calibration's run went unstable or left its pairs: the message names
+    the iteration and the parameters; the history keeps the iterations before."""
 
 
 class Calibration(NamedTuple):
@@ -313,11 +341,14 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
         fh = open(path, "a")
     try:
         for it in range(first, iterations):
-            v, g = value_and_grad(scene, theta[0], theta[1], free=free, mode=mode, target=target)
+            try:
+                v, g = value_and_grad(scene, theta[0], theta[1], free=free, mode=mode, target=target)
+            except SimulationError as e:
+                kept = f"iterations {first}-{it - 1} are" if it > first else "no iteration is"
+                raise CalibrationUnstable(
+                    f"calibration: the run of iteration {it} (alpha={theta[0]:g}, beta={theta[1]:g}) cannot be "
+                    f"trusted: {e}; {kept} in the history" + (f" {str(path)!r}" if path else "")) from None
             v, g = float(v), np.asarray(g, np.float64)
-            if not (np.isfinite(v) and np.all(np.isfinite(g))):
-                raise FloatingPointError(f"calibration: non-finite eps_pre or gradient at iteration {it} "
-                                         f"(alpha={theta[0]:g}, beta={theta[1]:g})")
             z = jnp.asarray(theta[idx] / sc_free)
             upd, state = opt.update(jnp.asarray(g * sc_free), state, z)
             z_new = np.maximum(np.asarray(optax.apply_updates(z, upd)), 0.0)  # projection onto >= 0

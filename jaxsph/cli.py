@@ -1,8 +1,19 @@
-"""Command line: ``jaxsph run SCENE [options]``.
+"""Command line: ``jaxsph {run,calibrate,sweep,study,cost} ...``.
 
-Parses arguments, builds the scene, runs it and prints.  Exit codes: 0 ok,
-2 bad input (a message, no traceback), 3 a run that went unstable or left the
-validity of its pairs.
+One contract for every subcommand:
+
+- every user error (a bad value, a bad combination, a path that cannot be
+  written or read) is found before anything is compiled and gives one line on
+  stderr (what, which value, what would be valid) and exit 2, no traceback,
+  nothing on stdout, no output file;
+- a run that goes unstable or whose moving particles leave their pairs is a
+  status, never a number: exit 3, saying which;
+- anything unexpected is caught here: its traceback goes to a log file whose
+  path the message names, exit 1 (``--debug`` shows it instead).
+
+Progress goes to stderr (off with ``--quiet``): on a terminal one line updated
+in place; otherwise at most a line every few seconds; nothing for work that
+ends within two seconds.
 """
 from __future__ import annotations
 
@@ -10,25 +21,88 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import time
+import traceback
 
-__all__ = ["main"]
+__all__ = ["main", "make_parser", "build_scene", "Progress"]
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_UNSTABLE = 0, 1, 2, 3
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # exit 2 with a plain message
-        self.print_usage(sys.stderr)
-        print(f"jaxsph: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
+    def error(self, message):  # one line, exit 2
+        print(f"jaxsph: error: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
 
 
+class Unstable(RuntimeError):
+    """A run (or some of a sweep's lanes, or a calibration's iteration) cannot be trusted: exit 3."""
+
+
+# ----------------------------------------------------------------- progress
+class Progress:
+    """Progress on stderr: one line updated in place on a terminal, else a line
+    at most every ``every`` seconds; nothing before ``delay`` seconds."""
+
+    def __init__(self, quiet: bool, delay: float = 2.0, every: float = 5.0, stream=None):
+        self.quiet = quiet
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.delay, self.every = delay, every
+        self.last = -1e9
+        self.open_line = False
+
+    def update(self, done: int, total: int, what: str = "steps", note: str = ""):
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        el = now - self.t0
+        if el < self.delay or (not self.tty and now - self.last < self.every and done < total):
+            return
+        self.last = now
+        rate = done / el if el > 0 else 0.0
+        left = (total - done) / rate if rate > 0 else float("nan")
+        line = f"  {what} {done}/{total} ({100 * done / max(total, 1):.0f}%), {rate:,.3g}/s, {left:.0f} s left"
+        if note:
+            line += f"; {note}"
+        if self.tty:
+            self.stream.write("\r" + line[:120].ljust(120))
+            self.open_line = done < total
+            if not self.open_line:
+                self.stream.write("\n")
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def say(self, message: str):
+        """A stage's message (same gating as :meth:`update`)."""
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        if now - self.t0 < self.delay or (not self.tty and now - self.last < self.every):
+            return
+        self.last = now
+        if self.open_line:
+            self.stream.write("\n")
+            self.open_line = False
+        self.stream.write(f"  [{now - self.t0:5.0f} s] {message}\n")
+        self.stream.flush()
+
+    def close(self):
+        if self.open_line and not self.quiet:
+            self.stream.write("\n")
+            self.open_line = False
+
+
+# ----------------------------------------------------------------- values
 def _float(name):
     def conv(s):
         try:
-            v = float(s)
+            return float(s)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name}: expected a number, got {s!r}") from None
-        return v
 
     return conv
 
@@ -36,9 +110,12 @@ def _float(name):
 def _floats(name):
     def conv(s):
         try:
-            return tuple(float(v) for v in s.split(",") if v.strip())
+            v = tuple(float(x) for x in s.split(",") if x.strip())
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {s!r}") from None
+        if not v:
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {s!r}")
+        return v
 
     return conv
 
@@ -53,8 +130,62 @@ def _int(name):
     return conv
 
 
-def _add_scene_options(p):
-    p.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
+def _strs(name):
+    def conv(s):
+        v = tuple(x.strip() for x in s.split(",") if x.strip())
+        if not v:
+            raise argparse.ArgumentTypeError(f"{name}: expected a comma-separated list, got {s!r}")
+        return v
+
+    return conv
+
+
+# ----------------------------------------------------------------- paths
+def check_output_file(option: str, path: str, suffix: str | None = None):
+    """``path`` can be written as a file: not a directory, its folder exists
+    and is writable (and, with ``suffix``, it ends in it)."""
+    if suffix and not path.lower().endswith(suffix):
+        raise ValueError(f"{option}: got {path!r}; expected a file name ending in {suffix}")
+    if os.path.isdir(path):
+        raise ValueError(f"{option}: {path!r} is a directory; give a file name")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise ValueError(f"{option}: the folder {parent!r} of {path!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{option}: the folder {parent!r} of {path!r} is not writable")
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise ValueError(f"{option}: {path!r} exists and is not writable")
+
+
+def check_output_dir(option: str, path: str):
+    """``path`` is, or can be made, a writable directory."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"{option}: {path!r} exists and is not a directory")
+    probe = path
+    while not os.path.exists(probe):
+        probe = os.path.dirname(os.path.abspath(probe))
+    if not os.access(probe, os.W_OK):
+        raise ValueError(f"{option}: cannot write in {probe!r} (for {path!r})")
+
+
+def check_input_file(option: str, path: str):
+    if not os.path.exists(path):
+        raise ValueError(f"{option}: {path!r} does not exist")
+    if not os.path.isfile(path):
+        raise ValueError(f"{option}: {path!r} is not a file")
+    if not os.access(path, os.R_OK):
+        raise ValueError(f"{option}: {path!r} is not readable")
+
+
+# ----------------------------------------------------------------- scenes
+def _add_common(p):
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--debug", action="store_true", help="show an unexpected error's traceback instead of logging it")
+
+
+def _add_scene_options(p, positional=True):
+    if positional:
+        p.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
     p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
     p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
     p.add_argument("--viscosity", choices=["off", "monaghan"], help="force artificial viscosity off or on")
@@ -74,7 +205,10 @@ def _add_scene_options(p):
     p.add_argument("--sensor-stride", dest="sensor_stride", type=_int("--sensor-stride"),
                    help="record the sensors every N steps (default 1)")
     p.add_argument("--snapshots", type=_floats("--snapshots"), help="snapshot times T1,T2,... (s)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+_SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "dt_scale", "end_time", "moving",
+                 "sensors", "sensor_stride", "snapshots")
 
 
 def build_scene(args):
@@ -83,66 +217,59 @@ def build_scene(args):
 
     if args.scene in S.PRESETS:
         base = None
-    elif os.path.exists(args.scene) or args.scene.endswith(".toml"):
+    elif args.scene.endswith(".toml") or os.path.exists(args.scene):
+        check_input_file("scene", args.scene)
         base = S.load_scene(args.scene)
     else:
         raise ValueError(f"scene: got {args.scene!r}; valid scenes are {sorted(S.PRESETS)} or a TOML file")
-    ch = {}
-    for k in ("courant", "dx", "h", "kernel", "integrator", "source_drive", "dt_scale", "end_time", "moving",
-              "sensors", "sensor_stride", "snapshots"):
-        v = getattr(args, k, None)
-        if v is not None:
-            ch[k] = v
+    ch = {k: getattr(args, k) for k in _SCENE_FIELDS if getattr(args, k, None) is not None}
     ref = S.PRESETS[args.scene]() if base is None else base
-    if args.alpha is not None or args.beta is not None:
+    if getattr(args, "alpha", None) is not None or getattr(args, "beta", None) is not None:
         ch["viscosity"] = "monaghan"
         ch["alpha"] = args.alpha if args.alpha is not None else (ref.alpha if ref.viscosity == "monaghan" else 0.0)
         ch["beta"] = args.beta if args.beta is not None else (ref.beta if ref.viscosity == "monaghan" else 0.0)
-    if args.viscosity is not None:
+    if getattr(args, "viscosity", None) is not None:
         ch["viscosity"] = args.viscosity
-    if args.float32:
+    if getattr(args, "float32", False):
         ch["dtype"] = "float32"
     if base is None:  # a preset adapts its own settings to what was changed
         return S.PRESETS[args.scene](**ch)
     return base.replace(**ch) if ch else base
 
 
-def _progress_printer(quiet):
-    if quiet:
-        return None
-    t0 = time.perf_counter()
-
-    def show(done, total):
-        el = time.perf_counter() - t0
-        rate = done / el if el > 0 else float("nan")
-        left = (total - done) / rate if rate > 0 else float("nan")
-        print(f"  step {done}/{total} ({100 * done / total:.0f}%), {rate:,.0f} steps/s, {left:.1f} s left",
-              file=sys.stderr, flush=True)
-
-    return show
-
-
-def cmd_run(args) -> int:
+def _x64():
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    return jax
+
+
+# ----------------------------------------------------------------- run
+def cmd_run(args) -> int:
+    jax = _x64()
     import numpy as np
 
     from . import __version__
     from .analytic import theory_pressure
     from .io import atomic_savez
     from .metrics import evaluate, scene_error_mask
+    from .sensors import sensor_sites
     from .solver import default_params, effect_names, make_model, problems, simulate_timed
     from .sources import make_sources
 
     scene = build_scene(args)
+    if args.save:
+        check_output_file("--save", args.save, ".npz")
+    if args.plot:
+        check_output_file("--plot", args.plot, ".png")
     model = make_model(scene)
     params = default_params(scene)
-    res, tm = simulate_timed(scene, params, progress=_progress_printer(args.quiet or args.json), check=False)
+    prog = Progress(args.quiet or args.json)
+    res, tm = simulate_timed(scene, params, progress=lambda d, n: prog.update(d, n), check=False)
+    prog.close()
     msgs = problems(scene, res)
     if msgs:
-        print("jaxsph: the run cannot be trusted: " + "; ".join(msgs), file=sys.stderr)
-        return 3
+        raise Unstable("the run cannot be trusted: " + "; ".join(msgs))
     ev = evaluate(scene, res)
     n, N = model.lattice.n, scene.n_steps
     out = {
@@ -187,8 +314,6 @@ def cmd_run(args) -> int:
                           snapshot_drho=np.asarray(res.snapshots.drho), snapshot_u=np.asarray(res.snapshots.u),
                           snapshot_x=np.asarray(res.snapshots.x))
         if res.records is not None and "sensors" in res.records:
-            from .sensors import sensor_sites
-
             idx = sensor_sites(scene, model.lattice.x0)
             arrays.update(sensor_t=np.asarray(res.record_times), sensor_p=np.asarray(res.records["sensors"]),
                           sensor_x=model.lattice.x0[idx, 0])
@@ -212,49 +337,67 @@ def cmd_run(args) -> int:
             print(f"  saved        {args.save}")
         if args.plot:
             print(f"  plot         {args.plot}")
-    return 0
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------- calibrate
+def _grid(s: str):
+    try:
+        na, nb = (int(v) for v in s.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--landscape-grid: got {s!r}; expected AxB with whole numbers, e.g. 9x5") from None
+    if na < 2 or nb < 1 or na * nb > 10_000:
+        raise ValueError(f"--landscape-grid: got {s!r}; expected A >= 2, B >= 1 and A*B <= 10000")
+    return na, nb
 
 
 def cmd_calibrate(args) -> int:
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
+    _x64()
     import numpy as np
 
-    from .calibration import calibrate, landscape, load_target
+    from .calibration import _check_free, _optimizer, calibrate, landscape, load_target
 
     scene = build_scene(args)
-    free = tuple(f.strip() for f in args.free.split(",") if f.strip())
+    free = _check_free(tuple(f.strip() for f in args.free.split(",") if f.strip()))
     start = None
     if args.start is not None:
         if len(args.start) != 2:
             raise ValueError(f"--start: got {args.start!r}; expected ALPHA,BETA")
         start = args.start
-    target = load_target(args.target) if args.target else None
-    quiet = args.quiet or args.json
-    t0 = time.perf_counter()
+    _optimizer(args.optimizer, args.lr if args.lr > 0 else 1.0, 1)  # its name, before anything runs
+    if args.mode not in ("forward", "reverse"):
+        raise ValueError(f"--mode: got {args.mode!r}; valid modes are 'forward' and 'reverse'")
+    if args.resume and not args.history:
+        raise ValueError("--resume: needs --history FILE (the history to continue)")
+    if args.history:
+        check_output_file("--history", args.history)
+    grid = _grid(args.landscape_grid)
+    if args.plot:
+        check_output_file("--plot", args.plot, ".png")
+    target = None
+    if args.target:
+        check_input_file("--target", args.target)
+        target = load_target(args.target)
+    prog = Progress(args.quiet or args.json, delay=0.0)
+    last = {}
 
     def show(rec):
-        if quiet:
-            return
-        k = rec["iteration"] + 1
-        el = time.perf_counter() - t0
-        left = el / max(1, k - (first or 0)) * (args.iterations - k)
+        last.update(rec)
         g = ", ".join(f"d/d{n} {v:.3e}" for n, v in rec["grad"].items())
-        print(f"  iteration {k}/{args.iterations}: alpha {rec['alpha']:.5f} beta {rec['beta']:.4f} "
-              f"eps_pre {rec['eps_pre']:.6e} ({g}); {left:.0f} s left", file=sys.stderr, flush=True)
+        prog.update(rec["iteration"] + 1, args.iterations, "iteration",
+                    f"alpha {rec['alpha']:.5f} beta {rec['beta']:.4f} eps_pre {rec['eps_pre']:.6e} ({g})")
 
-    first = None
     cal = calibrate(scene, free=free, start=start, optimizer=args.optimizer, learning_rate=args.lr,
                     iterations=args.iterations, mode=args.mode, target=target, history=args.history,
                     resume=args.resume, callback=show)
+    prog.close()
     out = dict(alpha=cal.alpha, beta=cal.beta, eps_pre=cal.eps_pre, eps_pre_start=cal.eps_pre_start,
                iterations=cal.iterations, free=list(cal.free), resumed_from=cal.resumed_from,
                history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in cal.history])
     if args.plot:
         from .plotting import plot_calibration
 
-        na, nb = (int(v) for v in args.landscape_grid.lower().split("x"))
+        na, nb = grid
         amax = max(0.1, 1.5 * max(r["alpha"] for r in cal.history))
         bmax = max(2.0, 1.2 * max(r["beta"] for r in cal.history))
         A, B = np.linspace(0, amax, na), np.linspace(0, bmax, nb)
@@ -271,23 +414,12 @@ def cmd_calibrate(args) -> int:
             print(f"  history  {args.history}")
         if args.plot:
             print(f"  plot     {args.plot}")
-    return 0
+    return EXIT_OK
 
 
-def _strs(name):
-    def conv(s):
-        v = tuple(x.strip() for x in s.split(",") if x.strip())
-        if not v:
-            raise argparse.ArgumentTypeError(f"{name}: expected a comma-separated list, got {s!r}")
-        return v
-
-    return conv
-
-
+# ----------------------------------------------------------------- sweep
 def cmd_sweep(args) -> int:
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
+    _x64()
     import csv
     import io
 
@@ -296,16 +428,13 @@ def cmd_sweep(args) -> int:
 
     lists = {k: getattr(args, "sw_" + k) for k in ("courant", "alpha", "beta", "dx", "kernel", "integrator")}
     scene = build_scene(args)
-    quiet = args.quiet or args.json
-    t0 = time.perf_counter()
-
-    def show(done, total):
-        if not quiet:
-            el = time.perf_counter() - t0
-            print(f"  {done}/{total} variants, {el:.1f} s, {el / done * (total - done):.0f} s left", file=sys.stderr,
-                  flush=True)
-
-    rows = sweep(scene, strategy=args.strategy, progress=show, **lists)
+    if args.strategy not in ("auto", "vmap", "sequential"):
+        raise ValueError(f"--strategy: got {args.strategy!r}; valid strategies are 'auto', 'vmap' and 'sequential'")
+    if args.out:
+        check_output_dir("--out", args.out)
+    prog = Progress(args.quiet or args.json)
+    rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"), **lists)
+    prog.close()
     if args.out:
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(SWEEP_COLUMNS))
@@ -320,33 +449,38 @@ def cmd_sweep(args) -> int:
         print(f"  {'kernel':8s} {'dx':>6s} {'integrator':10s} {'C':>6s} {'alpha':>7s} {'beta':>6s} {'steps':>6s} "
               f"{'eps_pre':>11s} {'RMS Pa':>9s}")
         for r in rows:
+            err = (f"{r['eps_pre']:11.5e} {r['rms']:9.4g}" if r["status"] == "ok" else f"{r['status']:>21s}")
             print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['integrator']:10s} {r['courant']:6.3g} {r['alpha']:7.4g} "
-                  f"{r['beta']:6.3g} {r['n_steps']:6d} {r['eps_pre']:11.5e} {r['rms']:9.4g}")
+                  f"{r['beta']:6.3g} {r['n_steps']:6d} {err}")
         if args.out:
             print(f"  written {os.path.join(args.out, 'sweep.csv')} and sweep.json")
-    return 0
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        which = "; ".join(f"C={r['courant']:g} alpha={r['alpha']:g} beta={r['beta']:g} {r['kernel']} dx={r['dx']:g} "
+                          f"{r['integrator']}: {r['problem']}" for r in bad)
+        raise Unstable(f"{len(bad)} of {len(rows)} variants cannot be trusted (their error columns are empty): {which}")
+    return EXIT_OK
 
 
+# ----------------------------------------------------------------- study
 def cmd_study(args) -> int:
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
+    _x64()
     from .study import run_study
 
-    prog = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
-    res = run_study(args.out, quick=args.quick, progress=prog)
+    check_output_dir("--out", args.out)
+    prog = Progress(args.quiet, delay=0.0)
+    res = run_study(args.out, quick=args.quick, progress=prog.say)
     print(f"study written to {args.out}: table2.csv, table2.md, report.md, figures")
     for name in ("propagation", "interference"):
         r = res[name]
         print(f"  {name}: best alpha {r['best_alpha']:.2f} (eps_pre {r['best_eps']:.5e}), calibrated "
               f"{r['calibrated_alpha']:.4f}; standard SPH {r['eps_off']:.5e}")
-    return 0
+    return EXIT_OK
 
 
+# ----------------------------------------------------------------- cost
 def cmd_cost(args) -> int:
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
+    _x64()
     import csv
     import io
 
@@ -355,21 +489,21 @@ def cmd_cost(args) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .cost import halving_cost, headline, measure, pareto, plot_dispersion, scaling, stability_table
+    from .cost import accuracy_cost, halving_cost, headline, plot_dispersion, scaling, stability_table
     from .io import atomic_savefig, atomic_write_text
 
-    quiet = args.quiet
-    t0 = time.perf_counter()
+    if args.repeats < 1:
+        raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 1 (runs timed per setting)")
+    check_output_dir("--out", args.out)
+    prog = Progress(args.quiet, delay=0.0)
 
     def show(k, n, label):
-        if not quiet:
-            el = time.perf_counter() - t0
-            print(f"  [{k}/{n}] {label}  ({el:.0f} s)", file=sys.stderr, flush=True)
+        prog.update(k, n, "settings", label)
 
     presets = [args.scene] if args.scene != "all" else ["propagation", "interference"]
     allrows, md = [], []
     for preset in presets:
-        rows = pareto(measure(preset, quick=args.quick, repeats=args.repeats, progress=show))
+        rows = accuracy_cost(preset, quick=args.quick, repeats=args.repeats, progress=show)
         allrows += rows
         ref, best = headline(rows)
         hc = halving_cost(rows)
@@ -382,7 +516,7 @@ def cmd_cost(args) -> int:
         ax.set_xlabel("run time (s, median)")
         ax.set_ylabel("RMS pressure error (Pa)")
         ax.set_title(f"{preset}: accuracy against cost")
-        ax.legend()
+        ax.legend(loc="best")
         ax.grid(alpha=0.3, which="both")
         fig.tight_layout()
         atomic_savefig(fig, os.path.join(args.out, f"cost_{preset}.png"), dpi=110)
@@ -394,6 +528,11 @@ def cmd_cost(args) -> int:
                   f"(RMS {best['rms']:.4g} Pa, {ref['run_s'] / best['run_s']:.2f}x faster).")
         if hc:
             md.append(f"Along the Pareto front, halving the RMS error costs x{hc:.2f} in time.")
+        vis = next((r for r in rows if r["factor"] == "viscosity" and r.get("calibration_s") is not None), None)
+        if vis:
+            md.append(f"The viscosity point's alpha_Pi = {vis['alpha']:.4g} was calibrated by gradient on this preset "
+                      f"(beta_Pi = 0.5, forward mode): one value + gradient {vis['gradient_s']:.3f} s, the whole "
+                      f"calibration {vis['calibration_s']:.1f} s (compiles included).")
         md.append("")
         md.append("| factor | setting | particles | steps | RMS (Pa) | eps_pre | run s | compile s | Pareto |")
         md.append("|---|---|---|---|---|---|---|---|---|")
@@ -425,19 +564,22 @@ def cmd_cost(args) -> int:
         md += ["### Scaling (pulse scene, fixed particles, float64)", "",
                "| particles | time per step (us) | compiled memory (MiB) |", "|---|---|---|"]
         md += [f"| {r['n_particles']} | {1e6 * r['s_per_step']:.1f} | {r['memory_bytes'] / 2**20:.1f} |" for r in sc_rows]
+    prog.close()
     atomic_write_text(os.path.join(args.out, "cost.md"), "\n".join(md) + "\n")
     print("\n".join(md))
-    return 0
+    return EXIT_OK
 
 
+# ----------------------------------------------------------------- parser
 def make_parser():
     p = _Parser(prog="jaxsph", description="Differentiable SPH for sound waves")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a scene against its analytic solution")
     _add_scene_options(r)
-    r.add_argument("--plot", metavar="FILE.png", help="write the study's Figure-1-style plot")
-    r.add_argument("--save", metavar="FILE.npz", help="write the final fields and snapshots")
+    r.add_argument("--plot", metavar="FILE.png", help="write the field against the theory")
+    r.add_argument("--save", metavar="FILE.npz", help="write the final fields, snapshots and sensor traces")
     r.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
+    _add_common(r)
     r.set_defaults(func=cmd_run)
     c = sub.add_parser("calibrate", help="fit alpha_Pi, beta_Pi by gradient descent on eps_pre")
     _add_scene_options(c)
@@ -453,16 +595,14 @@ def make_parser():
     c.add_argument("--plot", metavar="FILE.png", help="eps_pre and parameters per iteration, path over the landscape")
     c.add_argument("--landscape-grid", dest="landscape_grid", default="9x5", help="landscape grid for --plot, AxB")
     c.add_argument("--json", action="store_true")
+    _add_common(c)
     c.set_defaults(func=cmd_calibrate)
     w = sub.add_parser("sweep", help="eps_pre over Courant numbers, alpha, beta, dx, kernels, integrators")
     w.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
     for k, conv in (("courant", _floats), ("alpha", _floats), ("beta", _floats), ("dx", _floats),
                     ("kernel", _strs), ("integrator", _strs)):
         w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values")
-    for k in ("h", "source_drive", "dt_scale", "end_time", "viscosity", "moving", "sensors", "sensor_stride",
-              "snapshots"):
-        w.set_defaults(**{k: None})
-    w.set_defaults(alpha=None, beta=None, courant=None, dx=None, kernel=None, integrator=None, float32=False)
+    w.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity")}, float32=False)
     w.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
     w.add_argument("--end-time", dest="end_time", type=_float("--end-time"))
     g = w.add_mutually_exclusive_group()
@@ -472,36 +612,67 @@ def make_parser():
     w.add_argument("--strategy", default="auto", help="auto (default), vmap or sequential")
     w.add_argument("--out", metavar="DIR", help="write DIR/sweep.csv and DIR/sweep.json")
     w.add_argument("--json", action="store_true")
-    w.add_argument("--quiet", action="store_true")
+    _add_common(w)
     w.set_defaults(func=cmd_sweep)
-    st = sub.add_parser("study", help="rerun the study of docs/physics.md §7")
+    st = sub.add_parser("study", help="rerun the study (docs/physics.md section 7)")
     st.add_argument("--out", default="study", metavar="DIR")
-    st.add_argument("--quick", action="store_true", help="end times / 10 and coarse grids (under 90 s)")
-    st.add_argument("--quiet", action="store_true")
+    st.add_argument("--quick", action="store_true", help="end times / 10 and coarse grids")
+    _add_common(st)
     st.set_defaults(func=cmd_study)
     co = sub.add_parser("cost", help="what accuracy costs in time (error against run time, Pareto front)")
     co.add_argument("scene", nargs="?", default="all", choices=["all", "propagation", "interference"])
     co.add_argument("--quick", action="store_true", help="end time / 10 and fewer variants")
     co.add_argument("--repeats", type=_int("--repeats"), default=3)
     co.add_argument("--out", default="cost", metavar="DIR")
-    co.add_argument("--quiet", action="store_true")
+    _add_common(co)
     co.set_defaults(func=cmd_cost)
     return p
+
+
+def _log_internal_error(argv) -> str:
+    fd, path = tempfile.mkstemp(prefix="jaxsph-error-", suffix=".log")
+    with os.fdopen(fd, "w") as f:
+        f.write(f"jaxsph {' '.join(argv)}\n\n")
+        traceback.print_exc(file=f)
+    return path
 
 
 def main(argv=None) -> int:
     import warnings
 
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = make_parser().parse_args(argv)
-    warnings.showwarning = lambda msg, cat, *a, **k: print(f"jaxsph: warning: {msg}", file=sys.stderr)
-    if getattr(args, "resume", False) and not getattr(args, "history", None):
-        print("jaxsph: error: --resume needs --history FILE", file=sys.stderr)
-        return 2
-    try:
-        return args.func(args)
-    except ValueError as e:
-        print(f"jaxsph: error: {e}", file=sys.stderr)
-        return 2
+    said = set()
+
+    def warn_once(msg, cat, *a, **k):
+        text = str(msg)
+        if text not in said:
+            said.add(text)
+            print(f"jaxsph: warning: {text}", file=sys.stderr)
+
+    from .solver.types import SimulationError
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = warn_once
+        try:
+            return args.func(args)
+        except ValueError as e:
+            print(f"jaxsph: error: {e}", file=sys.stderr)
+            return EXIT_USAGE
+        except (Unstable, SimulationError) as e:
+            print(f"jaxsph: {e}", file=sys.stderr)
+            return EXIT_UNSTABLE
+        except KeyboardInterrupt:
+            print("jaxsph: interrupted", file=sys.stderr)
+            return 130
+        except Exception as e:  # noqa: BLE001 - the top of the program: log it, never a traceback
+            if getattr(args, "debug", False):
+                raise
+            path = _log_internal_error(argv)
+            print(f"jaxsph: internal error: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''} "
+                  f"(the traceback is in {path}; --debug shows it)", file=sys.stderr)
+            return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from .metrics import evaluate
 from .solver import compiled, default_params, make_model
 
 __all__ = ["time_compiled", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit",
-           "accuracy_cost"]
+           "accuracy_cost", "calibrated_alpha"]
 
 
 def time_compiled(fn, args, repeats: int = 3):
@@ -60,7 +60,7 @@ def liu_courant_limit(scene, growth: float = 0.1) -> float:
     return lo
 
 
-def variants(base, quick: bool = False, alpha_cal: float = 0.04):
+def variants(base, quick: bool = False, alpha_cal: float = 0.04, alpha_label: str = ""):
     """(factor, label, scene) of each variant, one factor at a time from ``base``."""
     out = [("study settings", "cubic dx=0.04 h=0.13 C=0.04 liu", base)]
     dxs = [0.08, 0.06, 0.04] if quick else [0.08, 0.06, 0.05, 0.04, 0.03]
@@ -80,17 +80,43 @@ def variants(base, quick: bool = False, alpha_cal: float = 0.04):
         out.append(("kernel", k, base.replace(kernel=k)))
     out.append(("particles", "fixed", base.replace(moving=False)))
     out.append(("precision", "float32", base.replace(dtype="float32")))
-    out.append(("viscosity", f"alpha={alpha_cal:g} beta=0.5", base.replace(viscosity="monaghan", alpha=alpha_cal,
-                                                                              beta=0.5)))
+    out.append(("viscosity", f"alpha={alpha_cal:.4g}{alpha_label} beta=0.5",
+                base.replace(viscosity="monaghan", alpha=alpha_cal, beta=0.5)))
     return out
 
 
-def measure(preset: str, quick: bool = False, repeats: int = 3, alpha_cal: float = 0.04, progress=None):
-    """Rows (dict) for every variant of ``preset``: error and time."""
+def calibrated_alpha(scene, iterations: int = 30, repeats: int = 3) -> dict:
+    """α_Π calibrated by gradient on ``scene`` (β_Π = 0.5, from α_Π = 0, forward
+    mode) and what it costs: the whole calibration's wall time (compiles
+    included) and one value + gradient's median run time."""
+    from .calibration import calibrate, value_and_grad
+
+    sc = scene.replace(viscosity="monaghan", alpha=0.0, beta=0.5)
+    t0 = time.perf_counter()
+    cal = calibrate(sc, free=("alpha",), start=(0.0, 0.5), iterations=iterations)
+    whole = time.perf_counter() - t0
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(value_and_grad(sc, cal.alpha, 0.5, free=("alpha",)))
+        ts.append(time.perf_counter() - t0)
+    return dict(alpha=cal.alpha, eps_pre=cal.eps_pre, iterations=iterations, calibration_s=whole,
+                gradient_s=statistics.median(ts))
+
+
+def measure(preset: str, quick: bool = False, repeats: int = 3, alpha_cal: float | None = None, progress=None):
+    """Rows (dict) for every variant of ``preset``: error and time.  The
+    viscosity point's α_Π is ``alpha_cal`` or, by default, calibrated by
+    gradient on the preset (:func:`calibrated_alpha`; its costs are in that
+    row's ``calibration_s`` and ``gradient_s``)."""
     base = S.PRESETS[preset](snapshots=())
     if quick:
         base = base.replace(end_time=base.end_time / 10)
-    vs = variants(base, quick, alpha_cal)
+    cal = None
+    if alpha_cal is None:
+        cal = calibrated_alpha(base, iterations=6 if quick else 30, repeats=repeats)
+        alpha_cal = cal["alpha"]
+    vs = variants(base, quick, alpha_cal, " (calibrated)" if cal else "")
     rows = []
     for k, (factor, label, sc) in enumerate(vs):
         c, t, e, res = time_run(sc, repeats)
@@ -98,7 +124,9 @@ def measure(preset: str, quick: bool = False, repeats: int = 3, alpha_cal: float
         rows.append(dict(preset=preset, factor=factor, label=label, kernel=sc.kernel, dx=sc.dx, h=sc.h,
                          integrator=sc.integrator, courant=sc.courant, moving=sc.moving, dtype=sc.dtype,
                          viscosity=sc.viscosity, alpha=sc.alpha, n_particles=make_model(sc).lattice.n,
-                         n_steps=sc.n_steps, compile_s=c, run_s=t, stable=ok, **e))
+                         n_steps=sc.n_steps, compile_s=c, run_s=t, stable=ok, **e,
+                         calibration_s=cal["calibration_s"] if cal and factor == "viscosity" else None,
+                         gradient_s=cal["gradient_s"] if cal and factor == "viscosity" else None))
         if progress:
             progress(k + 1, len(vs), label)
     return rows

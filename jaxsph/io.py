@@ -1,7 +1,9 @@
 """Atomic output: a file a user asked for is either whole or absent.
 
 Each writer writes to a temporary file in the target's directory, flushes and
-fsyncs it, then ``os.replace``s it over the target (atomic on POSIX).
+fsyncs it, gives it the permissions a new file gets under the user's umask
+(0644 under umask 022: the temporary file's private 0600 would survive the
+rename), then ``os.replace``s it over the target (atomic on POSIX).
 """
 from __future__ import annotations
 
@@ -14,6 +16,13 @@ from pathlib import Path
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_savez", "atomic_savefig"]
 
 
+def _new_file_mode() -> int:
+    """0666 less the process's umask (read by setting and restoring it)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 @contextlib.contextmanager
 def _atomic(path):
     path = Path(path)
@@ -23,6 +32,7 @@ def _atomic(path):
         with os.fdopen(fd, "wb") as f:
             yield f
             f.flush()
+            os.fchmod(f.fileno(), _new_file_mode())
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:

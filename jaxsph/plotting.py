@@ -16,30 +16,38 @@ __all__ = ["plot_field"]
 
 def plot_field(scene: Scene, x, p, t, path, every: int = 20, label: str = "SPH", zooms=()):
     """Pressure against x at time t: the theory as a line, every ``every``-th
-    particle as a point (the study's Figure 1).  ``zooms``: (lo, hi) windows
-    drawn as extra panels.  Written atomically to ``path`` (PNG)."""
+    particle as a point (the study's Figure 1), and under it the error
+    ``p - p_th`` at every particle (invisible at the field's scale).  ``zooms``:
+    (lo, hi) windows drawn as extra columns.  Written atomically to ``path`` (PNG)."""
     x = np.asarray(x)[:, 0]
     p = np.asarray(p)
     xs = np.linspace(x.min(), x.max(), 4000)
     th = np.asarray(theory_pressure(scene, xs, float(t)))
+    err = p - np.asarray(theory_pressure(scene, x, float(t)))
     ncol = 1 + len(zooms)
-    fig, axes = plt.subplots(1, ncol, figsize=(7 + 3.5 * len(zooms), 3.8), squeeze=False)
-    for ax, win in zip(axes[0], [None, *zooms]):
+    fig, axes = plt.subplots(2, ncol, figsize=(7 + 3.5 * len(zooms), 5.6), squeeze=False, sharex="col",
+                             gridspec_kw=dict(height_ratios=(2.2, 1)))
+    for k, win in enumerate([None, *zooms]):
+        ax, ax_e = axes[0][k], axes[1][k]
         sel = slice(None) if win is None else (xs >= win[0]) & (xs <= win[1])
+        m = slice(None) if win is None else (x >= win[0]) & (x <= win[1])
         ax.plot(xs[sel], th[sel], "k-", lw=1.2, label="theory")
         if win is None:
             ax.plot(x[::every], p[::every], "o", ms=3, mfc="none", color="C3", label=f"{label} (every {every}th)")
         else:
-            m = (x >= win[0]) & (x <= win[1])
             ax.plot(x[m], p[m], "o", ms=3, mfc="none", color="C3", label=label)
             ax.set_xlim(*win)
-        ax.set_xlabel("x (m)")
+        ax_e.plot(x[m], err[m], "-", lw=0.8, color="C3")
+        ax_e.axhline(0.0, color="k", lw=0.6)
+        ax_e.set_xlabel("x (m)")
+        ax_e.set_ylabel("p - p_th (Pa)")
         ax.set_ylabel("acoustic pressure (Pa)")
         ax.grid(alpha=0.3)
+        ax_e.grid(alpha=0.3)
     axes[0][0].set_title(f"{scene.name}, t = {float(t):.4g} s")
-    axes[0][0].legend(loc="lower left", fontsize=8)
+    axes[0][0].legend(loc="best", fontsize=8, framealpha=0.8)
     fig.tight_layout()
-    atomic_savefig(fig, path, dpi=120)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
 
 

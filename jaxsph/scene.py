@@ -54,6 +54,11 @@ RUNAWAY_FACTOR = 10.0
 #: catch sizes so small that ``C * h / c0`` underflows.
 MAX_PARTICLES = 10**8
 MAX_STEPS = 10**9
+#: Most lattice sites within the kernel's support along an axis (the compiled
+#: step has one pair group per lattice offset: its size and compile time grow
+#: with them), and the most memory a scene's pair arrays may need.
+MAX_REACH = 64
+MAX_PAIR_BYTES = 8 * 2**30
 
 
 def _bad(field_name: str, value: Any, valid: str) -> ValueError:
@@ -270,6 +275,16 @@ class Scene:
             n_part *= (hi - lo) / self.dx + 1
         if not n_part <= MAX_PARTICLES:
             raise _bad("dx", self.dx, f"gives about {n_part:.3g} particles; at most {MAX_PARTICLES:.0e} are supported")
+        est = self.work_estimate(n_part)
+        if est["pair_bytes"] > MAX_PAIR_BYTES:
+            raise _bad("dx", self.dx, f"gives about {n_part:.3g} particles and {est['pairs']:.3g} pairs, whose arrays "
+                       f"need about {est['pair_bytes'] / 2**30:.3g} GiB; at most {MAX_PAIR_BYTES / 2**30:g} GiB are "
+                       f"supported on this machine: use a larger dx or a smaller domain")
+        reach = support / self.dx
+        if reach > MAX_REACH:
+            raise _bad("dx", self.dx, f"h/dx = {self.h / self.dx:.4g} puts {reach:.0f} lattice sites within the "
+                       f"{self.kernel} kernel's support ({support:g} m) along an axis; at most {MAX_REACH} are "
+                       f"supported (the compiled step grows with them): use dx >= {support / MAX_REACH:.3g} m")
         scale = self.h if self.dt_scale == "h" else self.dx
         dt0 = self.courant * scale / self.c0
         if not (dt0 > 0 and math.isfinite(dt0)) or not self.end_time / dt0 <= MAX_STEPS:
@@ -347,6 +362,21 @@ class Scene:
             raise _bad("pair_path", self.pair_path, "the lattice fast path is 1D only; use 'general' or 'auto'")
 
     # -------------------------------------------------------------- derived
+    def work_estimate(self, n_particles: float | None = None) -> dict:
+        """Rough size of the run's pair arrays before any is built:
+        ``pairs`` ~ N x the lattice offsets in half the support's ball, and
+        ``pair_bytes`` ~ 64 d bytes a pair (separations, gradients, stored
+        pair terms and their tangents)."""
+        if n_particles is None:
+            n_particles = 1.0
+            for lo, hi in self.domain:
+                n_particles *= (hi - lo) / self.dx + 1
+        R = get_kernel(self.kernel).radius(self.h) / self.dx
+        d = len(self.domain)
+        half = R if d == 1 else (math.pi * R * R / 2 if d == 2 else 2 * math.pi * R**3 / 3)
+        pairs = n_particles * max(half, 1.0)
+        return dict(n_particles=n_particles, pairs=pairs, pair_bytes=pairs * 64 * d)
+
     @property
     def dim(self) -> int:
         """Number of space dimensions d."""
@@ -433,6 +463,15 @@ def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
             warnings.warn(f"snapshots: the {base['name']} preset's snapshots at {dropped} s lie past end_time = {T:g} s "
                           "and are dropped", PresetAdjusted, stacklevel=3)
             base["snapshots"] = keep
+    if "error_region" not in overrides and base.get("error_region") is not None and "domain" in overrides:
+        dom = overrides["domain"]
+        lo0, hi0 = (dom[0] if isinstance(dom[0], (tuple, list)) else dom)
+        er = base["error_region"]
+        clipped = (max(er[0], lo0), min(er[1], hi0))
+        if clipped != tuple(er) and clipped[0] < clipped[1]:
+            warnings.warn(f"error_region: the {base['name']} preset's error region {tuple(er)} is clipped to the "
+                          f"domain: {clipped}", PresetAdjusted, stacklevel=3)
+            base["error_region"] = clipped
     return Scene(**base)
 
 

@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 
 import jaxsph as new  # noqa: E402
 from jaxsph.calibration import _vg as new_vg  # noqa: E402
-from timing import compile_fn, machine, medians, progress_printer, time_interleaved, write_report  # noqa: E402
+from timing import compile_fn, machine, medians, paired_ratio, progress_printer, time_interleaved, write_report  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -82,7 +82,7 @@ def main(argv=None):
         rel = float(np.max(np.abs(pa - pb)) / np.max(np.abs(pb)))
         label = f"{preset} {'moving' if mv else 'fixed'} {'viscous' if vis else 'inviscid'} {dtype}"
         rows.append(dict(case=label, what="run", before_s=med["before"], now_s=med["now"],
-                         ratio=med["now"] / med["before"], max_rel_diff=rel))
+                         ratio=paired_ratio(times, "now", "before"), max_rel_diff=rel))
         show(f"{label}: {med['before']:.3f} -> {med['now']:.3f} s, p differs by {rel:.1e}")
     for preset in ("propagation", "interference"):
         for mv in (False, True):
@@ -101,10 +101,10 @@ def main(argv=None):
                 label = f"{preset} {'moving' if mv else 'fixed'}"
                 what = f"value + grad, forward, {' and '.join(free)}"
                 rows.append(dict(case=label, what=what, before_s=med["before"], now_s=med["now"],
-                                 ratio=med["now"] / med["before"], max_rel_diff=rel))
+                                 ratio=paired_ratio(times, "now", "before"), max_rel_diff=rel))
                 show(f"{label} {what}: {med['before']:.3f} -> {med['now']:.3f} s, gradient differs by {rel:.1e}")
     lines = [f"Machine: {machine()}; this tree against commit {a.commit}, interleaved in one process, medians of "
-             f"{a.repeats} rounds{' (end times / 10)' if a.quick else ''}.", "",
+             f"{a.repeats} rounds{' (end times / 10)' if a.quick else ''}; the ratio is the median of the rounds' ratios.", "",
              "| case | what | before s | now s | now / before | max relative difference |", "|---|---|---|---|---|---|"]
     lines += [f"| {r['case']} | {r['what']} | {r['before_s']:.3f} | {r['now_s']:.3f} | {r['ratio']:.2f} | "
               f"{r['max_rel_diff']:.1e} |" for r in rows]

@@ -16,7 +16,7 @@ import jax
 
 from jaxsph.io import atomic_write_text
 
-__all__ = ["compile_fn", "time_interleaved", "medians", "machine", "write_report", "progress_printer"]
+__all__ = ["compile_fn", "time_interleaved", "medians", "paired_ratio", "machine", "write_report", "progress_printer"]
 
 
 def compile_fn(fn, args):
@@ -44,6 +44,13 @@ def time_interleaved(executables: dict, repeats: int = 5, progress=None):
 
 def medians(times: dict) -> dict:
     return {k: statistics.median(v) for k, v in times.items()}
+
+
+def paired_ratio(times: dict, a, b) -> float:
+    """The median over rounds of ``time[a] / time[b]`` within each round: robust
+    to the machine changing speed between rounds (on the project's VM it
+    switches between two speeds a factor 2 apart)."""
+    return statistics.median(x / y for x, y in zip(times[a], times[b]))
 
 
 def machine() -> str:

@@ -23,7 +23,7 @@ import jax.numpy as jnp  # noqa: E402
 import jaxsph as js  # noqa: E402
 from jaxsph.calibration import gradient_tuning  # noqa: E402
 from jaxsph.solver import default_tuning, make_run  # noqa: E402
-from timing import compile_fn, machine, medians, progress_printer, time_interleaved, write_report  # noqa: E402
+from timing import compile_fn, machine, medians, paired_ratio, progress_printer, time_interleaved, write_report  # noqa: E402
 
 #: device -> (the value that switches it off, the scenarios it acts on)
 DEVICES = {
@@ -35,7 +35,7 @@ DEVICES = {
     "pad_multiple": (1, ("fixed f64", "fixed f32", "moving f64", "grad fixed")),
     "unroll": (1, ("fixed f64", "fixed f32")),
     "newton_reciprocal": (False, ("fixed f64", "fixed f32", "moving f64", "grad fixed")),
-    "dense_drive_max": (0, ("fixed f64", "fixed f32", "moving f64")),
+    "dense_drive_max": (0, ("fixed f64", "fixed f32", "moving f64", "interference f64")),
 }
 
 
@@ -49,6 +49,8 @@ def scenarios(length: float):
         "grad fixed": (base.replace(moving=False), "grad"),
         "grad moving": (base, "grad"),
         "general f64": (base.replace(moving=False, pair_path="general"), "run"),
+        "interference f64": (js.interference(alpha=0.03, beta=0.5, moving=False, snapshots=(),
+                                             end_time=0.15 * length), "run"),
     }
 
 
@@ -81,14 +83,15 @@ def main(argv=None):
             if name in where and getattr(on, dev) != off:
                 progs[dev] = program(sc, kind, on.replace(**{dev: off}))
         show(f"{name}: {len(progs)} programs compiled")
-        med = medians(time_interleaved(progs, a.repeats)[0])
+        times = time_interleaved(progs, a.repeats)[0]
+        med = medians(times)
         for dev in progs:
             if dev != "all on":
                 rows.append(dict(scenario=name, device=dev, on_s=med["all on"], off_s=med[dev],
-                                 gain=med[dev] / med["all on"]))
+                                 gain=paired_ratio(times, dev, "all on")))
         show(f"{name}: all on {med['all on']:.3f} s")
     lines = [f"Machine: {machine()}; propagation preset at {a.length:g} of its end time, viscous; "
-             f"medians of {a.repeats} interleaved rounds.", "",
+             f"medians of {a.repeats} interleaved rounds; the gain is the median of the rounds' ratios.", "",
              "| scenario | device switched off | s with all on | s without it | gain (without / with) |",
              "|---|---|---|---|---|"]
     lines += [f"| {r['scenario']} | {r['device']} | {r['on_s']:.3f} | {r['off_s']:.3f} | {r['gain']:.2f} |" for r in rows]

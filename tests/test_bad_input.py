@@ -81,3 +81,13 @@ def test_fuzzed_bad_scalar_fields_fail_cleanly(key, value):
     with pytest.raises(ValueError) as e:
         js.pulse(**{key: value})
     assert str(e.value).startswith(key)
+
+
+@pytest.mark.parametrize("dx,what", [("0.00001", "GiB"), ("0.001", "lattice sites within")])
+def test_a_scene_too_big_for_this_machine_is_refused_up_front(dx, what, capsys):
+    """h/dx = 13,000 (pairs beyond memory) and h/dx = 130 (offsets beyond what
+    compiles in reasonable time) are refused with the estimate and what would
+    be valid, before anything is built."""
+    rc = main(["run", "propagation", "--dx", dx, "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and what in err and "use" in err

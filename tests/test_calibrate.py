@@ -142,3 +142,17 @@ def test_reference_target_from_a_finer_run(tmp_path):
     assert float(v) < 1e-12
     v2, g2 = value_and_grad(sc, 0.08, 0.0, target=tgt)
     assert float(v2) > 1e-8 and float(g2[0]) > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["propagation", "interference"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_forward_and_reverse_mode_agree_on_the_full_presets(preset, moving):
+    """Both modes on the presets as users run them (reverse with checkpointing
+    every sqrt(n) steps), to 1e-8 relative."""
+    sc = js.PRESETS[preset](moving=moving, snapshots=())
+    vf, gf = value_and_grad(sc, 0.03, 0.5, mode="forward")
+    vr, gr = value_and_grad(sc, 0.03, 0.5, mode="reverse")
+    assert float(vr) == pytest.approx(float(vf), rel=1e-12)
+    np.testing.assert_allclose(np.asarray(gr), np.asarray(gf), rtol=1e-8)
+    assert abs(float(gf[0])) > 1e-8  # a real gradient, not a vanishing one

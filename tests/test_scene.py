@@ -142,3 +142,11 @@ def test_the_cli_adapts_the_preset_and_says_so(capsys):
     assert main(["run", "interference", "--end-time", "0.004", "--quiet", "--json"]) == 0
     err = capsys.readouterr().err
     assert err.count("warning: snapshots") == 1 and "0.03" in err
+
+
+def test_a_preset_clips_its_error_region_to_a_shorter_domain():
+    with pytest.warns(js.scene.PresetAdjusted, match="error_region"):
+        sc = js.propagation(domain=(-10.0, 50.0), end_time=0.1)
+    assert sc.error_region == (0.0, 50.0)
+    with pytest.raises(ValueError, match="error_region"):
+        js.propagation(domain=(-10.0, 50.0), end_time=0.1, error_region=(0.0, 90.0))

@@ -80,3 +80,24 @@ def test_cli_sweep_bad_value_exits_2(capsys):
     with pytest.raises(SystemExit) as e:
         main(["sweep", "pulse", "--courant", "0.04,x"])
     assert e.value.code == 2 and "--courant" in capsys.readouterr().err
+
+
+def test_an_odd_number_of_lanes_is_padded_and_sharded_over_two_devices():
+    code = (
+        "import jax, json\njax.config.update('jax_enable_x64', True)\nimport jax.numpy as jnp\nimport jaxsph as js\n"
+        "from jaxsph.sweeps import _lane_params, _shard, sweep\nassert len(jax.devices()) == 2\n"
+        "sc = js.propagation(end_time=0.02, moving=False)\n"
+        "p, n = _lane_params(sc, [(0.02, 0.0, 0.0), (0.05, 0.0, 0.0), (0.08, 0.0, 0.0)], jnp.float64)\n"
+        "sp, B = _shard(p)\n"
+        "assert B == 3 and sp.alpha.shape == (4,) and len(sp.alpha.sharding.device_set) == 2\n"
+        "assert int(sp.n_active[3]) == 0\n"
+        "r = sweep(sc, courant=[0.02, 0.05, 0.08], strategy='auto')\n"
+        "print(json.dumps([[x['courant'], x['eps_pre'], x['strategy']] for x in r]))\n"
+    )
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr
+    rows = json.loads(out.stdout.strip().splitlines()[-1])
+    assert [r[0] for r in rows] == [0.02, 0.05, 0.08] and {r[2] for r in rows} == {"vmap"}
+    one = [r["eps_pre"] for r in sweep(SC, courant=[0.02, 0.05, 0.08], strategy="sequential")]
+    np.testing.assert_allclose([r[1] for r in rows], one, rtol=1e-12)

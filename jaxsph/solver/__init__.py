@@ -9,8 +9,8 @@
 - :mod:`.tuning`: every XLA:CPU performance device, behind one value.
 - :mod:`.api`: make_run, simulate, the compile cache, problems.
 """
-from .api import (Timing, UnstableCourantWarning, compiled, default_effects, effect_names, make_run, problems,
-                  simulate, simulate_timed, static_key)
+from .api import (Timing, UnstableCourantWarning, compiled, default_effects, diagnose, effect_names, make_run,
+                  problems, simulate, simulate_timed, static_key, status)
 from .integrators import make_integrator
 from .model import Model, make_model
 from .rates import Rates, make_rates
@@ -20,4 +20,4 @@ from .types import NO_BAD_STEP, Fields, Params, Result, SimulationError, default
 __all__ = ["Params", "Fields", "Result", "SimulationError", "NO_BAD_STEP", "dtype_of", "default_params", "Model",
            "make_model", "Rates", "make_rates", "make_integrator", "Tuning", "default_tuning", "default_effects",
            "effect_names", "make_run", "compiled", "simulate", "simulate_timed", "problems", "static_key", "Timing",
-           "UnstableCourantWarning"]
+           "UnstableCourantWarning", "diagnose", "status"]

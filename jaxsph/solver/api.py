@@ -28,7 +28,7 @@ from .tuning import Tuning, default_tuning
 from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
 
 __all__ = ["default_effects", "effect_names", "make_run", "compiled", "simulate", "simulate_timed", "problems",
-           "static_key", "Timing", "UnstableCourantWarning"]
+           "static_key", "Timing", "UnstableCourantWarning", "diagnose", "status"]
 
 
 def default_effects(scene: Scene) -> tuple:
@@ -246,10 +246,28 @@ def simulate_timed(scene: Scene, params: Params | None = None, *, effects=None, 
 
 def problems(scene: Scene, result: Result) -> list[str]:
     """Plain-language reasons why ``result`` should not be trusted (empty if none)."""
+    return diagnose(scene, int(result.first_bad_step), float(result.max_displacement),
+                    bool(jnp.all(jnp.isfinite(result.final.p))))
+
+
+def status(scene: Scene, first_bad_step: int, max_displacement: float, finite: bool = True) -> str:
+    """``"ok"``, ``"unstable"`` (a bad step, or non-finite fields) or ``"left pairs"``
+    (moving particles displaced past half the pair skin), the worst first."""
+    if first_bad_step != NO_BAD_STEP or not finite:
+        return "unstable"
+    if scene.moving and not 2 * max_displacement < make_model(scene).pairs.skin:
+        return "left pairs"
+    return "ok"
+
+
+def diagnose(scene: Scene, first_bad_step: int, max_displacement: float, finite: bool = True) -> list[str]:
+    """:func:`problems` from a run's monitors: the first bad step (or
+    :data:`NO_BAD_STEP`), the largest displacement (m) and whether the final
+    pressure is finite."""
     from ..analysis import courant_warning
 
     out = []
-    bad = int(result.first_bad_step)
+    bad = first_bad_step
     if bad != NO_BAD_STEP:
         limit = RUNAWAY_FACTOR * scene.amplitude_scale
         why = courant_warning(scene)
@@ -260,11 +278,11 @@ def problems(scene: Scene, result: Result) -> list[str]:
             f"the run went unstable at step {bad} of {scene.n_steps} (t = {bad * scene.dt:.4g} s): the pressure "
             f"became non-finite or exceeded {limit:g} Pa ({RUNAWAY_FACTOR:g}x the driven amplitude); {cause}"
         )
-    elif not bool(jnp.all(jnp.isfinite(result.final.p))):
+    elif not finite:
         out.append("the final pressure has non-finite values")
     if scene.moving:
         skin = make_model(scene).pairs.skin
-        md = float(result.max_displacement)
+        md = max_displacement
         if not 2 * md < skin:
             out.append(
                 f"moving particles left the validity of their fixed pairs: max displacement {md:g} m, "

@@ -106,14 +106,16 @@ def default_tuning(scene) -> Tuning:
     """The devices that pay on ``scene``'s path (measured: docs/performance.md).
 
     Lattice path: everything, two steps per loop iteration with fixed
-    particles.  General pair path: the rates passed through the storing
-    conditional, nothing else.
+    particles.  General pair path: no storing conditional (its gathers and
+    scatters already write their arrays: storing the rates there measured
+    0.96-1.01x) and no padding; Newton's reciprocal and the dense source drive
+    act on both paths.
     """
     from .backends import uses_stencil
 
     if uses_stencil(scene):
         return Tuning(unroll=1 if scene.moving else 2)
-    return Tuning(store_pairs_max=0, in_branch=False, pad_multiple=1)
+    return Tuning(store_rates=False, store_pairs_max=0, in_branch=False, pad_multiple=1)
 
 
 # ---------------------------------------------------------------- storing

@@ -1,0 +1,170 @@
+"""The CLI's one error contract, walked over every option of every subcommand:
+a bad value exits 2 with one line on stderr, nothing on stdout, and no file
+written; unstable runs are a status (exit 3), never a number; an unexpected
+error is logged, exit 1."""
+import csv
+import json
+import os
+
+import pytest
+
+from jaxsph.cli import main, make_parser
+
+SCENE_BAD = {
+    "--alpha": ["nan", "-1", "x"], "--beta": ["inf", "-0.5"], "--viscosity": ["strong"],
+    "--courant": ["0", "-1", "x"], "--dx": ["0", "1", "x"], "--h": ["0", "0.01", "x"], "--kernel": ["box"],
+    "--integrator": ["euler"], "--source-drive": ["x"], "--dt-scale": ["c"], "--end-time": ["0", "-1", "100"],
+    "--sensors": ["1,a", "500"], "--sensor-stride": ["0", "x"], "--snapshots": ["0.5", "x"],
+}
+OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt"]
+#: per subcommand: option -> bad values ("DIR": an existing directory; "FILE": an existing plain
+#: file; "BADNPZ": a file that is not an npz; "{suffix}": the option's own suffix).  FLAGS: options
+#: without a value, whose only bad use is a combination (listed in COMBOS).
+BAD = {
+    "run": {**SCENE_BAD, "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
+            "--save": [v.format(suffix=".npz") for v in OUT_FILE_BAD]},
+    "calibrate": {**SCENE_BAD, "--free": ["gamma", "alpha,alpha", ","], "--start": ["0.1", "a,b", "-1,0"],
+                  "--optimizer": ["newton"], "--lr": ["-1", "0", "x"], "--iterations": ["0", "x"],
+                  "--mode": ["sideways"], "--target": ["/nonexistent.npz", "DIR", "BADNPZ"],
+                  "--history": ["DIR", "missing/h.jsonl"], "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
+                  "--landscape-grid": ["9", "axb", "1x1"]},
+    "sweep": {"--courant": ["0.02,-0.04", "x"], "--alpha": ["0,-1"], "--beta": ["0,nan"], "--dx": ["0.04,0"],
+              "--kernel": ["box"], "--integrator": ["euler"], "--h": ["0", "x"], "--end-time": ["100"],
+              "--strategy": ["parallel"], "--out": ["FILE"]},
+    "study": {"--out": ["FILE"]},
+    "cost": {"--repeats": ["0", "x"], "--out": ["FILE"]},
+}
+FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "-h", "--help"}
+COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
+          ["sweep", "propagation", "--fixed", "--moving"]]
+POSITIONAL_BAD = [["run", "tsunami"], ["run", "missing.toml"], ["calibrate", "tsunami"], ["sweep", "tsunami"],
+                  ["cost", "tsunami"], ["fly"], ["run"]]
+SCENE_ARG = {"run": ["propagation"], "calibrate": ["propagation"], "sweep": ["propagation"], "study": [], "cost": []}
+
+
+def _subparsers():
+    p = make_parser()
+    action = next(a for a in p._actions if a.__class__.__name__ == "_SubParsersAction")
+    return action.choices
+
+
+def test_the_table_covers_every_option_of_every_subcommand():
+    for name, sp in _subparsers().items():
+        opts = {o for a in sp._actions for o in a.option_strings}
+        missing = opts - set(BAD[name]) - FLAGS
+        assert not missing, f"{name}: options without bad values in this test: {sorted(missing)}"
+
+
+def _cases():
+    for sub, table in BAD.items():
+        for opt, vals in table.items():
+            for v in vals:
+                yield [sub, *SCENE_ARG[sub], opt, v]
+    yield from COMBOS
+    yield from POSITIONAL_BAD
+
+
+def _materialise(argv, tmp_path):
+    out = []
+    for a in argv:
+        if a == "DIR":
+            (tmp_path / "adir").mkdir(exist_ok=True)
+            a = str(tmp_path / "adir")
+        elif a == "FILE":
+            a = str(tmp_path / "afile")
+            open(a, "w").write("x")
+        elif a == "BADNPZ":
+            a = str(tmp_path / "bad.npz")
+            open(a, "w").write("not an npz")
+        out.append(a)
+    return out
+
+
+@pytest.mark.parametrize("argv", list(_cases()), ids=lambda a: " ".join(a))
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(argv, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    argv = _materialise(argv, tmp_path)
+    if "--landscape-grid" in argv:
+        argv += ["--plot", "ok.png"]
+    before = set(os.listdir(tmp_path))
+    try:
+        rc = main(argv)
+    except SystemExit as e:
+        rc = e.code
+    out, err = capsys.readouterr()
+    assert rc == 2, (rc, err)
+    assert out == ""
+    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("jaxsph: warning")]
+    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in err, err
+    assert set(os.listdir(tmp_path)) == before
+
+
+def test_a_sweep_with_one_unstable_courant_lane_writes_every_row_and_exits_3(tmp_path, capsys):
+    # symplectic is stable below C* = 1.925 (cubic, h/dx = 3.25): 1.0 is ok, 2.5 blows up
+    rc = main(["sweep", "pulse", "--end-time", "0.02", "--fixed", "--integrator", "symplectic",
+               "--courant", "1.0,2.5", "--out", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "1 of 2 variants" in err and "C=2.5" in err and "unstable at step" in err
+    rows = list(csv.DictReader(open(tmp_path / "sweep.csv")))
+    assert [r["status"] for r in rows] == ["ok", "unstable"]
+    assert float(rows[0]["eps_pre"]) > 0 and rows[1]["eps_pre"] == "" and rows[1]["rms"] == ""
+    assert "step" in rows[1]["problem"]
+    js_rows = json.loads((tmp_path / "sweep.json").read_text())
+    assert js_rows[1]["eps_pre"] is None
+
+
+def test_a_calibration_that_walks_into_instability_stops_with_its_history_intact(tmp_path, capsys):
+    # Adam's first step moves alpha by lr * 0.01 = 100 against the gradient, past where the
+    # explicit viscous term is stable at C = 0.04 (measured: alpha = 20 runs, alpha = 100 blows
+    # up at step 9 of 1308)
+    hist = tmp_path / "h.jsonl"
+    argv = ["calibrate", "propagation", "--end-time", "0.02", "--fixed", "--free", "alpha", "--start", "0,0.5",
+            "--lr", "10000", "--iterations", "4", "--history", str(hist), "--quiet"]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 3 and "iteration 1" in err and "alpha=100" in err and "unstable at step" in err, err
+    lines = [json.loads(x) for x in hist.read_text().splitlines()]
+    assert "header" in lines[0] and [x["iteration"] for x in lines[1:]] == [0]
+    # --resume continues from the last good iteration: the same iteration walks in again
+    rc = main(argv + ["--resume"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "iteration 1" in err and "iterations 1-0" not in err
+    assert [json.loads(x).get("iteration") for x in hist.read_text().splitlines()[1:]] == [0]
+
+
+def test_a_moving_run_that_leaves_its_pairs_exits_3(tmp_path, capsys):
+    toml = tmp_path / "loud.toml"
+    toml.write_text('preset = "propagation"\nend_time = 0.15\n[[sources]]\nlo = -10.0\nhi = 0.0\n'
+                    'amplitude = 100.0\nomega = 10.0\ndirection = 1\n')
+    rc = main(["run", str(toml), "--quiet", "--json", "--save", str(tmp_path / "x.npz")])
+    out, err = capsys.readouterr()
+    assert rc == 3 and out == "" and "left the validity of their fixed pairs" in err
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_an_unexpected_error_is_logged_and_exits_1(monkeypatch, capsys):
+    import jaxsph.cli as cli
+
+    def boom(args):
+        raise RuntimeError("something the code did not expect")
+
+    monkeypatch.setattr(cli, "cmd_study", boom)
+    rc = main(["study", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "internal error: RuntimeError" in err and "Traceback" not in err
+    path = err.split("the traceback is in ")[1].split(";")[0]
+    assert "Traceback" in open(path).read() and "something the code did not expect" in open(path).read()
+    os.unlink(path)
+    with pytest.raises(RuntimeError):
+        main(["study", "--quiet", "--debug"])
+
+
+def test_outputs_get_the_umasks_permissions(tmp_path):
+    old = os.umask(0o022)
+    try:
+        assert main(["run", "pulse", "--end-time", "0.002", "--quiet", "--save", str(tmp_path / "f.npz"),
+                     "--plot", str(tmp_path / "f.png")]) == 0
+    finally:
+        os.umask(old)
+    for f in ("f.npz", "f.png"):
+        assert (os.stat(tmp_path / f).st_mode & 0o777) == 0o644
