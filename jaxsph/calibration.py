@@ -142,14 +142,19 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
 
 
 @functools.lru_cache(maxsize=32)
-def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None):
-    """The compiled ``vg(theta_free, theta_all) -> (ε_pre, gradient, monitors)``."""
+def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
+    """The compiled ``vg(theta_free, theta_all) -> (ε_pre, gradient, monitors)``.
+    ``monitored``: the run's monitors (first bad step, largest displacement,
+    finite) come out beside the gradient; without them they are
+    dead code that XLA removes (measured cheaper with moving particles:
+    docs/performance.md), and ``monitors`` is None."""
     loss = make_loss(key, target, remat_block, gradient_tuning(key, mode), with_monitors=True)
     idx = [PARAMS.index(f) for f in free]
 
     def f(theta_free, theta_all):
         th = theta_all.at[jnp.array(idx)].set(theta_free)
-        return loss(th[0], th[1])
+        e, mons = loss(th[0], th[1])
+        return e, (mons if monitored else None)
 
     if mode == "forward":
         def vg(theta_free, theta_all):
@@ -179,15 +184,18 @@ def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", ta
     """ε_pre at (alpha, beta) and its gradient with respect to the ``free``
     parameters (array in ``PARAMS`` order).  Compiled once per static scene.
     With ``check`` (default) a run that went unstable, left its pairs or gave
-    a non-finite value or gradient raises :class:`~jaxsph.SimulationError`."""
+    a non-finite value or gradient raises :class:`~jaxsph.SimulationError`;
+    ``check=False`` compiles the gradient without the run's monitors (cheaper
+    with moving particles) and checks nothing."""
     free = _check_free(free)
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     if mode == "reverse" and remat_block is None:
         remat_block = max(1, int(np.sqrt(scene.n_steps)))
     theta = jnp.asarray([alpha, beta], dt)
-    fn = _vg(static_key(scene), free, mode, target, remat_block if mode == "reverse" else None)
-    v, g, (bad, md, finite) = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
+    fn = _vg(static_key(scene), free, mode, target, remat_block if mode == "reverse" else None, check)
+    v, g, mons = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
     if check:
+        bad, md, finite = mons
         sc = scene if scene.viscosity == "monaghan" else scene.replace(viscosity="monaghan")
         msgs = diagnose(sc.replace(alpha=float(alpha), beta=float(beta)), int(bad), float(md), bool(finite))
         if not msgs and not (np.isfinite(float(v)) and np.all(np.isfinite(np.asarray(g)))):

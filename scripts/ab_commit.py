@@ -92,14 +92,14 @@ def main(argv=None):
                 th = jnp.asarray([0.03, 0.5])
                 args = (th[: len(free)], th)
                 fo = old_vg.__wrapped__(old_key(so), free, "forward", None, None)
-                fn = new_vg.__wrapped__(new.solver.static_key(sn), free, "forward", None, None)
+                fn = new_vg.__wrapped__(new.solver.static_key(sn), free, "forward", None, None, False)  # the same work
                 progs = {"before": (compile_fn(fo, args)[0], args), "now": (compile_fn(fn, args)[0], args)}
                 times, outs = time_interleaved(progs, a.repeats)
                 med = medians(times)
                 gb, ga = np.asarray(outs["before"][1]), np.asarray(outs["now"][1])
                 rel = float(np.max(np.abs(ga - gb) / np.abs(gb)))
                 label = f"{preset} {'moving' if mv else 'fixed'}"
-                what = f"value + grad, forward, {' and '.join(free)}"
+                what = f"value + grad, forward, {' and '.join(free)} (unmonitored: the same work)"
                 rows.append(dict(case=label, what=what, before_s=med["before"], now_s=med["now"],
                                  ratio=paired_ratio(times, "now", "before"), max_rel_diff=rel))
                 show(f"{label} {what}: {med['before']:.3f} -> {med['now']:.3f} s, gradient differs by {rel:.1e}")

@@ -19,7 +19,8 @@ jax.config.update("jax_enable_x64", True)
 import jaxsph as js  # noqa: E402
 from jaxsph.cost import time_compiled  # noqa: E402
 from jaxsph.solver import compiled, default_params, make_model  # noqa: E402
-from timing import machine as machine_name, write_report  # noqa: E402
+from jaxsph.sources import make_sources  # noqa: E402
+from timing import compile_fn, machine as machine_name, medians, paired_ratio, time_interleaved, write_report  # noqa: E402
 
 
 def straightforward_stencil(scene):
@@ -39,7 +40,7 @@ def straightforward_stencil(scene):
     # pair (i, i + s k): r_ij = -s k dx, grad_i W = dW/dr(k dx) sign(r_ij)
     dW = [float(kern.dWdr(k * dx, h, 1)) for k in range(1, K + 1)]
     phi2 = (0.1 * h) ** 2
-    strips = [(st.sel, jnp.asarray(st.s, dtype), st.src) for st in m.sources.strips]
+    strips = [(st.sel, jnp.asarray(st.s, dtype), st.src) for st in make_sources(scene, m.lattice.x0).strips]
     dt = jnp.asarray(scene.dt, dtype)
 
     def rates(drho, u, alpha, beta):
@@ -87,14 +88,21 @@ def straightforward_stencil(scene):
 
 
 def time_baseline(scene, repeats):
-    """(median s, max |p - p_jaxsph| / max |p|) of :func:`straightforward_stencil`."""
+    """(straightforward s, jaxsph s, speed-up, max |p - p_jaxsph| / max |p|): the
+    straightforward stencil and jaxsph's program timed interleaved, the
+    speed-up the median of the rounds' ratios."""
     import jax.numpy as jnp
     import numpy as np
 
     a, b = jnp.asarray(scene.alpha, scene.dtype), jnp.asarray(scene.beta, scene.dtype)
-    _, med, _, p = time_compiled(straightforward_stencil(scene), (a, b), repeats)
-    ref = np.asarray(js.simulate(scene, check=False).final.p)
-    return med, float(np.max(np.abs(np.asarray(p) - ref)) / np.max(np.abs(ref)))
+    p = default_params(scene)
+    progs = {"straightforward": (compile_fn(straightforward_stencil(scene), (a, b))[0], (a, b)),
+             "jaxsph": (compile_fn(compiled(scene).fn, (p,))[0], (p,))}
+    times, outs = time_interleaved(progs, max(3, repeats))
+    med = medians(times)
+    ref = np.asarray(outs["jaxsph"].final.p)
+    diff = float(np.max(np.abs(np.asarray(outs["straightforward"]) - ref)) / np.max(np.abs(ref)))
+    return med["straightforward"], med["jaxsph"], paired_ratio(times, "straightforward", "jaxsph"), diff
 
 
 def time_scene(scene, repeats):
@@ -137,34 +145,36 @@ def main(argv=None):
                   f"{dtype} {path}: compile {r['compile_s']:.2f} s, run {r['run_s']:.3f} s "
                   f"({el / (k + 1) * (len(cases) - k - 1):.0f} s left)", file=sys.stderr, flush=True)
     machine = machine_name()
-    lines = [f"Machine: {machine}; median of {a.repeats} runs.", "",
+    lines = [f"Machine: {machine}; median of {a.repeats} runs (absolute seconds follow the machine's speed "
+             "of the moment; the ratios below are interleaved).", "",
              "| scene | particles | viscosity | dtype | pairs | compile s | run s | particle-steps/s | pair interactions/s |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['scene']} | {'moving' if r['moving'] else 'fixed'} | {r['viscosity']} | {r['dtype']} | "
                      f"{r['pair_path']} | {r['compile_s']:.2f} | {r['run_s']:.3f} | {r['particle_steps_per_s']:.3g} | "
                      f"{r['pair_interactions_per_s']:.3g} |")
-    def target_row(dtype):  # the issue's target case: propagation, fixed, viscous, lattice path
-        return next(r for r in rows if r["scene"] == "propagation" and not r["moving"] and r["viscosity"] == "monaghan"
-                    and r["dtype"] == dtype and r["pair_path"] == "auto")
-
-    base = target_row("float64")
-    gen = rows[-1]
-    lines += ["", f"General pair path / lattice fast path (propagation, fixed, viscous, float64): "
-                  f"{gen['run_s'] / base['run_s']:.2f}x the run time", "",
-              "Against the straightforward stencil (scripts/bench.py: straightforward_stencil), same process, "
-              "propagation, fixed, viscous:", "",
+    lat = js.propagation(alpha=0.05, beta=0.5, moving=False)
+    if a.quick:
+        lat = lat.replace(end_time=lat.end_time / 10, snapshots=())
+    gen_sc = lat.replace(pair_path="general")
+    pl, pg = default_params(lat), default_params(gen_sc)
+    gt, _ = time_interleaved({"lattice": (compile_fn(compiled(lat).fn, (pl,))[0], (pl,)),
+                              "general": (compile_fn(compiled(gen_sc).fn, (pg,))[0], (pg,))}, max(3, a.repeats))
+    gen_ratio = paired_ratio(gt, "general", "lattice")
+    lines += ["", f"General pair path / lattice fast path (propagation, fixed, viscous, float64, interleaved): "
+                  f"{gen_ratio:.2f}x the run time", "",
+              "Against the straightforward stencil (scripts/bench.py: straightforward_stencil), interleaved in one "
+              "process (the speed-up is the median of the rounds' ratios), propagation, fixed, viscous:", "",
               "| dtype | straightforward s | jaxsph s | speed-up | max rel. difference of p |", "|---|---|---|---|---|"]
     baseline = []
     for dtype in ("float64", "float32"):
         sc = js.propagation(alpha=0.05, beta=0.5, moving=False, dtype=dtype)
         if a.quick:
             sc = sc.replace(end_time=sc.end_time / 10, snapshots=())
-        t_b, diff = time_baseline(sc, a.repeats)
-        mine = target_row(dtype)
-        baseline.append(dict(dtype=dtype, straightforward_s=t_b, jaxsph_s=mine["run_s"], max_rel_diff=diff))
-        lines.append(f"| {dtype} | {t_b:.3f} | {mine['run_s']:.3f} | {t_b / mine['run_s']:.2f}x | {diff:.1e} |")
-    print(write_report(a.out, "bench", lines, dict(machine=machine, rows=rows, baseline=baseline)))
+        t_b, t_j, speedup, diff = time_baseline(sc, a.repeats)
+        baseline.append(dict(dtype=dtype, straightforward_s=t_b, jaxsph_s=t_j, speedup=speedup, max_rel_diff=diff))
+        lines.append(f"| {dtype} | {t_b:.3f} | {t_j:.3f} | {speedup:.2f}x | {diff:.1e} |")
+    print(write_report(a.out, "bench", lines, dict(machine=machine, rows=rows, baseline=baseline, general_over_lattice=gen_ratio)))
 
 
 if __name__ == "__main__":

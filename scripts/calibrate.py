@@ -2,7 +2,8 @@
 brute-force scans, from several starting points, and cross-check each preset's
 α_Π on the other.
 
-    python scripts/calibrate.py [--fixed] [--iterations 30] [--quick] [--out calibration] [--quiet]
+    python scripts/calibrate.py [--fixed] [--iterations 30] [--alpha-step 0.0025] [--n-betas 9] [--quick]
+                                [--out calibration] [--quiet]
 
 Writes OUT/calibration.md, OUT/calibration.json and OUT/<preset>.png (atomically).
 """
@@ -29,6 +30,8 @@ def main(argv=None):
     ap.add_argument("--iterations", type=int, default=30)
     ap.add_argument("--quick", action="store_true", help="end time / 5")
     ap.add_argument("--out", default="calibration")
+    ap.add_argument("--alpha-step", type=float, default=0.0025, help="brute-force scan step in alpha over [0, 0.1]")
+    ap.add_argument("--n-betas", type=int, default=9, help="brute-force scan points in beta over [0, 2]")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -43,8 +46,8 @@ def main(argv=None):
         if a.quick:
             sc = sc.replace(end_time=sc.end_time / 5)
         scenes[name] = sc
-    alphas = np.round(np.arange(0.0, 0.1001, 0.0025), 6)
-    betas = np.arange(0.0, 2.0001, 0.25)
+    alphas = np.round(np.arange(0.0, 0.1 + 1e-9, a.alpha_step), 6)
+    betas = np.linspace(0.0, 2.0, a.n_betas)
     out = {}
     for name, sc in scenes.items():
         say(f"{name}: 2D brute-force scan, {len(alphas)} x {len(betas)} runs")
@@ -77,7 +80,7 @@ def main(argv=None):
                                      eps_own_best=out[other]["eps_cal"])
     lines = [f"{'Fixed' if a.fixed else 'Moving'} particles{', end time / 5' if a.quick else ''}; "
              f"{a.iterations} Adam iterations, forward-mode gradients.", "",
-             "| preset | ε_pre viscosity off | brute-force α_Π (β_Π = 0.5, step 0.0025) | calibrated α_Π | ε_pre at it | "
+             f"| preset | ε_pre viscosity off | brute-force α_Π (β_Π = 0.5, step {a.alpha_step:g}) | calibrated α_Π | ε_pre at it | "
              "2D brute-force min (α_Π, β_Π, ε_pre) | calibrated both, 3 starts (α_Π, β_Π, ε_pre) | ε_pre spread along β_Π ∈ [0, 2] |",
              "|---|---|---|---|---|---|---|---|"]
     for name, r in out.items():

@@ -4,8 +4,9 @@ and the peak (temporary) memory of each, on the full presets.
     python scripts/gradient_cost.py [--repeats 3] [--out gradient_cost] [--quick] [--quiet]
 
 Rows: forward run + ε_pre; value and gradient in forward mode (1 and 2
-parameters); reverse mode with jax.checkpoint over blocks of sqrt(n_steps)
-steps.  Writes OUT/gradient_cost.md and .json (atomically).
+parameters, with the run's monitors as calibrate uses them, and without);
+reverse mode with jax.checkpoint over blocks of sqrt(n_steps) steps.  Each
+scene's programs run interleaved.  Writes OUT/gradient_cost.md and .json.
 """
 from __future__ import annotations
 
@@ -20,15 +21,14 @@ import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
 from jaxsph.calibration import _vg, make_loss  # noqa: E402
-from jaxsph.cost import time_compiled  # noqa: E402
 from jaxsph.solver import default_tuning, static_key  # noqa: E402
-from timing import write_report  # noqa: E402
+from timing import compile_fn, machine, medians, paired_ratio, time_interleaved, write_report  # noqa: E402
 
 
-def _time(fn, args, repeats):
-    c, t, exe, out = time_compiled(jax.jit(fn), args, repeats)
+def _compile(fn, args):
+    exe, c = compile_fn(jax.jit(fn), args)
     mem = exe.memory_analysis()
-    return c, t, mem.temp_size_in_bytes + mem.output_size_in_bytes, out
+    return exe, c, mem.temp_size_in_bytes + mem.output_size_in_bytes
 
 
 def main(argv=None):
@@ -50,24 +50,34 @@ def main(argv=None):
             cases = [("forward run + eps_pre", lambda t: loss(t[0], t[1]), (th,))]
             f1 = _vg.__wrapped__(key, ("alpha",), "forward", None, None)
             f2 = _vg.__wrapped__(key, ("alpha", "beta"), "forward", None, None)
+            f2u = _vg.__wrapped__(key, ("alpha", "beta"), "forward", None, None, False)
             blk = max(1, int(np.sqrt(sc.n_steps)))
             fr = _vg.__wrapped__(key, ("alpha", "beta"), "reverse", None, blk)
             cases += [("value + grad, forward mode, alpha", f1, (th[:1], th)),
                       ("value + grad, forward mode, alpha and beta", f2, (th, th)),
+                      ("value + grad, forward mode, alpha and beta, unmonitored", f2u, (th, th)),
                       (f"value + grad, reverse mode, checkpoint every {blk} steps", fr, (th, th))]
-            base = None
+            progs, info = {}, {}
             for label, fn, args in cases:
-                c, t, m, out = _time(fn, args, a.repeats)
-                base = t if base is None else base
-                row = dict(scene=preset, moving=moving, case=label, compile_s=c, run_s=t, ratio=t / base,
+                exe, c, m = _compile(fn, args)
+                progs[label], info[label] = (exe, args), (c, m)
+            times, outs = time_interleaved(progs, a.repeats)
+            med = medians(times)
+            first = cases[0][0]
+            for label, _, _ in cases:
+                out, (c, m) = outs[label], info[label]
+                ratio = paired_ratio(times, label, first)
+                row = dict(scene=preset, moving=moving, case=label, compile_s=c, run_s=med[label], ratio=ratio,
                            peak_bytes=m, value=float(np.ravel(out[0] if isinstance(out, tuple) else out)[0]))
                 if isinstance(out, tuple):
                     row["grad"] = [float(v) for v in np.ravel(out[1])]
                 rows.append(row)
                 if not a.quiet:
-                    print(f"{preset} {'moving' if moving else 'fixed'} {label}: {t:.3f} s ({t / base:.2f}x), "
+                    print(f"{preset} {'moving' if moving else 'fixed'} {label}: {med[label]:.3f} s ({ratio:.2f}x), "
                           f"{m / 2**20:.0f} MiB", file=sys.stderr, flush=True)
-    lines = ["| scene | particles | what | compile s | run s | × forward | peak memory MiB |", "|---|---|---|---|---|---|---|"]
+    lines = [f"Machine: {machine()}; float64; each scene's programs interleaved, medians of {a.repeats} rounds; "
+             "× forward is the median of the rounds' ratios.", "",
+             "| scene | particles | what | compile s | run s | × forward | peak memory MiB |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['scene']} | {'moving' if r['moving'] else 'fixed'} | {r['case']} | {r['compile_s']:.2f} | "
                      f"{r['run_s']:.3f} | {r['ratio']:.2f} | {r['peak_bytes'] / 2**20:.1f} |")

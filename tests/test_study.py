@@ -1,4 +1,4 @@
-"""`jaxsph study --quick` reruns PHYSICS.md §7 end to end at a reduced size."""
+"""`jaxsph study --quick` reruns docs/physics.md §7 end to end at a reduced size."""
 import csv
 
 from jaxsph.cli import main

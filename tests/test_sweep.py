@@ -50,6 +50,14 @@ def test_bad_values_fail_before_compiling():
         sweep(SC, kernel=["cubic", "box"])
 
 
+def _on_two_devices(code: str):
+    """Run ``code`` in a fresh process with two forced host devices; its last stdout line, as JSON."""
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def test_sharded_over_two_devices_gives_one_devices_numbers():
     code = (
         "import jax, json\njax.config.update('jax_enable_x64', True)\nimport jaxsph as js\n"
@@ -57,10 +65,7 @@ def test_sharded_over_two_devices_gives_one_devices_numbers():
         "r = sweep(js.propagation(end_time=0.02, moving=False), courant=[0.02, 0.05, 0.06, 0.08], strategy='auto')\n"
         "print(json.dumps([x['eps_pre'] for x in r]))\n"
     )
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
-    assert out.returncode == 0, out.stderr
-    sharded = json.loads(out.stdout.strip().splitlines()[-1])
+    sharded = _on_two_devices(code)
     one = [r["eps_pre"] for r in sweep(SC, courant=[0.02, 0.05, 0.06, 0.08], strategy="sequential")]
     np.testing.assert_allclose(sharded, one, rtol=1e-12)
 
@@ -94,10 +99,7 @@ def test_an_odd_number_of_lanes_is_padded_and_sharded_over_two_devices():
         "r = sweep(sc, courant=[0.02, 0.05, 0.08], strategy='auto')\n"
         "print(json.dumps([[x['courant'], x['eps_pre'], x['strategy']] for x in r]))\n"
     )
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
-    assert out.returncode == 0, out.stderr
-    rows = json.loads(out.stdout.strip().splitlines()[-1])
+    rows = _on_two_devices(code)
     assert [r[0] for r in rows] == [0.02, 0.05, 0.08] and {r[2] for r in rows} == {"vmap"}
     one = [r["eps_pre"] for r in sweep(SC, courant=[0.02, 0.05, 0.08], strategy="sequential")]
     np.testing.assert_allclose([r[1] for r in rows], one, rtol=1e-12)
