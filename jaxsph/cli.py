@@ -503,6 +503,8 @@ def cmd_cost(args) -> int:
     presets = [args.scene] if args.scene != "all" else ["propagation", "interference"]
     allrows, md = [], []
     for preset in presets:
+        prog.close()
+        prog = Progress(args.quiet, delay=0.0)  # each stage its own rate and time left
         rows = accuracy_cost(preset, quick=args.quick, repeats=args.repeats, progress=show)
         allrows += rows
         ref, best = headline(rows)
@@ -548,6 +550,8 @@ def cmd_cost(args) -> int:
     atomic_write_text(os.path.join(args.out, "cost.csv"), buf.getvalue())
     plot_dispersion(os.path.join(args.out, "dispersion.png"))
     if not args.quick:
+        prog.close()
+        prog = Progress(args.quiet, delay=0.0)
         st = stability_table(progress=show)
         md += ["### Stability limits (pulse scene, 2.5 s, energy growth <= 1%, fixed particles)", "",
                "| kernel | integrator | viscosity | analysed limit | measured by bisection |", "|---|---|---|---|---|"]
@@ -555,6 +559,8 @@ def cmd_cost(args) -> int:
                f"{' (weakly unstable everywhere: practical limit, fastest mode +1%)' if r['weakly_unstable'] else ''} | "
                f"{r['measured']:.4g} |" for r in st]
         md.append("")
+        prog.close()
+        prog = Progress(args.quiet, delay=0.0)
         sc_rows = scaling(progress=show)
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(sc_rows[0]))

@@ -48,6 +48,8 @@ def main(argv=None):
         scenes[name] = sc
     alphas = np.round(np.arange(0.0, 0.1 + 1e-9, a.alpha_step), 6)
     betas = np.linspace(0.0, 2.0, a.n_betas)
+    if not np.any(betas == 0.5):
+        raise SystemExit(f"--n-betas: got {a.n_betas}; the scan over [0, 2] must contain beta = 0.5 (use 5, 9, 17, ...)")
     out = {}
     for name, sc in scenes.items():
         say(f"{name}: 2D brute-force scan, {len(alphas)} x {len(betas)} runs")
