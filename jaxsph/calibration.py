@@ -172,6 +172,12 @@ def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: 
     return jax.jit(vg)
 
 
+def _check_mode(mode):
+    if mode not in ("forward", "reverse"):
+        raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
+    return mode
+
+
 def _check_free(free):
     free = tuple(free)
     if not free or any(f not in PARAMS for f in free) or len(set(free)) != len(free):
@@ -188,6 +194,7 @@ def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", ta
     ``check=False`` compiles the gradient without the run's monitors (cheaper
     with moving particles) and checks nothing."""
     free = _check_free(free)
+    _check_mode(mode)
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     if mode == "reverse" and remat_block is None:
         remat_block = max(1, int(np.sqrt(scene.n_steps)))
@@ -302,6 +309,7 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
     line of ``history``.  callback(record) is called after every iteration.
     """
     free = _check_free(free)
+    _check_mode(mode)  # before the history file is written
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         raise ValueError(f"iterations: got {iterations!r}; expected an integer >= 1")
     if not (isinstance(learning_rate, (int, float)) and np.isfinite(learning_rate) and learning_rate > 0):

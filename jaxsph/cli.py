@@ -355,7 +355,7 @@ def cmd_calibrate(args) -> int:
     _x64()
     import numpy as np
 
-    from .calibration import _check_free, _optimizer, calibrate, landscape, load_target
+    from .calibration import _check_free, _check_mode, _optimizer, calibrate, landscape, load_target
 
     scene = build_scene(args)
     free = _check_free(tuple(f.strip() for f in args.free.split(",") if f.strip()))
@@ -364,9 +364,8 @@ def cmd_calibrate(args) -> int:
         if len(args.start) != 2:
             raise ValueError(f"--start: got {args.start!r}; expected ALPHA,BETA")
         start = args.start
-    _optimizer(args.optimizer, args.lr if args.lr > 0 else 1.0, 1)  # its name, before anything runs
-    if args.mode not in ("forward", "reverse"):
-        raise ValueError(f"--mode: got {args.mode!r}; valid modes are 'forward' and 'reverse'")
+    _optimizer(args.optimizer, args.lr if args.lr > 0 else 1.0, 1)  # its name, before any file is read
+    _check_mode(args.mode)
     if args.resume and not args.history:
         raise ValueError("--resume: needs --history FILE (the history to continue)")
     if args.history:

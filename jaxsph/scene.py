@@ -14,14 +14,11 @@ Units are SI throughout: metres, seconds, kg/m^3, Pa, rad/s.
 """
 from __future__ import annotations
 
-from types import MappingProxyType
-
-from types import MappingProxyType
-
 import dataclasses
 import math
 import warnings
 import tomllib
+from types import MappingProxyType
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
