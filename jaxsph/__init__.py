@@ -12,7 +12,8 @@ from .effects import Effect, Recorder
 from .kernels import KERNELS, Kernel, get_kernel
 from .metrics import acoustic_energy, eps_pre, errors, evaluate, l2_relative, linf_over_P, rms_error
 from .pairs import Lattice, Pairs, make_lattice, make_pairs
-from .scene import PRESETS, Pulse, Scene, Source, interference, load_scene, propagation, pulse, scene_from_dict
+from .scene import (PRESETS, Pulse, RadialPulse, Scene, Source, StandingMode, interference, load_scene, mode2d,
+                    propagation, propagation2d, pulse, pulse2d, pulse3d, pulses2d, scene_from_dict)
 from .sensors import Sensors
 from .solver import (Fields, Params, Result, SimulationError, Tuning, UnstableCourantWarning, default_effects,
                      default_params, default_tuning, effect_names, make_model, make_run, problems, simulate)
@@ -25,7 +26,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     # scenes
-    "Scene", "Source", "Pulse", "PRESETS", "propagation", "interference", "pulse", "load_scene", "scene_from_dict",
+    "Scene", "Source", "Pulse", "RadialPulse", "StandingMode", "PRESETS", "propagation", "interference", "pulse",
+    "pulse2d", "pulses2d", "pulse3d", "mode2d", "propagation2d", "load_scene", "scene_from_dict",
     "Kernel", "KERNELS", "get_kernel", "Lattice", "Pairs", "make_lattice", "make_pairs",
     # effects
     "Effect", "Recorder", "MonaghanViscosity", "SourceStrips", "Sensors", "default_effects", "effect_names",

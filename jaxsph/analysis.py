@@ -18,15 +18,30 @@ to an amplification factor G per step:
 - ``symplectic`` (Störmer-Verlet): G^2 - (2 - θ^2) G + 1 = 0, |G| = 1 for
   θ <= 2 and unstable beyond: a sharp limit C* = 2 / (max_k k_e * scale).
 
+In d dimensions (docs/physics.md §8) the pair sums act on ``exp(i k·x)`` as
+``i k_e(k)`` with the vector
+
+    k_e(k) = −Σ_{l ≠ 0} Δx^d ∇W(l Δx) sin(k · l Δx)
+
+over every lattice offset ``l`` in the support: the semi-discrete frequency is
+``c0 |k_e|``, the phase-speed error ``|k_e|/|k| − 1`` depends on the angle of
+``k`` as well as on ``|k| Δx``, and ``k_e`` turns away from ``k`` except along
+the axes and the diagonals.  The integrators' limits follow from
+``max_k |k_e|`` over the Brillouin zone, which is larger than in 1D.
+
 Knows no solver: kernels only.
 """
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
 from .kernels import get_kernel
 
-__all__ = ["effective_wavenumber", "amplification", "dispersion", "stability_limit", "liu_practical_limit"]
+__all__ = ["effective_wavenumber", "amplification", "dispersion", "stability_limit", "liu_practical_limit",
+           "lattice_offsets", "effective_wavevector", "anisotropy", "max_effective_wavenumber",
+           "discrete_phase_error"]
 
 
 def effective_wavenumber(kernel: str, h_over_dx: float, k_dx):
@@ -38,6 +53,63 @@ def effective_wavenumber(kernel: str, h_over_dx: float, k_dx):
     dW = np.asarray(kern.dWdr(l.astype(float), h, 1))  # dx = 1
     kd = np.atleast_1d(np.asarray(k_dx, float))
     return -2.0 * np.sum(dW[None, :] * np.sin(kd[:, None] * l[None, :]), axis=1)
+
+
+def lattice_offsets(kernel: str, h_over_dx: float, dim: int) -> np.ndarray:
+    """Every nonzero integer offset ``l`` (in units of Δx) inside the kernel's support, (L, d)."""
+    R = get_kernel(kernel).support * float(h_over_dx)
+    m = int(np.floor(R))
+    grid = np.stack(np.meshgrid(*[np.arange(-m, m + 1)] * dim, indexing="ij"), axis=-1).reshape(-1, dim)
+    r = np.sqrt(np.sum(grid * grid, axis=1))
+    return grid[(r > 0) & (r < R * (1 + 1e-12))]
+
+
+def effective_wavevector(kernel: str, h_over_dx: float, k_dx) -> np.ndarray:
+    """``k_e Δx`` (..., d) for wavevectors ``k Δx`` (..., d) on the d-dimensional
+    lattice (d = the last axis of ``k_dx``), with the kernel at ``h/Δx``."""
+    kd = np.asarray(k_dx, float)
+    dim = kd.shape[-1]
+    kern = get_kernel(kernel)
+    h = float(h_over_dx)  # in units of dx
+    l = lattice_offsets(kernel, h, dim).astype(float)
+    r = np.sqrt(np.sum(l * l, axis=1))
+    grad = (np.asarray(kern.dWdr(r, h, dim)) / r)[:, None] * l  # ∇W(l), dx = 1
+    return -np.tensordot(np.sin(kd @ l.T), grad, axes=([-1], [0]))
+
+
+def anisotropy(kernel: str, h_over_dx: float, k_dx: float, angles) -> dict:
+    """The 2D semi-discrete dispersion at ``|k| Δx = k_dx`` against the angle
+    of ``k`` to axis 0 (radians): ``phase_error`` ``|k_e|/|k| − 1`` and
+    ``turn``, the angle (radians, signed) from ``k`` to ``k_e``."""
+    a = np.asarray(angles, float)
+    k = k_dx * np.stack([np.cos(a), np.sin(a)], axis=-1)
+    ke = effective_wavevector(kernel, h_over_dx, k)
+    turn = np.arctan2(ke[:, 1], ke[:, 0]) - a
+    return dict(angle=a, phase_error=np.linalg.norm(ke, axis=-1) / k_dx - 1, turn=np.angle(np.exp(1j * turn)))
+
+
+def max_effective_wavenumber(kernel: str, h_over_dx: float, dim: int = 1, n: int | None = None) -> float:
+    """``max_k |k_e Δx|`` over the Brillouin zone ``[-π, π]^d`` (by the lattice's
+    reflections, its first orthant suffices), on a grid of ``n`` points per axis."""
+    if dim == 1:
+        kd = np.linspace(1e-3, np.pi, 4096)
+        return float(np.max(effective_wavenumber(kernel, h_over_dx, kd)))
+    n = n or (257 if dim == 2 else 49)
+    ax = np.linspace(0.0, np.pi, n)
+    k = np.stack(np.meshgrid(*[ax] * dim, indexing="ij"), axis=-1).reshape(-1, dim)
+    return float(np.max(np.linalg.norm(effective_wavevector(kernel, h_over_dx, k), axis=-1)))
+
+
+def discrete_phase_error(kernel: str, h_over_dx: float, integrator: str, courant: float, k_dx,
+                         dt_scale: str = "h") -> np.ndarray:
+    """The fully discrete phase-speed error ``ω_num / (c0 |k|) − 1`` of the
+    wavevectors ``k Δx`` (..., d): the integrator's step at
+    ``θ = c0 |k_e| Δt``."""
+    kd = np.atleast_2d(np.asarray(k_dx, float))
+    ke = np.linalg.norm(effective_wavevector(kernel, h_over_dx, kd), axis=-1)
+    sc = courant * _scale(h_over_dx, dt_scale)
+    G, _ = amplification(integrator, ke * sc)
+    return np.angle(G) / (np.linalg.norm(kd, axis=-1) * sc) - 1
 
 
 def amplification(integrator: str, theta):
@@ -78,15 +150,15 @@ def dispersion(kernel: str, h_over_dx: float, integrator: str, courant: float, d
     return dict(k_dx=kd, k_eff=ke, phase_error_semi=ke / kd - 1, phase_error=pe, growth=gmax - 1)
 
 
-def stability_limit(kernel: str, h_over_dx: float, integrator: str, dt_scale: str = "h") -> dict:
+def stability_limit(kernel: str, h_over_dx: float, integrator: str, dt_scale: str = "h", dim: int = 1) -> dict:
     """von Neumann limit: ``{"courant": C*, "weakly_unstable": bool}``.
 
-    symplectic: C* = 2 / (max_k k_e dx * scale).  liu: C* = 0 and
-    weakly_unstable = True (|G| > 1 for every θ > 0); see
-    :func:`liu_practical_limit` for the limit over a given number of steps.
+    symplectic: C* = 2 / (max_k |k_e| dx * scale) (max over the d-dimensional
+    Brillouin zone).  liu: C* = 0 and weakly_unstable = True (|G| > 1 for
+    every θ > 0); see :func:`liu_practical_limit` for the limit over a given
+    number of steps.
     """
-    kd = np.linspace(1e-3, np.pi, 4096)
-    kmax = float(np.max(effective_wavenumber(kernel, h_over_dx, kd)))
+    kmax = max_effective_wavenumber(kernel, h_over_dx, dim)
     if integrator == "symplectic":
         return dict(courant=2.0 / (kmax * _scale(h_over_dx, dt_scale)), weakly_unstable=False, k_eff_max=kmax)
     if integrator == "liu":
@@ -94,11 +166,12 @@ def stability_limit(kernel: str, h_over_dx: float, integrator: str, dt_scale: st
     raise ValueError(f"integrator: got {integrator!r}; valid integrators are 'liu' and 'symplectic'")
 
 
-def liu_practical_limit(kernel: str, h_over_dx: float, n_steps_of, growth: float = 0.01, dt_scale: str = "h") -> float:
+def liu_practical_limit(kernel: str, h_over_dx: float, n_steps_of, growth: float = 0.01, dt_scale: str = "h",
+                        dim: int = 1) -> float:
     """Largest Courant number for which the liu scheme's fastest-growing mode grows
     by at most ``growth`` (relative amplitude) over the run, where
     ``n_steps_of(C)`` gives the run's step count at Courant number C."""
-    kmax = stability_limit(kernel, h_over_dx, "liu", dt_scale)["k_eff_max"]
+    kmax = stability_limit(kernel, h_over_dx, "liu", dt_scale, dim)["k_eff_max"]
 
     def grows(c):
         th = kmax * c * _scale(h_over_dx, dt_scale)
@@ -112,6 +185,11 @@ def liu_practical_limit(kernel: str, h_over_dx: float, n_steps_of, growth: float
     return lo
 
 
+@functools.lru_cache(maxsize=64)
+def _limit_cached(kernel, ratio, integrator, dt_scale, dim):
+    return stability_limit(kernel, ratio, integrator, dt_scale, dim)
+
+
 def courant_warning(scene) -> str | None:
     """A warning (not a refusal: bisections must run there) when the scene's
     Courant number is above its integrator's analysed limit, or, for the
@@ -119,11 +197,12 @@ def courant_warning(scene) -> str | None:
     than a factor of 2 over the run.  None otherwise.  Kernel-only analysis
     (fixed particles, no viscosity, h/dx of the scene)."""
     ratio = scene.h / scene.dx
-    lim = stability_limit(scene.kernel, ratio, scene.integrator, scene.dt_scale)
+    lim = _limit_cached(scene.kernel, ratio, scene.integrator, scene.dt_scale, scene.dim)
     if scene.integrator == "symplectic":
         if scene.courant > lim["courant"]:
             return (f"courant: {scene.courant:g} is above the symplectic scheme's von Neumann limit "
-                    f"{lim['courant']:.4g} for the {scene.kernel} kernel at h/dx = {ratio:g}; expect the run to blow up")
+                    f"{lim['courant']:.4g} for the {scene.kernel} kernel at h/dx = {ratio:g} in {scene.dim}D; "
+                    "expect the run to blow up")
         return None
     th = lim["k_eff_max"] * scene.courant * (ratio if scene.dt_scale == "h" else 1.0)
     _, gmax = amplification("liu", th)

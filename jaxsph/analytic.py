@@ -1,17 +1,24 @@
-"""The theoretical acoustic pressure of the scenes (docs/physics.md §4).
+"""The theoretical acoustic pressure of the scenes (docs/physics.md §4, §8).
 
-Knows nothing of SPH: plane waves from source strips, and the d'Alembert
-solution of an initial pulse on a periodic domain.  Works on numpy or JAX
-arrays (``jnp`` functions throughout, so ε_pre is differentiable through the
-particle positions).
+Knows nothing of SPH: plane waves from source strips, the d'Alembert solution
+of a 1D pulse on a periodic domain, radial Gaussian pulses in 1, 2 and 3
+dimensions and standing modes in a periodic box.  Works on numpy or JAX arrays
+(``jnp`` functions throughout, so ε_pre is differentiable through the particle
+positions and the time).
+
+Positions ``x`` are ``(..., d)`` arrays (m); a 1D scene also takes ``(...,)``.
 """
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
+import numpy as np
 
-from .scene import Pulse, Scene, Source
+from .scene import Pulse, RadialPulse, Scene, Source
 
-__all__ = ["plane_wave", "source_distance", "pulse_profile", "theory_pressure", "initial_fields"]
+__all__ = ["plane_wave", "source_distance", "pulse_profile", "theory_pressure", "initial_fields",
+           "radial_pulse_pressure", "hankel_table", "mode_wavevector"]
 
 
 def source_distance(src: Source, x):
@@ -35,40 +42,157 @@ def _wrapped(x, center, length):
     return jnp.mod(x - center + 0.5 * length, length) - 0.5 * length
 
 
-def theory_pressure(scene: Scene, x, t):
-    """Theoretical pressure (Pa) at positions ``x`` (m, shape (N,) along axis 0) and time ``t`` (s).
+def _coords(scene: Scene, x):
+    """The position components ``[x_0, ..., x_{d-1}]`` of ``x`` ((..., d), or (...,) in 1D)."""
+    x = jnp.asarray(x)
+    if scene.dim == 1 and (x.ndim == 0 or x.shape[-1] != 1):
+        return [x]
+    if x.shape[-1] != scene.dim:
+        raise ValueError(f"x: got positions of shape {x.shape}; expected (..., {scene.dim}) for a {scene.dim}D scene")
+    return [x[..., a] for a in range(scene.dim)]
 
-    Sources: the sum of each strip's travelling wave where ``s <= c0 t`` and 0
-    ahead of its front.  Pulse: ``(p0(x - c0 t) + p0(x + c0 t)) / 2`` for
-    ``direction = 0``, ``p0(x ∓ c0 t)`` for ``direction = ±1``, wrapped.
+
+def _gauss(rp: RadialPulse, s):
+    return rp.amplitude * jnp.exp(-(s * s) / (2 * rp.sigma**2))
+
+
+@functools.lru_cache(maxsize=16)
+def hankel_table(sigma: float, c0: float, r_max: float, t_max: float):
+    """Quadrature tables of the 2D radial pulse (per unit amplitude):
+
+        p(r, t) = σ² ∫₀^∞ exp(−k²σ²/2) cos(c0 k t) J0(k r) k dk
+
+    by Gauss–Legendre on ``k ∈ [0, 8.6/σ]`` (the Gaussian is below 1e-16
+    beyond), with as many nodes as the oscillation of ``J0(k r) cos(c0 k t)``
+    over ``r + c0 t <= r_max + c0 t_max`` needs.  Returns ``(dr, k, w, J0,
+    dJ0)``: a radial grid step (m), nodes (1/m), weights × σ² k exp(−k²σ²/2),
+    and the matrices ``J0(k r_g)`` and ``d/dr J0(k r_g) = −k J1(k r_g)`` on the
+    grid ``r_g = 0, dr, ...`` past ``r_max``."""
+    from scipy.special import j0, j1
+
+    k_max = 8.6 / sigma
+    n_k = int(max(200, 0.8 * k_max * (r_max + c0 * t_max))) + 40
+    z, w = np.polynomial.legendre.leggauss(n_k)
+    k = 0.5 * k_max * (z + 1.0)
+    w = 0.5 * k_max * w * sigma**2 * k * np.exp(-0.5 * (k * sigma) ** 2)
+    dr = sigma / 200.0
+    r = np.arange(int(np.ceil(r_max / dr)) + 3) * dr
+    kr = r[:, None] * k[None, :]
+    return dr, k, w, j0(kr), -k[None, :] * j1(kr)
+
+
+def _hermite(dr, f, df, r):
+    """Cubic Hermite interpolation of the grid values ``f`` and slopes ``df``
+    (spacing ``dr``) at ``r`` (differentiable in ``r`` and in ``f``, ``df``)."""
+    s = r / dr
+    i = jnp.clip(jnp.floor(s).astype(jnp.int32), 0, f.shape[0] - 2)
+    u = s - i
+    u2, u3 = u * u, u * u * u
+    h00, h10 = 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u
+    h01, h11 = -2 * u3 + 3 * u2, u3 - u2
+    return h00 * f[i] + h10 * dr * df[i] + h01 * f[i + 1] + h11 * dr * df[i + 1]
+
+
+def radial_pulse_pressure(rp: RadialPulse, dim: int, r, t, c0: float, r_max: float, t_max: float):
+    """The pressure (Pa) at distance ``r`` (m, ≥ 0; signed in 1D) from a radial
+    Gaussian pulse's centre at time ``t`` (s), ``f(s) = A exp(−s²/(2σ²))``:
+
+    - 1D: ``(f(r − c0 t) + f(r + c0 t)) / 2``;
+    - 2D: ``A σ² ∫₀^∞ exp(−k²σ²/2) cos(c0 k t) J0(k r) k dk`` (Hankel
+      transform of order 0, :func:`hankel_table`, interpolated in ``r`` by
+      cubic Hermite with exact slopes on a grid of σ/200: 1e-11 of A);
+    - 3D: ``[(r − c0 t) f(r − c0 t) + (r + c0 t) f(r + c0 t)] / (2 r)``, and
+      ``f(c0 t) + c0 t f′(c0 t)`` at ``r = 0``.
+
+    ``r_max``, ``t_max``: the largest distance and time asked for (2D table size)."""
+    ct = c0 * t
+    if dim == 1:
+        return 0.5 * (_gauss(rp, r - ct) + _gauss(rp, r + ct))
+    if dim == 3:
+        small = r < 1e-6 * rp.sigma
+        rs = jnp.where(small, 1.0, r)  # the removable singularity, kept out of the gradient
+        far = ((rs - ct) * _gauss(rp, rs - ct) + (rs + ct) * _gauss(rp, rs + ct)) / (2 * rs)
+        g = _gauss(rp, ct)
+        centre = g - ct * ct / rp.sigma**2 * g  # f(ct) + ct f'(ct)
+        return jnp.where(small, centre, far)
+    dr, k, w, J0, dJ0 = hankel_table(rp.sigma, c0, float(r_max), float(t_max))
+    wt = jnp.asarray(w) * jnp.cos(c0 * jnp.asarray(k) * t)
+    f = jnp.asarray(J0) @ wt
+    df = jnp.asarray(dJ0) @ wt
+    return rp.amplitude * _hermite(dr, f, df, r)
+
+
+def mode_wavevector(scene: Scene) -> np.ndarray:
+    """``k = 2π (m/L_0, n/L_1, l/L_2)`` of the scene's standing mode (1/m)."""
+    return np.array([2 * np.pi * q / (hi - lo) for q, (lo, hi) in zip(scene.mode.numbers, scene.domain)])
+
+
+def _radial_extent(scene: Scene, rp: RadialPulse) -> float:
+    """The farthest distance from the pulse's centre to a corner of the box (m)."""
+    return float(np.sqrt(sum(max(c - lo, hi - c) ** 2 for c, (lo, hi) in zip(rp.center, scene.domain))))
+
+
+def theory_pressure(scene: Scene, x, t):
+    """Theoretical pressure (Pa) at positions ``x`` (m, (..., d); (...,) in 1D)
+    and time ``t`` (s): the sum of
+
+    - each source strip's travelling wave where ``s <= c0 t``, 0 ahead of its front;
+    - a 1D pulse: ``(p0(x - c0 t) + p0(x + c0 t)) / 2`` for ``direction = 0``,
+      ``p0(x ∓ c0 t)`` for ``direction = ±1``, wrapped (along axis 0);
+    - each radial pulse (:func:`radial_pulse_pressure`);
+    - the standing mode ``A cos(k·(x − lo)) cos(c0 |k| t)``.
     """
-    p = jnp.zeros_like(x * 1.0)
+    xs = _coords(scene, x)
+    x0 = xs[0]
+    p = jnp.zeros_like(x0 * 1.0)
     for src in scene.sources:
-        s = source_distance(src, x)
+        s = source_distance(src, x0)
         p = p + jnp.where(s <= scene.c0 * t, plane_wave(src, s, t, scene.c0), 0.0)
     if scene.pulse is not None:
         pl = scene.pulse
         lo, hi = scene.domain[0]
         L = hi - lo
         ct = scene.c0 * t
-        right = pulse_profile(pl, _wrapped(x - ct, pl.center, L) / pl.half_width)
-        left = pulse_profile(pl, _wrapped(x + ct, pl.center, L) / pl.half_width)
+        right = pulse_profile(pl, _wrapped(x0 - ct, pl.center, L) / pl.half_width)
+        left = pulse_profile(pl, _wrapped(x0 + ct, pl.center, L) / pl.half_width)
         if pl.direction == 0:
             p = p + 0.5 * (right + left)
         elif pl.direction > 0:
             p = p + right
         else:
             p = p + left
+    for rp in scene.radial_pulses:
+        if scene.dim == 1:
+            r = x0 - rp.center[0]
+        else:
+            r = jnp.sqrt(sum((xa - c) ** 2 for xa, c in zip(xs, rp.center)))
+        p = p + radial_pulse_pressure(rp, scene.dim, r, t, scene.c0, _radial_extent(scene, rp), scene.end_time)
+    if scene.mode is not None:
+        k = mode_wavevector(scene)
+        phase = sum(float(ka) * (xa - lo) for ka, xa, (lo, _) in zip(k, xs, scene.domain))
+        p = p + scene.mode.amplitude * jnp.cos(phase) * jnp.cos(scene.c0 * float(np.linalg.norm(k)) * t)
     return p
 
 
 def initial_fields(scene: Scene, x):
-    """Initial ``(p, u_x)`` of the pulse (Pa, m/s) at positions ``x`` (axis 0); zeros without a pulse."""
-    p = jnp.zeros_like(x * 1.0)
-    u = jnp.zeros_like(x * 1.0)
+    """Initial ``(p, u)`` (Pa (N,), m/s (N, d)) at positions ``x`` (N, d): the
+    pulses and the mode at t = 0 (sources start from rest; a 1D pulse with a
+    direction starts with ``u_x = ±p0/(rho0 c0)``)."""
+    x = jnp.asarray(x)
+    xs = _coords(scene, x)
+    p = jnp.zeros_like(xs[0] * 1.0)
+    ux = jnp.zeros_like(p)
     if scene.pulse is not None:
         pl = scene.pulse
         lo, hi = scene.domain[0]
-        p = pulse_profile(pl, _wrapped(x, pl.center, hi - lo) / pl.half_width)
-        u = pl.direction * p / (scene.rho0 * scene.c0)
+        p0 = pulse_profile(pl, _wrapped(xs[0], pl.center, hi - lo) / pl.half_width)
+        p, ux = p + p0, ux + pl.direction * p0 / (scene.rho0 * scene.c0)
+    for rp in scene.radial_pulses:
+        r2 = sum((xa - c) ** 2 for xa, c in zip(xs, rp.center))
+        p = p + rp.amplitude * jnp.exp(-r2 / (2 * rp.sigma**2))
+    if scene.mode is not None:
+        k = mode_wavevector(scene)
+        p = p + scene.mode.amplitude * jnp.cos(sum(float(ka) * (xa - lo) for ka, xa, (lo, _) in
+                                                     zip(k, xs, scene.domain)))
+    u = jnp.stack([ux] + [jnp.zeros_like(ux)] * (scene.dim - 1), axis=-1)
     return p, u

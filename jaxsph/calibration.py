@@ -110,6 +110,9 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
                    remat_block=remat_block)
     base = default_params(scene)
     mask = np.nonzero(scene_error_mask(scene))[0]
+    if target is not None and scene.dim > 1:
+        raise ValueError(f"target: reference fields and sensor traces are compared in 1D scenes only; this scene is "
+                         f"{scene.dim}D: calibrate against the theory (no target)")
     if target is not None and target.kind == "sensors":
         if not scene.sensors:
             raise ValueError("target: a sensor-trace target needs a scene with sensors at the traces' positions")
@@ -128,7 +131,7 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
     def _eps(r):
         if target is None:
             pm = r.final.p[mask]
-            return eps_pre(pm, theory_pressure(scene, r.final.x[mask, 0], r.t), scene.error_P)
+            return eps_pre(pm, theory_pressure(scene, r.final.x[mask], r.t), scene.error_P)
         if target.kind == "field":
             xm = r.final.x[mask, 0]
             ref = jnp.interp(xm, jnp.asarray(target.x), jnp.asarray(target.p))

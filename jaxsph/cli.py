@@ -307,7 +307,7 @@ def cmd_run(args) -> int:
             t=np.asarray(res.t), p=np.asarray(res.final.p), drho=np.asarray(res.final.drho),
             u=np.asarray(res.final.u), x=np.asarray(res.final.x), x0=model.lattice.x0,
             is_source=make_sources(scene, model.lattice.x0).is_source, error_mask=scene_error_mask(scene),
-            p_theory=np.asarray(theory_pressure(scene, res.final.x[:, 0], res.t)),
+            p_theory=np.asarray(theory_pressure(scene, res.final.x, res.t)),
         )
         if res.snapshots is not None:
             arrays.update(snapshot_times=np.asarray(res.snapshot_times), snapshot_p=np.asarray(res.snapshots.p),

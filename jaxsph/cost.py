@@ -198,8 +198,8 @@ def energy_growth(scene) -> float:
     if int(res.first_bad_step) != np.iinfo(np.int32).max:
         return float("inf")
     x0 = make_lattice(scene).x0
-    p0, u0 = initial_fields(scene, jnp.asarray(x0[:, 0]))
-    e0 = float(acoustic_energy(p0, jnp.zeros_like(jnp.asarray(x0)).at[:, 0].set(u0), scene))
+    p0, u0 = initial_fields(scene, jnp.asarray(x0))
+    e0 = float(acoustic_energy(p0, u0, scene))
     e1 = float(acoustic_energy(res.final.p, res.final.u, scene))
     return e1 / e0 - 1 if np.isfinite(e1) else float("inf")
 

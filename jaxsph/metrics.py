@@ -13,7 +13,7 @@ from .scene import Scene
 from .sources import make_sources
 
 __all__ = ["eps_pre", "rms_error", "l2_relative", "linf_over_P", "acoustic_energy", "error_mask", "errors",
-           "evaluate", "scene_error_mask", "phase_speed_error", "fitted_order"]
+           "evaluate", "scene_error_mask", "phase_speed_error", "mode_phase_speed_error", "fitted_order"]
 
 
 def eps_pre(p, p_th, P):
@@ -52,9 +52,18 @@ def acoustic_energy(p, u, scene: Scene):
 
 def error_mask(scene: Scene, x0, is_source) -> np.ndarray:
     """Boolean (N,) mask of the particles in the error region (by initial
-    position along axis 0), source particles excluded."""
-    x = np.asarray(x0)[:, 0]
+    position: ``error_region`` along axis 0; with radial pulses, the union of
+    the discs or balls of radius ``c0 T + 4 sigma`` around their centres),
+    source particles excluded."""
+    x0 = np.asarray(x0)
+    x = x0[:, 0]
     mask = ~np.asarray(is_source)
+    if scene.radial_pulses:
+        inside = np.zeros(len(x), bool)
+        for rp in scene.radial_pulses:
+            R = scene.c0 * scene.end_time + 4 * rp.sigma
+            inside |= np.sum((x0 - np.asarray(rp.center)) ** 2, axis=1) <= R * R * (1 + 1e-12)
+        mask &= inside
     if scene.error_region is not None:
         lo, hi = scene.error_region
         eps = 1e-9 * scene.dx
@@ -73,7 +82,7 @@ def errors(scene: Scene, p, x, t, mask) -> dict:
     positions ``x`` (N, d) and time ``t`` against the theory, over ``mask``."""
     idx = np.nonzero(np.asarray(mask))[0]
     pm = p[..., idx]
-    pth = theory_pressure(scene, x[..., idx, 0], t)
+    pth = theory_pressure(scene, x[..., idx, :], t)
     return {
         "eps_pre": eps_pre(pm, pth, scene.error_P),
         "rms": rms_error(pm, pth),
@@ -108,6 +117,30 @@ def phase_speed_error(scene: Scene, result) -> float:
     else:
         s = shifts[k]
     return float(s / (scene.c0 * t))
+
+
+def mode_phase_speed_error(scene: Scene, result) -> float:
+    """The phase-speed error ``ω / (c0 |k|) − 1`` of a standing-mode run,
+    measured from the run itself: the mode's amplitude at each snapshot,
+    ``a(t) = Σ p cos(k·(x − lo)) / Σ cos²``, fitted by ``a(0) cos(ω t)``
+    (least squares in ω within ±30% of ``c0 |k|``).  Needs snapshots
+    spanning a good part of a period."""
+    from scipy.optimize import minimize_scalar
+
+    from .analytic import mode_wavevector
+
+    if scene.mode is None or result.snapshots is None or len(scene.snapshots) < 4:
+        raise ValueError("mode_phase_speed_error: needs a standing-mode scene with at least 4 snapshots")
+    k = mode_wavevector(scene)
+    lo = np.array([a for a, _ in scene.domain])
+    x = np.asarray(result.snapshots.x)  # (S, N, d)
+    c = np.cos(np.sum((x - lo) * k, axis=-1))
+    a = np.sum(np.asarray(result.snapshots.p) * c, axis=-1) / np.sum(c * c, axis=-1)
+    t = np.asarray(result.snapshot_times)
+    w0 = scene.c0 * float(np.linalg.norm(k))
+    res = minimize_scalar(lambda w: float(np.sum((a - a[0] * np.cos(w * t)) ** 2)), bounds=(0.7 * w0, 1.3 * w0),
+                          method="bounded", options=dict(xatol=1e-12 * w0))
+    return float(res.x / w0 - 1)
 
 
 def fitted_order(h, err) -> float:

@@ -56,7 +56,7 @@ def _axis_sites(lo: float, hi: float, dx: float, periodic: bool) -> np.ndarray:
 
 def make_lattice(scene: Scene) -> Lattice:
     """The particle sites of ``scene`` (row-major over axes)."""
-    axes = [_axis_sites(lo, hi, scene.dx, scene.periodic) for lo, hi in scene.domain]
+    axes = [_axis_sites(lo, hi, scene.dx, per) for (lo, hi), per in zip(scene.domain, scene.periodic_axes)]
     grids = np.meshgrid(*axes, indexing="ij")
     idx = np.stack([g.ravel() for g in grids], axis=-1)
     return Lattice(x0=idx.astype(np.float64) * scene.dx, shape=tuple(len(a) for a in axes), index=idx)
@@ -82,7 +82,7 @@ class Pairs:
       r0: (K, d) initial separation ``x_i - x_j = -offset * dx`` (m).
       radius: kernel support radius (m).
       skin: shortest unlisted initial distance minus the radius (m).
-      periodic, shape: the lattice's.
+      periodic: per axis, whether it wraps;  shape: sites per axis.
     """
 
     n: int
@@ -92,7 +92,7 @@ class Pairs:
     r0: np.ndarray
     radius: float
     skin: float
-    periodic: bool
+    periodic: tuple
     shape: tuple
 
     @property
@@ -122,13 +122,11 @@ def make_pairs(scene: Scene, lattice: Lattice | None = None) -> Pairs:
     flat_index = np.arange(lat.n).reshape(lat.shape)
     site = lat.index - lat.index.min(axis=0)  # 0-based per axis
     I, J, R0, O = [], [], [], []
+    per = np.array(scene.periodic_axes)
     for o, _ in listed:
         tgt = site + np.array(o)
-        if scene.periodic:
-            tgt = np.mod(tgt, shape)
-            ok = np.ones(lat.n, bool)
-        else:
-            ok = np.all((tgt >= 0) & (tgt < shape), axis=1)
+        tgt = np.where(per, np.mod(tgt, shape), tgt)
+        ok = np.all(per | ((tgt >= 0) & (tgt < shape)), axis=1)
         i = np.nonzero(ok)[0]
         j = flat_index[tuple(tgt[ok].T)]
         if len(i) == 0:
@@ -137,11 +135,12 @@ def make_pairs(scene: Scene, lattice: Lattice | None = None) -> Pairs:
         J.append(np.asarray(j, np.int32))
         R0.append(-np.array(o, np.float64) * dx)
         O.append(o)
-    if scene.periodic and any(n <= 2 * kmax for n in lat.shape):
-        raise ValueError(
-            f"domain: a periodic lattice of {lat.shape} sites is too small for a kernel reaching "
-            f"{kmax} sites: a pair would be counted twice; make the domain longer than {2 * kmax * dx:g} m"
-        )
+    for a, (n, p) in enumerate(zip(lat.shape, scene.periodic_axes)):
+        if p and n <= 2 * kmax:
+            raise ValueError(
+                f"domain[{a}]: a periodic lattice of {n} sites along this axis is too small for a kernel reaching "
+                f"{kmax} sites: a pair would be counted twice; make it longer than {2 * kmax * dx:g} m"
+            )
     return Pairs(
         n=lat.n,
         offsets=np.array(O, np.int64).reshape(-1, dim),
@@ -150,6 +149,6 @@ def make_pairs(scene: Scene, lattice: Lattice | None = None) -> Pairs:
         r0=np.array(R0).reshape(-1, dim),
         radius=radius,
         skin=skin,
-        periodic=scene.periodic,
+        periodic=scene.periodic_axes,
         shape=lat.shape,
     )

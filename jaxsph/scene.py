@@ -28,11 +28,18 @@ from .kernels import KERNELS, get_kernel
 __all__ = [
     "Source",
     "Pulse",
+    "RadialPulse",
+    "StandingMode",
     "Scene",
     "propagation",
     "interference",
     "pulse",
     "convergence_pulse",
+    "pulse2d",
+    "pulses2d",
+    "pulse3d",
+    "mode2d",
+    "propagation2d",
     "load_scene",
     "scene_from_dict",
     "PRESETS",
@@ -161,6 +168,63 @@ class Pulse:
         object.__setattr__(self, "direction", int(self.direction))
 
 
+def _point(field_name: str, value: Any, dim: int | None = None) -> tuple[float, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = (value,)
+    if not isinstance(value, (tuple, list)) or not 1 <= len(value) <= 3 or (dim is not None and len(value) != dim):
+        want = f"{dim} coordinates" if dim is not None else "1 to 3 coordinates"
+        raise _bad(field_name, value, f"expected a point: {want} (m)")
+    return tuple(_real(f"{field_name}[{a}]", v) for a, v in enumerate(value))
+
+
+@dataclass(frozen=True)
+class RadialPulse:
+    """A radial Gaussian pulse ``p0(r) = amplitude * exp(-r^2 / (2 sigma^2))``,
+    ``r = |x - center|``, ``u0 = 0`` (docs/physics.md §8), in any dimension.
+
+    Its theory is exact in 1, 2 and 3 dimensions; the scene's box must keep
+    the wave away from its edges until the end time.
+
+    Attributes:
+      center: one coordinate per axis (m).
+      sigma: the Gaussian's width σ (m).
+      amplitude: A (Pa).
+    """
+
+    center: tuple
+    sigma: float
+    amplitude: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _point("radial_pulses.center", self.center))
+        object.__setattr__(self, "sigma", _real("radial_pulses.sigma", self.sigma, positive=True))
+        object.__setattr__(self, "amplitude", _real("radial_pulses.amplitude", self.amplitude))
+
+
+@dataclass(frozen=True)
+class StandingMode:
+    """A plane standing mode in a periodic box, ``p0 = amplitude * cos(k . (x - lo))``,
+    ``u0 = 0``, ``k = 2 pi (m/L_0, n/L_1, l/L_2)`` (docs/physics.md §8).
+
+    Attributes:
+      numbers: the whole numbers ``(m[, n[, l]])``, one per axis, not all 0.
+      amplitude: A (Pa).
+    """
+
+    numbers: tuple
+    amplitude: float
+
+    def __post_init__(self):
+        nums = self.numbers
+        if isinstance(nums, int) and not isinstance(nums, bool):
+            nums = (nums,)
+        if (not isinstance(nums, (tuple, list)) or not 1 <= len(nums) <= 3
+                or any(isinstance(v, bool) or not isinstance(v, int) for v in nums) or not any(nums)):
+            raise _bad("mode.numbers", self.numbers, "expected one whole number per axis, not all 0")
+        object.__setattr__(self, "numbers", tuple(int(v) for v in nums))
+        object.__setattr__(self, "amplitude", _real("mode.amplitude", self.amplitude))
+
+
 _CHOICES = MappingProxyType({
     "integrator": ("liu", "symplectic"),
     "dt_scale": ("h", "dx"),
@@ -180,7 +244,9 @@ class Scene:
       domain: ``((lo, hi),)`` per axis (m); 1D scenes have one axis.  A 1D
         domain may be given as ``(lo, hi)``.  Particles sit at the lattice
         sites ``i * dx`` inside it (anchored at x = 0).
-      periodic: pairs wrap around (domain ``[lo, hi)``, length a multiple of dx).
+      periodic: pairs wrap around (domain ``[lo, hi)``, length a multiple of dx):
+        one bool for every axis, or one per axis (``(False, True)``: a strip
+        along axis 0 in a box periodic along axis 1).
       dx: particle spacing Δx (m).  h: smoothing length (m), ``dx <= h``.
       kernel: ``"cubic"``, ``"quintic"`` or ``"gaussian"``.
       c0: sound speed (m/s).  rho0: rest density (kg/m^3).
@@ -193,8 +259,12 @@ class Scene:
       source_drive: **reading** ``"pu"``: sources set p (δρ) and u (default);
         ``"p"``: sources set p (δρ) only, u evolves by SPH.
       pulse: an initial :class:`Pulse` (periodic verification scenes) or None.
+      radial_pulses: tuple of :class:`RadialPulse` (Gaussian pulses, any dimension).
+      mode: an initial :class:`StandingMode` (a periodic box) or None.
       error_region: ``(lo, hi)`` along axis 0 where ε_pre is measured (source
-        particles excluded); None means the whole domain.
+        particles excluded); None means the whole domain.  With radial pulses
+        the error is measured in the discs (balls) of radius ``c0 T + 4 sigma``
+        around their centres (and inside ``error_region`` if it is given).
       error_P: the reference pressure P of ε_pre (Pa).
       viscosity: ``"off"`` (standard SPH, Π = 0) or ``"monaghan"``.
       alpha, beta: default α_Π, β_Π (traced: overridable per run without recompiling).
@@ -202,11 +272,13 @@ class Scene:
         False: particles fixed at their sites, kernel gradients computed once.
       snapshots: times (s) at which the fields are recorded (rounded to the
         nearest step).
-      sensors: positions along axis 0 (m) where the pressure is recorded over
-        time (at the nearest particle site), every ``sensor_stride`` steps.
+      sensors: positions (m) where the pressure is recorded over time (at the
+        nearest particle site), every ``sensor_stride`` steps: numbers along
+        axis 0 in 1D, points (one coordinate per axis) in 2D and 3D.
       dtype: ``"float64"`` (default; needs JAX x64 mode) or ``"float32"``.
-      pair_path: ``"auto"`` (1D lattice fast path where it applies),
-        ``"lattice"`` or ``"general"`` (gather/scatter over pair arrays).
+      pair_path: ``"auto"`` (the lattice fast path: shifted slices of the
+        padded fields, any dimension), ``"lattice"`` or ``"general"``
+        (gather/scatter over pair arrays, for any particle set).
     """
 
     name: str = "custom"
@@ -224,6 +296,8 @@ class Scene:
     sources: tuple = ()
     source_drive: str = "pu"
     pulse: Pulse | None = None
+    radial_pulses: tuple = ()
+    mode: StandingMode | None = None
     error_region: tuple | None = None
     error_P: float = 1.0
     viscosity: str = "off"
@@ -247,7 +321,15 @@ class Scene:
         if not isinstance(dom, (tuple, list)) or not 1 <= len(dom) <= 3:
             raise _bad("domain", self.domain, "expected [lo, hi] or one [lo, hi] per axis (1 to 3 axes)")
         s("domain", tuple(_interval(f"domain[{a}]", d) for a, d in enumerate(dom)))
-        s("periodic", _bool("periodic", self.periodic))
+        per = self.periodic
+        if isinstance(per, (tuple, list)):
+            if len(per) != len(self.domain):
+                raise _bad("periodic", per, f"expected true/false or one per axis ({len(self.domain)} axes)")
+            per = tuple(_bool(f"periodic[{a}]", v) for a, v in enumerate(per))
+            per = per[0] if len(set(per)) == 1 else per  # one bool when all axes agree
+        else:
+            per = _bool("periodic", per)
+        s("periodic", per)
         s("moving", _bool("moving", self.moving))
         for k in ("dx", "h", "c0", "rho0", "end_time", "courant", "error_P"):
             s(k, _real(k, getattr(self, k), positive=True))
@@ -263,7 +345,7 @@ class Scene:
         for a, (lo, hi) in enumerate(self.domain):
             if hi - lo < 2 * support + self.dx:
                 raise _bad(f"domain[{a}]", (lo, hi), f"must be longer than two kernel supports plus dx ({2 * support + self.dx:g} m)")
-            if self.periodic:
+            if self.periodic_axes[a]:
                 n = (hi - lo) / self.dx
                 if abs(n - round(n)) > 1e-6 * max(1.0, n):
                     raise _bad(f"domain[{a}]", (lo, hi), f"a periodic domain's length must be a multiple of dx = {self.dx}")
@@ -300,8 +382,8 @@ class Scene:
             srcs.append(src)
         s("sources", tuple(srcs))
         lo0, hi0 = self.domain[0]
-        if self.sources and self.periodic:
-            raise _bad("sources", "...", "sources on a periodic domain are not supported; use a pulse")
+        if self.sources and self.periodic_axes[0]:
+            raise _bad("sources", "...", "sources on a domain periodic along axis 0 are not supported; use a pulse")
         for q, src in enumerate(self.sources):
             if src.lo < lo0 - _TOL or src.hi > hi0 + _TOL:
                 raise _bad(f"sources[{q}]", (src.lo, src.hi), f"the strip must lie inside the domain {(lo0, hi0)}")
@@ -322,14 +404,15 @@ class Scene:
                 s("pulse", p)
             if not isinstance(p, Pulse):
                 raise _bad("pulse", p, "expected a Pulse or a table")
-            if not self.periodic:
+            if not self.periodic_axes[0]:
                 raise _bad("pulse", p, "an initial pulse needs periodic = true (its theory wraps around)")
             if not (lo0 <= p.center - p.half_width and p.center + p.half_width <= hi0):
                 raise _bad("pulse", p, f"the pulse must lie inside the domain {(lo0, hi0)}")
             if 2 * p.half_width > hi0 - lo0:
                 raise _bad("pulse.half_width", p.half_width, "the pulse must be shorter than the domain")
-        if not self.sources and self.pulse is None:
-            raise _bad("sources", (), "a scene needs at least one source or an initial pulse")
+        self._check_radial_and_mode(support)
+        if not self.sources and self.pulse is None and not self.radial_pulses and self.mode is None:
+            raise _bad("sources", (), "a scene needs at least one source or an initial pulse, radial pulse or mode")
         # error region
         if self.error_region is not None:
             er = _interval("error_region", self.error_region)
@@ -348,15 +431,53 @@ class Scene:
         s("snapshots", snaps)
         if not isinstance(self.sensors, (tuple, list)):
             raise _bad("sensors", self.sensors, "expected a list of positions (m)")
-        sens = tuple(_real("sensors", x) for x in self.sensors)
-        for x in sens:
-            if not lo0 <= x <= hi0:
-                raise _bad("sensors", x, f"sensor positions must lie inside the domain {(lo0, hi0)}")
+        if self.dim == 1:
+            sens = tuple(_real("sensors", x[0] if isinstance(x, (tuple, list)) and len(x) == 1 else x)
+                         for x in self.sensors)
+            pts = [(x,) for x in sens]
+        else:
+            sens = pts = tuple(_point(f"sensors[{q}]", x, self.dim) for q, x in enumerate(self.sensors))
+        for q, pt in enumerate(pts):
+            if not all(lo <= c <= hi for c, (lo, hi) in zip(pt, self.domain)):
+                raise _bad(f"sensors[{q}]", pt[0] if self.dim == 1 else pt,
+                           f"sensor positions must lie inside the domain {self.domain if self.dim > 1 else (lo0, hi0)}")
         s("sensors", sens)
         if isinstance(self.sensor_stride, bool) or not isinstance(self.sensor_stride, int) or self.sensor_stride < 1:
             raise _bad("sensor_stride", self.sensor_stride, "expected an integer >= 1")
-        if self.pair_path == "lattice" and self.dim != 1:
-            raise _bad("pair_path", self.pair_path, "the lattice fast path is 1D only; use 'general' or 'auto'")
+
+    def _check_radial_and_mode(self, support: float):
+        if not isinstance(self.radial_pulses, (tuple, list)):
+            raise _bad("radial_pulses", self.radial_pulses, "expected a list of radial pulses")
+        pulses = []
+        for q, rp in enumerate(self.radial_pulses):
+            if isinstance(rp, dict):
+                rp = _from_table(RadialPulse, rp, "radial_pulses")
+            if not isinstance(rp, RadialPulse):
+                raise _bad(f"radial_pulses[{q}]", rp, "expected RadialPulse objects or tables")
+            if len(rp.center) != self.dim:
+                raise _bad(f"radial_pulses[{q}].center", rp.center, f"expected {self.dim} coordinates")
+            reach = self.c0 * self.end_time + 4 * rp.sigma + 2 * support
+            for a, (c, (lo, hi)) in enumerate(zip(rp.center, self.domain)):
+                if c - reach < lo or c + reach > hi:
+                    room = min(c - lo, hi - c) - 4 * rp.sigma - 2 * support
+                    raise _bad("end_time", self.end_time,
+                               f"radial pulse {q}'s wave (c0 T + 4 sigma + two kernel supports = {reach:g} m from "
+                               f"its centre) would reach the edge of domain[{a}] = {(lo, hi)}; "
+                               + (f"the largest valid end time is {room / self.c0:g} s" if room > 0 else
+                                  "move the pulse or enlarge the domain"))
+            pulses.append(rp)
+        object.__setattr__(self, "radial_pulses", tuple(pulses))
+        m = self.mode
+        if m is not None:
+            if isinstance(m, dict):
+                m = _from_table(StandingMode, m, "mode")
+                object.__setattr__(self, "mode", m)
+            if not isinstance(m, StandingMode):
+                raise _bad("mode", m, "expected a StandingMode or a table")
+            if len(m.numbers) != self.dim:
+                raise _bad("mode.numbers", m.numbers, f"expected {self.dim} whole numbers, one per axis")
+            if not all(self.periodic_axes):
+                raise _bad("mode", m, "a standing mode needs periodic = true on every axis")
 
     # -------------------------------------------------------------- derived
     def work_estimate(self, n_particles: float | None = None) -> dict:
@@ -373,6 +494,12 @@ class Scene:
         half = R if d == 1 else (math.pi * R * R / 2 if d == 2 else 2 * math.pi * R**3 / 3)
         pairs = n_particles * max(half, 1.0)
         return dict(n_particles=n_particles, pairs=pairs, pair_bytes=pairs * 64 * d)
+
+    @property
+    def periodic_axes(self) -> tuple[bool, ...]:
+        """Whether each axis is periodic."""
+        p = self.periodic
+        return tuple(p) if isinstance(p, tuple) else (p,) * len(self.domain)
 
     @property
     def dim(self) -> int:
@@ -402,9 +529,10 @@ class Scene:
     @property
     def amplitude_scale(self) -> float:
         """The largest amplitude the scene drives (Pa): sum of source amplitudes or the pulse's."""
-        a = sum(abs(s.amplitude) for s in self.sources)
-        if self.pulse is not None:
-            a += abs(self.pulse.amplitude)
+        a = sum(abs(s.amplitude) for s in self.sources) + sum(abs(r.amplitude) for r in self.radial_pulses)
+        for init in (self.pulse, self.mode):
+            if init is not None:
+                a += abs(init.amplitude)
         return a
 
     @property
@@ -424,6 +552,8 @@ class Scene:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["domain"] = [list(a) for a in self.domain]
+        if isinstance(self.periodic, tuple):
+            d["periodic"] = list(self.periodic)
         return d
 
 
@@ -547,7 +677,72 @@ def convergence_pulse(**overrides) -> Scene:
     return pulse(**base)
 
 
-PRESETS = MappingProxyType({"propagation": propagation, "interference": interference, "pulse": pulse})
+def _box(centers, reach, dx, dim):
+    """Per axis ``(lo, hi)`` on the lattice that keeps every centre ``reach`` (m) from the edges."""
+    out = []
+    for a in range(dim):
+        lo = min(c[a] for c in centers) - reach
+        hi = max(c[a] for c in centers) + reach
+        out.append((math.floor(lo / dx + 1e-9) * dx, math.ceil(hi / dx - 1e-9) * dx))
+    return tuple(out)
+
+
+def pulse2d(alpha=None, beta=None, **overrides) -> Scene:
+    """A radial Gaussian pulse in 2D (docs/physics.md §8): A = 50 Pa, σ = 1 m,
+    at the origin, 3/340 s (the wave travels 3 m); cubic kernel at h = 2 Δx,
+    Δx = 0.1 m, fixed particles; error in the disc of radius c0 T + 4σ."""
+    base = dict(name="pulse2d", domain=_box([(0.0, 0.0)], 3.0 + 4.0 + 0.8 + 0.2, 0.1, 2), dx=0.1, h=0.2,
+                kernel="cubic", end_time=3.0 / 340.0, radial_pulses=(RadialPulse((0.0, 0.0), 1.0, 50.0),),
+                error_P=50.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def pulses2d(alpha=None, beta=None, **overrides) -> Scene:
+    """Two radial Gaussian pulses that interfere in 2D: 50 Pa at (-2, 0) m and
+    20 Pa at (2, 0.5) m, σ = 1 m, 3/340 s; otherwise as :func:`pulse2d`.
+    Error over the union of both discs, P = 35 Pa (the mean amplitude)."""
+    c1, c2 = (-2.0, 0.0), (2.0, 0.5)
+    base = dict(name="pulses2d", domain=_box([c1, c2], 3.0 + 4.0 + 0.8 + 0.2, 0.1, 2), dx=0.1, h=0.2,
+                kernel="cubic", end_time=3.0 / 340.0,
+                radial_pulses=(RadialPulse(c1, 1.0, 50.0), RadialPulse(c2, 1.0, 20.0)),
+                error_P=35.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def pulse3d(alpha=None, beta=None, **overrides) -> Scene:
+    """A radial Gaussian pulse in 3D: A = 50 Pa, σ = 0.3 m, 0.3/340 s (the
+    wave travels 0.3 m); cubic kernel at h = 1.5 Δx, Δx = 0.1 m, C = 0.1,
+    fixed particles; error in the ball of radius c0 T + 4σ."""
+    base = dict(name="pulse3d", domain=_box([(0.0, 0.0, 0.0)], 0.3 + 1.2 + 0.6 + 0.1, 0.1, 3), dx=0.1, h=0.15,
+                kernel="cubic", end_time=0.3 / 340.0, courant=0.1,
+                radial_pulses=(RadialPulse((0.0, 0.0, 0.0), 0.3, 50.0),), error_P=50.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def mode2d(alpha=None, beta=None, **overrides) -> Scene:
+    """A plane standing mode at an oblique angle: ``(m, n) = (2, 1)`` in a
+    periodic 10 m box (k at 26.6° to axis 0, wavelength 4.47 m), A = 1 Pa,
+    one period (13.2 ms); cubic kernel at h = 2 Δx, Δx = 0.1 m, fixed particles."""
+    k = 2 * math.pi * math.sqrt(5.0) / 10.0
+    base = dict(name="mode2d", domain=((0.0, 10.0), (0.0, 10.0)), periodic=True, dx=0.1, h=0.2, kernel="cubic",
+                end_time=2 * math.pi / (340.0 * k), mode=StandingMode((2, 1), 1.0), error_P=1.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def propagation2d(alpha=None, beta=None, **overrides) -> Scene:
+    """The propagation scene (50 Pa, 50 rad/s from the strip [-10, 0] m,
+    0.25 s, error over [0, 90] m) along axis 0 of a box periodic along axis 1,
+    2.2 m wide; Δx = 0.2 m, h = 0.4 m, fixed particles.  Every row is the 1D
+    run at the same Δx and h (docs/verification.md)."""
+    base = dict(name="propagation2d", domain=((-10.0, 90.0), (0.0, 2.2)), periodic=(False, True), dx=0.2, h=0.4,
+                kernel="cubic", end_time=0.25, sources=(Source(-10.0, 0.0, 50.0, 50.0, 1),),
+                error_region=(0.0, 90.0), error_P=50.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+PRESETS = MappingProxyType({"propagation": propagation, "interference": interference, "pulse": pulse,
+                            "pulse2d": pulse2d, "pulses2d": pulses2d, "pulse3d": pulse3d, "mode2d": mode2d,
+                            "propagation2d": propagation2d})
 
 
 def scene_from_dict(table: dict) -> Scene:
@@ -566,6 +761,13 @@ def scene_from_dict(table: dict) -> Scene:
             table[k] = tuple(_from_table(Source, t, k) if isinstance(t, dict) else t for t in table[k])
     if "pulse" in table and isinstance(table["pulse"], dict):
         table["pulse"] = _from_table(Pulse, table["pulse"], "pulse")
+    if "radial_pulses" in table:
+        if not isinstance(table["radial_pulses"], list):
+            raise _bad("radial_pulses", table["radial_pulses"], "expected an array of tables [[radial_pulses]]")
+        table["radial_pulses"] = tuple(_from_table(RadialPulse, t, "radial_pulses") if isinstance(t, dict) else t
+                                       for t in table["radial_pulses"])
+    if "mode" in table and isinstance(table["mode"], dict):
+        table["mode"] = _from_table(StandingMode, table["mode"], "mode")
     for k in ("snapshots", "error_region", "sensors"):
         if k in table and isinstance(table[k], list):
             table[k] = tuple(table[k])

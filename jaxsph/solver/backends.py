@@ -9,8 +9,11 @@ particle ``i`` and to its second ``j``.
 - :class:`Stencil`, the 1D lattice fast path: the pairs of lattice offset
   ``k`` are ``(i, i + k)``, so every pair array of every offset is a shifted
   slice of a padded field (no gather, no scatter).
-- :class:`PairList`, the general path, any dimension: one flat list of pairs,
-  gathers and scatter-adds.
+- :class:`Grid`, the lattice fast path in 2D and 3D: the same construction
+  over d-dimensional fields, each lattice offset a shifted box of a field
+  padded along every axis.
+- :class:`PairList`, the general path, any particle set: one flat list of
+  pairs, gathers and scatter-adds.
 
 Interface (``g`` a pair group: a lattice offset for the stencil, the one
 list for the pair list):
@@ -21,22 +24,25 @@ list for the pair list):
   ``vector(a)``: back to (n, d);  ``pad(f)``: a field ready for :meth:`pick`;
   ``pick(g, fpad) -> (f_i, f_j)`` per pair;  ``to_first / to_second(g, q)``:
   per-pair values summed onto particles i / j;  ``dot``, ``r2``, ``times``:
-  vector algebra in the pair layout;  ``mask_out(f)``: zero the spare entries.
+  vector algebra in the pair layout;  ``mask_out(f)``: a particle sum back to
+  the stored layout (the spare entries zeroed; the grid's axes flattened).
 """
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..pairs import Pairs
 from ..scene import Scene
 
-__all__ = ["Stencil", "PairList", "uses_stencil", "make_backend"]
+__all__ = ["Stencil", "Grid", "PairList", "uses_stencil", "make_backend"]
 
 
 def uses_stencil(scene: Scene) -> bool:
-    """Whether the 1D lattice fast path runs this scene."""
-    return scene.pair_path == "lattice" or (scene.pair_path == "auto" and scene.dim == 1)
+    """Whether the lattice fast path (:class:`Stencil` in 1D, :class:`Grid` in
+    2D and 3D) runs this scene: ``pair_path`` "auto" or "lattice"."""
+    return scene.pair_path in ("auto", "lattice")
 
 
 class Stencil:
@@ -56,7 +62,7 @@ class Stencil:
         self.n_real = N = pairs.n
         self.n = -(-N // pad_multiple) * pad_multiple
         self.L = self.n + self.K
-        self.periodic = pairs.periodic
+        self.periodic = pairs.periodic[0]
         a = np.arange(self.L)[None, :] - self.K
         k = np.array(self.ks)[:, None]
         self.valid = None if self.periodic else list(((a >= 0) & (a + k < N)).astype(np.float64))
@@ -90,6 +96,10 @@ class Stencil:
     def grad(self, kernel, r, h, dim):
         """∇_i W_ij = dW/dr(|r|) sign(r) in 1D (no division)."""
         return kernel.dWdr(jnp.abs(r), h, 1) * jnp.sign(r)
+
+    @staticmethod
+    def masked(g, valid, dtype):
+        return g if valid is None else g * valid
 
     def pad(self, f):
         K, N = self.K, self.n_real
@@ -149,6 +159,10 @@ class PairList:
         return kernel.F(jnp.sqrt(jnp.sum(r * r, axis=-1, keepdims=True)), h, dim) * r
 
     @staticmethod
+    def masked(g, valid, dtype):
+        return g
+
+    @staticmethod
     def pad(f):
         return f
 
@@ -166,11 +180,133 @@ class PairList:
         return f
 
 
+class Grid:
+    """The lattice fast path in d = 2, 3 dimensions, on flattened fields.
+
+    The lattice box ``(n_0, .., n_{d-1})`` is padded once per rate
+    evaluation along every axis (zeros on a free axis, wrapped values on a
+    periodic one): by ``K_a = max |o_a|`` sites on both sides of axis
+    ``a >= 1`` and by ``K_0 + 2`` along axis 0, so that the flattened padded
+    box (row-major, strides ``S``) holds every neighbour of every particle.
+    A lattice offset ``o`` is then one flat shift ``k = o · S > 0`` (offsets
+    are taken lexicographically positive), and its pairs are two shifted
+    slices of the flat padded field, ``f~[p]`` and ``f~[p + k]`` for
+    ``p = 0 .. L - 1`` (as in :class:`Stencil`: no gather, no scatter, every
+    pair array contiguous).  A pair's term goes to its first particle from
+    ``p`` and to its second from ``p - k``; the sums are kept over the flat
+    range ``[f, f + n_0 S_0)`` that holds every particle (``f``: the
+    flat index of the first one) and the particles are picked out of it
+    once per sum (:meth:`mask_out`).  A pair with a padding site across a
+    free face does not exist: its kernel gradient is multiplied by
+    ``ind~[p] ind~[p + k]``, the padded indicator of the particles."""
+
+    def __init__(self, pairs: Pairs):
+        self.shape = shape = tuple(int(n) for n in pairs.shape)
+        self.d = d = len(shape)
+        self.n = self.n_real = pairs.n
+        offs = np.asarray(pairs.offsets, np.int64)
+        self.periodic = tuple(pairs.periodic)
+        K = [int(np.abs(offs[:, a]).max()) for a in range(d)]
+        self.w = [K[0] + 2] + K[1:]  # pad widths per axis
+        self.Q = [n + 2 * w for n, w in zip(shape, self.w)]  # padded box
+        self.S = [int(np.prod(self.Q[a + 1:])) for a in range(d)]  # row-major strides
+        self.ks = [int(np.dot(o, self.S)) for o in offs]
+        self.Ltot = int(np.prod(self.Q))
+        self.L = self.Ltot - max(self.ks)  # frame length
+        self.first = int(np.dot(self.w, self.S))  # flat index of the first particle
+        self.span = shape[0] * self.S[0]  # the sums' range: rows of the padded box holding the particles
+        assert min(self.ks) > 0 and self.first >= max(self.ks) and self.first + self.span <= self.L
+        self.groups = tuple(range(len(self.ks)))
+        self.r0 = [np.asarray(r, np.float64).reshape(d, 1) for r in pairs.r0]
+        if all(self.periodic):
+            self.valid = None
+            self._ind = None
+        else:
+            self._ind = np.asarray(self.pad_np(np.ones(shape)))
+            self.valid = list(self.groups)  # per offset: built from the indicator in the traced program
+
+    def pad_np(self, f):
+        """The padded, flattened field of ``f`` (shape ``(..., n_0, .., n_{d-1})``) (numpy or jnp)."""
+        xp = jnp if isinstance(f, jax.Array) else np
+        lead = f.ndim - self.d
+        for a in range(self.d):
+            w, ax = self.w[a], lead + a
+            if self.periodic[a]:  # w <= n: the pairs need n > 2 K_a sites on a periodic axis
+                n = f.shape[ax]
+                f = xp.concatenate([_take(f, ax, n - w, n), f, _take(f, ax, 0, w)], axis=ax)
+            else:
+                f = xp.pad(f, [(0, 0)] * ax + [(w, w)] + [(0, 0)] * (f.ndim - ax - 1))
+        return f.reshape(f.shape[:lead] + (self.Ltot,))
+
+    def components(self, v):
+        """(n, d) -> (d, n)."""
+        return v.T
+
+    @staticmethod
+    def vector(a):
+        """(d, n) -> (n, d)."""
+        return a.T
+
+    @staticmethod
+    def dot(a, b):
+        out = a[0] * b[0]
+        for c in range(1, len(a)):
+            out = out + a[c] * b[c]
+        return out
+
+    @classmethod
+    def r2(cls, r):
+        return cls.dot(r, r)
+
+    @staticmethod
+    def times(coef, g):
+        return coef[None] * g
+
+    def grad(self, kernel, r, h, dim):
+        """∇_i W_ij = F(|r|) r_ij (r: (d, ...))."""
+        return kernel.F(jnp.sqrt(self.r2(r)), h, dim)[None] * r
+
+    def masked(self, g, valid, dtype):
+        """The kernel gradient ``g`` (d, ...) zeroed on the pairs across a free face."""
+        if valid is None:
+            return g
+        ind = jnp.asarray(self._ind, dtype)
+        k = self.ks[valid]
+        return g * (ind[: self.L] * ind[k : k + self.L])[None]
+
+    def pad(self, f):
+        """A field (n,) or (d, n) padded and flattened: (Ltot,) or (d, Ltot)."""
+        return self.pad_np(f.reshape(f.shape[:-1] + self.shape))
+
+    def pick(self, g, fpad):
+        k = self.ks[g]
+        return fpad[..., : self.L], fpad[..., k : k + self.L]
+
+    def to_first(self, g, q):
+        return q[..., self.first : self.first + self.span]
+
+    def to_second(self, g, q):
+        a = self.first - self.ks[g]
+        return q[..., a : a + self.span]
+
+    def mask_out(self, f, dtype):
+        """A sum over the flat range back to the particles, (..., n)."""
+        lead = f.shape[:-1]
+        box = f.reshape(lead + (self.shape[0],) + tuple(self.Q[1:]))
+        idx = (Ellipsis, slice(None)) + tuple(slice(0, n) for n in self.shape[1:])
+        return box[idx].reshape(lead + (self.n,))
+
+
+def _take(f, axis, lo, hi):
+    """``f[..., lo:hi, ...]`` along ``axis``."""
+    idx = [slice(None)] * f.ndim
+    idx[axis] = slice(lo, hi)
+    return f[tuple(idx)]
+
+
 def make_backend(scene: Scene, pairs: Pairs, pad_multiple: int = 1):
-    """The backend that runs ``scene``: :class:`Stencil` or :class:`PairList`."""
+    """The backend that runs ``scene``: :class:`Stencil` (1D) or :class:`Grid`
+    (2D, 3D) on the lattice path, :class:`PairList` on the general one."""
     if uses_stencil(scene):
-        if scene.dim != 1:
-            raise ValueError(f"pair_path: got 'lattice' for a {scene.dim}D scene; the lattice fast path is 1D only, "
-                             "use 'general'")
-        return Stencil(pairs, pad_multiple)
+        return Stencil(pairs, pad_multiple) if scene.dim == 1 else Grid(pairs)
     return PairList(pairs)

@@ -111,8 +111,8 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
             return xi + dt * u_h
 
     def start(params):
-        p0, ux0 = initial_fields(scene, x0[:, 0])
-        u = stored(jnp.zeros((n_part, dim), dtype).at[:, 0].set(ux0))
+        p0, u0 = initial_fields(scene, x0)
+        u = stored(u0.astype(dtype))
         drho, u = drive(stored(p0 / scene.c0**2), u, 0.0 * params.dt)
         xi = jnp.zeros((n_store, dim), dtype) if moving else None
         mon = Monitor(jnp.abs(drho), jnp.full((n_store,), -1, jnp.int32),

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..pairs import Pairs
 from ..scene import Scene
-from .backends import Stencil, make_backend
+from .backends import Grid, Stencil, make_backend
 from .tuning import Tuning, store
 from .types import dtype_of
 
@@ -57,13 +57,13 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
     dim, h, m, c0, rho0 = scene.dim, scene.h, scene.mass, scene.c0, scene.rho0
     B = make_backend(scene, pairs, tuning.pad_multiple)
     stencil = isinstance(B, Stencil)
+    lattice = stencil or isinstance(B, Grid)
 
-    def kernel_gradient(r, valid):
-        g = B.grad(kern, r, h, dim)
-        return g if valid is None else g * valid
+    valid = B.valid or [None] * len(B.groups)  # pairs past a free end: gradient masked to 0
 
     if scene.moving:
-        valid = [None if B.valid is None else jnp.asarray(v, dtype) for v in (B.valid or [None] * len(B.groups))]
+        if stencil:
+            valid = [None if v is None else jnp.asarray(v, dtype) for v in valid]
 
         @jax.named_scope("kernel_evaluation")
         def geometry(xi):
@@ -72,23 +72,30 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             for g in B.groups:
                 xi_i, xi_j = B.pick(g, xi)
                 r = jnp.asarray(B.r0[g], dtype) + (xi_i - xi_j)
-                out.append((r, kernel_gradient(r, valid[g])))
+                out.append((r, B.masked(B.grad(kern, r, h, dim), valid[g], dtype)))
             return out
     else:
         fixed = []
         for g in B.groups:
             r = np.asarray(B.r0[g], np.float64)
-            grad = np.asarray(kernel_gradient(r, None if B.valid is None else B.valid[g]))
-            r_c = float(r[0]) if stencil and tuning.literal_separations else jnp.asarray(r, dtype)
+            grad = np.asarray(B.grad(kern, r, h, dim))
+            if stencil:  # a 1D frame's mask is folded in once
+                grad = np.asarray(B.masked(grad, valid[g], np.float64))
+            if tuning.literal_separations and lattice:
+                r_c = float(r[0]) if stencil else tuple(float(c) for c in r.ravel())
+            else:
+                r_c = jnp.asarray(r, dtype)
             fixed.append((r_c, jnp.asarray(grad, dtype)))
 
         def geometry(xi):
-            return fixed
+            if stencil or B.valid is None:
+                return fixed
+            return [(r, B.masked(g, v, dtype)) for (r, g), v in zip(fixed, valid)]
 
     pair_terms_of_effects = [(e.name, e.pair_momentum(scene, dtype, tuning)) for e in effects
                              if getattr(e, "pair_momentum", None) is not None]
     # store each pair's momentum term once for both particles where it is dear
-    store_pairs = stencil and (bool(pair_terms_of_effects) or scene.moving) and B.n <= tuning.store_pairs_max
+    store_pairs = lattice and (bool(pair_terms_of_effects) or scene.moving) and B.n <= tuning.store_pairs_max
 
     def continuity(geom, u):
         upad = B.pad(B.components(u))

@@ -1,0 +1,186 @@
+"""Sound in 2D and 3D (docs/physics.md §8): the theory, the lattice fast path
+against the general pair path, and the checks that prove the d-dimensional code."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import integrate, special
+
+import jaxsph as js
+from jaxsph.analytic import radial_pulse_pressure, theory_pressure
+from jaxsph.metrics import evaluate, fitted_order
+from jaxsph.scene import RadialPulse, Scene, Source, StandingMode
+from jaxsph.solver import make_model
+
+
+def _hankel_quad(A, sigma, c0, r, t):
+    """The 2D pulse by adaptive quadrature (scipy's QUADPACK), a second rule beside Gauss-Legendre."""
+    f = lambda k: np.exp(-0.5 * (k * sigma) ** 2) * np.cos(c0 * k * t) * special.j0(k * r) * k  # noqa: E731
+    val, _ = integrate.quad(f, 0.0, 12.0 / sigma, limit=2000, epsabs=1e-14, epsrel=1e-13)
+    return A * sigma**2 * val
+
+
+def test_2d_pulse_theory_agrees_with_a_second_quadrature_to_1e_10():
+    rp = RadialPulse((0.0, 0.0), 1.0, 50.0)
+    r = np.array([0.0, 0.3, 1.0, 2.05, 3.0, 4.7, 6.5, 9.9])
+    for t in (0.0, 0.004, 3.0 / 340.0):
+        mine = np.asarray(radial_pulse_pressure(rp, 2, jnp.asarray(r), t, 340.0, 11.0, 3.0 / 340.0))
+        ref = np.array([_hankel_quad(50.0, 1.0, 340.0, ri, t) for ri in r])
+        np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-10 * 50.0)
+    # at t = 0 it is the Gaussian itself
+    mine = np.asarray(radial_pulse_pressure(rp, 2, jnp.asarray(r), 0.0, 340.0, 11.0, 3.0 / 340.0))
+    np.testing.assert_allclose(mine, 50.0 * np.exp(-0.5 * r**2), rtol=0, atol=1e-10 * 50.0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_radial_theory_solves_the_wave_equation(dim):
+    # p_tt = c0^2 (p_rr + (d-1)/r p_r), by central differences in r and t
+    rp = RadialPulse((0.0,) * dim, 1.0, 1.0)
+    c0 = 340.0
+    r = np.linspace(0.4, 6.0, 15)
+    t = 0.006
+    hr, ht = 1e-3, 1e-3 / c0
+    p = lambda rr, tt: np.asarray(radial_pulse_pressure(rp, dim, jnp.asarray(rr), tt, c0, 11.0, 0.01))  # noqa: E731
+    ptt = (p(r, t + ht) - 2 * p(r, t) + p(r, t - ht)) / ht**2
+    prr = (p(r + hr, t) - 2 * p(r, t) + p(r - hr, t)) / hr**2
+    pr = (p(r + hr, t) - p(r - hr, t)) / (2 * hr)
+    lap = c0**2 * (prr + (dim - 1) / r * pr)
+    assert np.max(np.abs(ptt - lap)) < 1e-5 * np.max(np.abs(ptt))
+    if dim == 3:  # the centre's limit joins the formula continuously
+        assert abs(float(p(np.array([0.0]), t)[0]) - float(p(np.array([1e-4]), t)[0])) < 1e-6
+
+
+def test_standing_mode_theory():
+    sc = js.mode2d()
+    x = np.random.default_rng(0).uniform(0, 10, (50, 2))
+    k = 2 * np.pi * np.array([2, 1]) / 10.0
+    t = 0.003
+    want = np.cos(x @ k) * np.cos(340.0 * np.linalg.norm(k) * t)
+    np.testing.assert_allclose(np.asarray(theory_pressure(sc, x, t)), want, atol=1e-13)
+
+
+def _small(dim, **kw):
+    """Small scenes for path equality (every effect: viscosity, sources, motion)."""
+    if dim == 2:
+        return Scene(name="t2", domain=((-2.8, 2.8), (-2.8, 2.8)), dx=0.1, h=0.2,
+                     radial_pulses=(RadialPulse((0.0, 0.1), 0.3, 50.0),), end_time=0.0015, error_P=50.0, **kw)
+    return Scene(name="t3", domain=((-1.4, 1.4),) * 3, dx=0.1, h=0.15, radial_pulses=(RadialPulse((0.0, 0.0, 0.02), 0.15, 50.0),),
+                 end_time=0.0003, error_P=50.0, courant=0.1, **kw)
+
+
+CASES = [
+    (2, dict(moving=False)),
+    (2, dict(moving=True, viscosity="monaghan", alpha=0.2, beta=1.0)),
+    (2, dict(moving=True, integrator="symplectic")),
+    (3, dict(moving=False, viscosity="monaghan", alpha=0.2, beta=1.0)),
+    (3, dict(moving=True)),
+]
+
+
+@pytest.mark.parametrize("dim,kw", CASES)
+def test_lattice_path_equals_the_general_pair_path(dim, kw):
+    sc = _small(dim, **kw)
+    a = js.simulate(sc.replace(pair_path="lattice"))
+    b = js.simulate(sc.replace(pair_path="general"))
+    assert float(jnp.max(jnp.abs(a.final.p - a.final.p[0]))) > 1.0  # the wave has moved
+    for fa, fb in zip(a.final, b.final):
+        scale = float(jnp.max(jnp.abs(fb))) + 1e-300
+        assert float(jnp.max(jnp.abs(fa - fb))) <= 1e-11 * scale
+
+
+@pytest.mark.parametrize("periodic", [(False, True), True])
+def test_lattice_path_with_sources_and_periodic_axes(periodic):
+    # a strip along axis 0 (2D), periodic along axis 1 or a free box (sources need a free axis 0)
+    dom = ((-2.0, 4.0), (0.0, 1.6))
+    per = periodic if periodic is not True else False
+    sc = Scene(name="s", domain=dom, periodic=per, dx=0.1, h=0.2, sources=(Source(-2.0, -1.0, 50.0, 300.0, 1),),
+               error_region=(-1.0, 4.0), error_P=50.0, end_time=0.006, viscosity="monaghan", alpha=0.1, moving=True)
+    a = js.simulate(sc.replace(pair_path="lattice"))
+    b = js.simulate(sc.replace(pair_path="general"))
+    assert float(jnp.max(jnp.abs(a.final.p))) > 10.0
+    for fa, fb in zip(a.final, b.final):
+        assert float(jnp.max(jnp.abs(fa - fb))) <= 1e-11 * (float(jnp.max(jnp.abs(fb))) + 1e-300)
+
+
+def _prop(dim, dx=0.2, h=0.4, **kw):
+    dom = (-4.0, 20.0) if dim == 1 else ((-4.0, 20.0), (0.0, 2.2))
+    return js.propagation(domain=dom, periodic=False if dim == 1 else (False, True), dx=dx, h=h,
+                          sources=(Source(-4.0, 0.0, 50.0, 50.0, 1),), error_region=(0.0, 20.0),
+                          end_time=0.05, moving=False, **kw)
+
+
+def test_propagation_along_axis_0_of_a_periodic_box():
+    # every row of the 2D run is the same to 1e-10 (nothing in the d-dimensional code depends on the
+    # row), and a row is the 1D run up to the kernel: the row sums of the 2D cubic kernel are not
+    # the 1D cubic kernel, so the two differ by the scheme's own error, of which the bound says how much
+    r2 = js.simulate(_prop(2))
+    r1 = js.simulate(_prop(1))
+    sc2 = _prop(2)
+    shape = make_model(sc2).lattice.shape
+    p2 = np.asarray(r2.final.p).reshape(shape)
+    P = 50.0
+    assert np.max(np.abs(p2 - p2[:, :1])) <= 1e-10 * P
+    p1 = np.asarray(r1.final.p)
+    assert p1.shape[0] == shape[0]
+    th = np.asarray(theory_pressure(_prop(1), r1.final.x, r1.t))
+    e1 = np.sqrt(np.mean((p1 - th) ** 2))
+    e2 = np.sqrt(np.mean((p2[:, 0] - th) ** 2))
+    diff = np.sqrt(np.mean((p2[:, 0] - p1) ** 2))
+    assert e1 < 0.02 * P and e2 < 0.02 * P  # both follow the theory
+    assert diff < 0.5 * max(e1, e2), (e1, e2, diff)  # and each other, closer than either to the theory
+
+
+@pytest.mark.parametrize("kernel,hdx", [("quintic", 1.0), ("cubic", 2.0)])
+def test_2d_pulse_converges_at_the_kernels_order(kernel, hdx):
+    # a pulse at fixed h/dx, dx halving: the fitted slope of the RMS error is the kernels' second
+    # order, as in 1D (measured 2.09 quintic at h = dx, 2.0x cubic at h = 2 dx)
+    errs, dxs = [], []
+    for dx in (0.2, 0.1, 0.05):
+        h = hdx * dx
+        sup = (3.0 if kernel == "quintic" else 2.0) * h
+        R = np.ceil((0.5 + 4 * 0.5 + 2 * sup + 0.1) / dx) * dx
+        sc = Scene(name="c", domain=((-R, R), (-R, R)), dx=dx, h=h, kernel=kernel, courant=0.1,
+                   radial_pulses=(RadialPulse((0.0, 0.0), 0.5, 1.0),), end_time=0.5 / 340.0, error_P=1.0, moving=False)
+        errs.append(evaluate(sc, js.simulate(sc))["rms"])
+        dxs.append(dx)
+    slope = fitted_order(dxs, errs)
+    assert 1.85 < slope < 2.3, (errs, slope)
+
+
+def test_fixed_and_moving_agree_in_2d():
+    sc = js.pulse2d(domain=((-6.0, 6.0), (-6.0, 6.0)), end_time=1.0 / 340.0)
+    rf = js.simulate(sc)
+    rm = js.simulate(sc.replace(moving=True))
+    ef, em = evaluate(sc, rf), evaluate(sc, rm)
+    d = float(jnp.sqrt(jnp.mean((rf.final.p - rm.final.p) ** 2)))
+    # displacements ~ p / (rho0 c0^2) * sigma (micrometres): the two runs differ by 0.7% of the
+    # error against the theory (measured 1.0e-3 Pa against an RMS error of 0.144 Pa)
+    assert d < 0.02 * ef["rms"], (d, ef["rms"])
+    assert abs(em["rms"] / ef["rms"] - 1) < 0.01
+    assert float(rm.max_displacement) > 0
+
+
+def test_energy_stays_bounded_over_ten_crossings_in_the_periodic_box():
+    # the oblique standing mode, ten times the time a wave takes to cross the box, symplectic integrator
+    sc = js.mode2d(domain=((0.0, 4.0), (0.0, 4.0)), dx=0.2, h=0.4, end_time=10 * 4.0 / 340.0,
+                   integrator="symplectic", courant=0.2, snapshots=tuple(np.linspace(0, 10 * 4.0 / 340.0, 11)))
+    r = js.simulate(sc)
+    from jaxsph.metrics import acoustic_energy
+
+    E = np.asarray(acoustic_energy(r.snapshots.p, r.snapshots.u, sc))
+    assert np.all(np.isfinite(E))
+    assert np.max(np.abs(E / E[0] - 1)) < 0.02, E / E[0]
+
+
+def test_presets_build_and_their_error_regions():
+    for name in ("pulse2d", "pulses2d", "pulse3d", "mode2d", "propagation2d"):
+        sc = js.PRESETS[name]()
+        from jaxsph.metrics import scene_error_mask
+
+        m = scene_error_mask(sc)
+        assert 0 < m.sum() <= len(m)
+    sc = js.pulse2d()
+    x0 = make_model(sc).lattice.x0
+    m = scene_error_mask(sc)
+    r = np.linalg.norm(x0, axis=1)
+    assert np.all(r[m] <= 340.0 * sc.end_time + 4.0 + 1e-9) and np.any(~m)
