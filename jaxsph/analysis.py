@@ -88,9 +88,16 @@ def anisotropy(kernel: str, h_over_dx: float, k_dx: float, angles) -> dict:
     return dict(angle=a, phase_error=np.linalg.norm(ke, axis=-1) / k_dx - 1, turn=np.angle(np.exp(1j * turn)))
 
 
-def max_effective_wavenumber(kernel: str, h_over_dx: float, dim: int = 1, n: int | None = None) -> float:
+def max_effective_wavenumber(kernel: str, h_over_dx: float, dim: int = 1, n: int | None = None,
+                             shape: tuple | None = None) -> float:
     """``max_k |k_e Δx|`` over the Brillouin zone ``[-π, π]^d`` (by the lattice's
-    reflections, its first orthant suffices), on a grid of ``n`` points per axis."""
+    reflections, its first orthant suffices), on a grid of ``n`` points per axis;
+    or, given a periodic lattice's ``shape`` (sites per axis), over the
+    wavevectors it holds, ``k_a Δx = 2π m_a / n_a``."""
+    if shape is not None:
+        axes = [2 * np.pi * np.arange(0, na // 2 + 1) / na for na in shape]
+        k = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(shape))
+        return float(np.max(np.linalg.norm(effective_wavevector(kernel, h_over_dx, k), axis=-1)))
     if dim == 1:
         kd = np.linspace(1e-3, np.pi, 4096)
         return float(np.max(effective_wavenumber(kernel, h_over_dx, kd)))
@@ -150,15 +157,17 @@ def dispersion(kernel: str, h_over_dx: float, integrator: str, courant: float, d
     return dict(k_dx=kd, k_eff=ke, phase_error_semi=ke / kd - 1, phase_error=pe, growth=gmax - 1)
 
 
-def stability_limit(kernel: str, h_over_dx: float, integrator: str, dt_scale: str = "h", dim: int = 1) -> dict:
+def stability_limit(kernel: str, h_over_dx: float, integrator: str, dt_scale: str = "h", dim: int = 1,
+                    shape: tuple | None = None) -> dict:
     """von Neumann limit: ``{"courant": C*, "weakly_unstable": bool}``.
 
     symplectic: C* = 2 / (max_k |k_e| dx * scale) (max over the d-dimensional
     Brillouin zone).  liu: C* = 0 and weakly_unstable = True (|G| > 1 for
     every θ > 0); see :func:`liu_practical_limit` for the limit over a given
-    number of steps.
+    number of steps.  ``shape``: the limit of one periodic lattice (its own
+    wavevectors only, :func:`max_effective_wavenumber`).
     """
-    kmax = max_effective_wavenumber(kernel, h_over_dx, dim)
+    kmax = max_effective_wavenumber(kernel, h_over_dx, dim, shape=shape)
     if integrator == "symplectic":
         return dict(courant=2.0 / (kmax * _scale(h_over_dx, dt_scale)), weakly_unstable=False, k_eff_max=kmax)
     if integrator == "liu":

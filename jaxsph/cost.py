@@ -205,21 +205,24 @@ def energy_growth(scene) -> float:
 
 
 def measured_stability_limit(kernel: str, integrator: str, viscous: bool, run_length: float = 2.5,
-                             tolerance: float = 0.01, lo: float = 0.01, hi: float = 4.0, iterations: int = 8):
+                             tolerance: float = 0.01, lo: float = 0.01, hi: float = 4.0, iterations: int = 8,
+                             scene: S.Scene | None = None):
     """Largest Courant number at which the pulse scene's acoustic energy grows by
     at most ``tolerance`` over ``run_length`` s (ten times the propagation
     scene), by bisection on [lo, hi].  Fixed particles; viscosity α_Π = 0.04,
-    β_Π = 0.5 when ``viscous``."""
+    β_Π = 0.5 when ``viscous``.  ``scene``: another scene to bisect on (its
+    kernel, integrator and run length are replaced), e.g. a 2D standing mode."""
     import warnings
 
     kw = dict(kernel=kernel, integrator=integrator, end_time=run_length, moving=False)
     if viscous:
-        kw.update(alpha=0.04, beta=0.5)
+        kw.update(viscosity="monaghan", alpha=0.04, beta=0.5) if scene is not None else kw.update(alpha=0.04, beta=0.5)
 
     def ok(c):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return energy_growth(S.pulse(courant=float(c), **kw)) <= tolerance
+            sc = S.pulse(courant=float(c), **kw) if scene is None else scene.replace(courant=float(c), **kw)
+            return energy_growth(sc) <= tolerance
 
     if not ok(lo):
         return lo

@@ -184,3 +184,96 @@ def test_presets_build_and_their_error_regions():
     m = scene_error_mask(sc)
     r = np.linalg.norm(x0, axis=1)
     assert np.all(r[m] <= 340.0 * sc.end_time + 4.0 + 1e-9) and np.any(~m)
+
+
+# ---------------------------------------------------------------- anisotropy
+@pytest.mark.parametrize("nums,dx", [((1, 0), 0.1), ((1, 1), 0.1), ((2, 1), 0.1), ((2, 1), 0.2)])
+def test_standing_mode_phase_speed_measured_equals_the_analysis(nums, dx):
+    # the mode's frequency, read from the run, against the d-dimensional dispersion analysis at the
+    # run's own Courant number; they differ by the nonlinearity of p/rho^2 (~2 drho/rho0 ~ 2e-5 of
+    # the speed at 1 Pa): measured differences 3e-6 to 5e-5
+    from jaxsph.analysis import anisotropy, discrete_phase_error
+    from jaxsph.metrics import mode_phase_speed_error
+
+    L = 4.0
+    k = 2 * np.pi * np.array(nums) / L
+    T = 2 * np.pi / (340.0 * np.linalg.norm(k))
+    sc = js.mode2d(domain=((0.0, L), (0.0, L)), dx=dx, h=2 * dx, mode=StandingMode(nums, 1.0), end_time=T,
+                   snapshots=tuple(np.linspace(0, T, 21)))
+    measured = mode_phase_speed_error(sc, js.simulate(sc))
+    analysed = float(discrete_phase_error("cubic", 2.0, "liu", sc.dt * sc.c0 / sc.h, k * dx)[0])
+    assert abs(measured - analysed) < 2e-5 + 2e-4 * abs(analysed), (measured, analysed)
+    # the semi-discrete error depends on the angle: along the diagonal it differs from along an axis
+    an = anisotropy("cubic", 2.0, float(np.linalg.norm(k * dx)), [0.0, np.pi / 4])
+    assert an["phase_error"][0] != pytest.approx(an["phase_error"][1], rel=1e-3)
+    assert abs(an["turn"][0]) < 1e-14 and abs(an["turn"][1]) < 1e-14  # k_e is parallel to k on axes and diagonals
+
+
+def test_k_e_turns_away_from_k_off_the_axes_and_diagonals():
+    from jaxsph.analysis import anisotropy, effective_wavenumber
+
+    an = anisotropy("cubic", 3.25, 1.5, np.linspace(0.05, np.pi / 4 - 0.05, 9))
+    assert np.all(np.abs(an["turn"]) > 1e-6)
+    # the lattice's mirror symmetry about the diagonal: the turn is odd about pi/4, the speed even
+    a = np.linspace(0.05, np.pi / 4 - 0.05, 5)
+    lo, hi = anisotropy("cubic", 3.25, 1.5, a), anisotropy("cubic", 3.25, 1.5, np.pi / 2 - a)
+    np.testing.assert_allclose(lo["turn"], -hi["turn"], atol=1e-14)
+    np.testing.assert_allclose(lo["phase_error"], hi["phase_error"], atol=1e-14)
+    # at long waves the phase-speed error tends to the lattice's first moment of the kernel gradient,
+    # M = -sum_l l_x dW/dx(l) dx^2, minus 1: not 0 in 2D even at an integer h/dx (the disc's edge
+    # cuts the lattice), a floor that a finer dx at fixed h/dx does not remove
+    from jaxsph.analysis import lattice_offsets
+    from jaxsph.kernels import get_kernel
+
+    for kernel, hdx in (("cubic", 2.0), ("quintic", 1.0)):
+        l = lattice_offsets(kernel, hdx, 2).astype(float)
+        r = np.linalg.norm(l, axis=1)
+        M = -np.sum(l[:, 0] ** 2 * np.asarray(get_kernel(kernel).dWdr(r, hdx, 2)) / r)
+        floor = anisotropy(kernel, hdx, 1e-3, [0.0])["phase_error"][0]
+        assert abs(floor - (M - 1)) < 1e-6 and abs(M - 1) > 1e-4, (kernel, floor, M - 1)
+    assert abs(effective_wavenumber("cubic", 2.0, 1e-3)[0] / 1e-3 - 1) < 1e-6  # 1D: exact at an integer h/dx
+
+
+# ---------------------------------------------------------------- stability
+def test_measured_2d_stability_limit_equals_the_analysed_one():
+    # symplectic, cubic at h = 2 dx, a 20 x 20 periodic lattice: bisection on the energy growth of the
+    # standing mode (round-off seeds the fastest mode) against max |k_e| over the lattice's own
+    # wavevectors; measured 1.8873 against 1.8853 (0.1%); over the whole Brillouin zone 1.8839
+    from jaxsph.analysis import stability_limit
+    from jaxsph.cost import measured_stability_limit
+
+    sc = js.mode2d(domain=((0.0, 4.0), (0.0, 4.0)), dx=0.2, h=0.4)
+    an = stability_limit("cubic", 2.0, "symplectic", dim=2, shape=(20, 20))["courant"]
+    m = measured_stability_limit("cubic", "symplectic", False, run_length=400 * 1.9 * sc.h / 340, scene=sc,
+                                 lo=1.7, hi=2.1, iterations=6)
+    assert abs(m / an - 1) < 0.005, (m, an)
+    assert stability_limit("cubic", 2.0, "symplectic", dim=2)["courant"] < stability_limit("cubic", 2.0, "symplectic")["courant"]
+
+
+def test_2d_hard_cases_at_0_9_and_1_1_of_the_limit():
+    from jaxsph.analysis import stability_limit
+    from jaxsph.cost import energy_growth
+    from jaxsph.solver import UnstableCourantWarning
+
+    lim = stability_limit("cubic", 2.0, "symplectic", dim=2)["courant"]
+    base = js.mode2d(domain=((0.0, 4.0), (0.0, 4.0)), dx=0.2, h=0.4, integrator="symplectic",
+                     mode=StandingMode((1, 0), 1.0))
+    T = 300 * lim * base.h / base.c0
+    ok = base.replace(courant=0.9 * lim, end_time=T)
+    assert abs(energy_growth(ok)) < 0.01
+    bad = base.replace(courant=1.1 * lim, end_time=T)
+    with pytest.warns(UnstableCourantWarning, match="in 2D"):
+        with pytest.raises(js.SimulationError, match=r"unstable at step \d+"):
+            js.simulate(bad)
+
+
+def test_float32_against_float64_in_2d():
+    sc = js.pulse2d(domain=((-6.0, 6.0), (-6.0, 6.0)), end_time=1.0 / 340.0)
+    r64 = js.simulate(sc)
+    r32 = js.simulate(sc.replace(dtype="float32"))
+    assert r32.final.p.dtype == jnp.float32
+    d = float(jnp.max(jnp.abs(r32.final.p.astype(jnp.float64) - r64.final.p))) / 50.0
+    e64, e32 = evaluate(sc, r64)["rms"], evaluate(sc.replace(dtype="float32"), r32)["rms"]
+    # measured: max |p32 - p64| = {d32} of A; RMS errors agree to {rel32}
+    assert d < 1e-4, d
+    assert abs(e32 / e64 - 1) < 1e-3, (e32, e64)
