@@ -185,7 +185,7 @@ def _add_common(p):
 
 def _add_scene_options(p, positional=True):
     if positional:
-        p.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
+        p.add_argument("scene", help="a preset (propagation, interference, pulse, pulse2d, pulses2d, pulse3d, mode2d, propagation2d) or a TOML file")
     p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
     p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
     p.add_argument("--viscosity", choices=["off", "monaghan"], help="force artificial viscosity off or on")
@@ -251,7 +251,7 @@ def cmd_run(args) -> int:
 
     from . import __version__
     from .analytic import theory_pressure
-    from .io import atomic_savez
+    from .io import atomic_save_vtu, atomic_savez, have_meshio
     from .metrics import evaluate, scene_error_mask
     from .sensors import sensor_sites
     from .solver import default_params, effect_names, make_model, problems, simulate_timed
@@ -259,7 +259,13 @@ def cmd_run(args) -> int:
 
     scene = build_scene(args)
     if args.save:
-        check_output_file("--save", args.save, ".npz")
+        if args.save.lower().endswith(".vtu"):
+            check_output_file("--save", args.save, ".vtu")
+            if not have_meshio():
+                raise ValueError(f"--save: {args.save!r} is a ParaView file, whose writer is an optional extra: "
+                                 "pip install 'jaxsph[paraview]' (meshio), or save an .npz")
+        else:
+            check_output_file("--save", args.save, ".npz")
     if args.plot:
         check_output_file("--plot", args.plot, ".png")
     model = make_model(scene)
@@ -302,7 +308,12 @@ def cmd_run(args) -> int:
             "platform": jax.default_backend(),
         },
     }
-    if args.save:
+    if args.save and args.save.lower().endswith(".vtu"):
+        p_th = np.asarray(theory_pressure(scene, res.final.x, res.t))
+        atomic_save_vtu(args.save, np.asarray(res.final.x), p=np.asarray(res.final.p), p_theory=p_th,
+                        error=np.asarray(res.final.p) - p_th, drho=np.asarray(res.final.drho),
+                        u=np.asarray(res.final.u), error_region=scene_error_mask(scene).astype(np.float64))
+    elif args.save:
         arrays = dict(
             t=np.asarray(res.t), p=np.asarray(res.final.p), drho=np.asarray(res.final.drho),
             u=np.asarray(res.final.u), x=np.asarray(res.final.x), x0=model.lattice.x0,
@@ -316,12 +327,15 @@ def cmd_run(args) -> int:
         if res.records is not None and "sensors" in res.records:
             idx = sensor_sites(scene, model.lattice.x0)
             arrays.update(sensor_t=np.asarray(res.record_times), sensor_p=np.asarray(res.records["sensors"]),
-                          sensor_x=model.lattice.x0[idx, 0])
+                          sensor_x=model.lattice.x0[idx, 0] if scene.dim == 1 else model.lattice.x0[idx])
         atomic_savez(args.save, **arrays)
     if args.plot:
-        from .plotting import plot_field
+        from .plotting import plot_field, plot_field_nd
 
-        plot_field(scene, res.final.x, res.final.p, res.t, args.plot)
+        if scene.dim == 1:
+            plot_field(scene, res.final.x, res.final.p, res.t, args.plot)
+        else:
+            plot_field_nd(scene, model.lattice.x0, model.lattice.shape, res.final.x, res.final.p, res.t, args.plot)
     if args.json:
         print(json.dumps(out))
     else:
@@ -582,7 +596,9 @@ def make_parser():
     r = sub.add_parser("run", help="run a scene against its analytic solution")
     _add_scene_options(r)
     r.add_argument("--plot", metavar="FILE.png", help="write the field against the theory")
-    r.add_argument("--save", metavar="FILE.npz", help="write the final fields, snapshots and sensor traces")
+    r.add_argument("--save", metavar="FILE.npz|FILE.vtu",
+                   help="write the final fields, snapshots and sensor traces (.npz), or the final particles for "
+                        "ParaView (.vtu; needs the paraview extra)")
     r.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     _add_common(r)
     r.set_defaults(func=cmd_run)
@@ -603,7 +619,7 @@ def make_parser():
     _add_common(c)
     c.set_defaults(func=cmd_calibrate)
     w = sub.add_parser("sweep", help="eps_pre over Courant numbers, alpha, beta, dx, kernels, integrators")
-    w.add_argument("scene", help="propagation, interference, pulse, or a TOML file")
+    w.add_argument("scene", help="a preset (propagation, interference, pulse, pulse2d, pulses2d, pulse3d, mode2d, propagation2d) or a TOML file")
     for k, conv in (("courant", _floats), ("alpha", _floats), ("beta", _floats), ("dx", _floats),
                     ("kernel", _strs), ("integrator", _strs)):
         w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values")

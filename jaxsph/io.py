@@ -13,7 +13,8 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_savez", "atomic_savefig"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_savez", "atomic_savefig", "atomic_save_vtu",
+           "have_meshio"]
 
 
 def _new_file_mode() -> int:
@@ -65,3 +66,29 @@ def atomic_savefig(fig, path, **kw) -> None:
     fmt = Path(path).suffix.lstrip(".") or "png"
     fig.savefig(buf, format=fmt, **kw)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def have_meshio() -> bool:
+    """Whether the optional ParaView writer (meshio, ``pip install jaxsph[paraview]``) is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("meshio") is not None
+
+
+def atomic_save_vtu(path, points, **point_data) -> None:
+    """Particles as a VTK unstructured grid (``.vtu``, ParaView opens it):
+    ``points`` (N, d) in metres (padded to 3D with zeros), one vertex cell per
+    particle, and ``point_data`` arrays (N,) or (N, d) (vectors padded to 3
+    components).  Written with meshio, atomically."""
+    import meshio
+    import numpy as np
+
+    pts = np.asarray(points, np.float64)
+    n, d = pts.shape
+    pad = lambda a: np.pad(a, ((0, 0), (0, 3 - a.shape[1]))) if a.ndim == 2 and a.shape[1] < 3 else a  # noqa: E731
+    data = {k: pad(np.asarray(v, np.float64)) for k, v in point_data.items()}
+    mesh = meshio.Mesh(pad(pts), [("vertex", np.arange(n).reshape(-1, 1))], point_data=data)
+    with tempfile.TemporaryDirectory(dir=Path(path).parent) as tmp:
+        scratch = Path(tmp) / Path(path).name
+        meshio.write(scratch, mesh, file_format="vtu")
+        atomic_write_bytes(path, scratch.read_bytes())

@@ -11,7 +11,72 @@ from .analytic import theory_pressure  # noqa: E402
 from .io import atomic_savefig  # noqa: E402
 from .scene import Scene  # noqa: E402
 
-__all__ = ["plot_field"]
+__all__ = ["plot_field", "plot_field_nd"]
+
+
+def _profile(scene: Scene, x, p, t):
+    """(coordinate, p) of the particles and (coordinate, theory) on a fine line,
+    and the coordinate's name: the distance from the first radial pulse's
+    centre, or x along the row through the middle of the box."""
+    if scene.radial_pulses:
+        c = np.asarray(scene.radial_pulses[0].center)
+        r = np.linalg.norm(x - c, axis=1)
+        rs = np.linspace(0.0, r.max(), 2000)
+        line = c[None, :] + rs[:, None] * np.eye(scene.dim)[0][None, :]
+        return r, p, rs, np.asarray(theory_pressure(scene, line, float(t))), "distance from the pulse's centre r (m)"
+    mid = np.array([(lo + hi) / 2 for lo, hi in scene.domain])
+    near = np.all(np.abs(x[:, 1:] - mid[1:]) <= 0.5 * scene.dx + 1e-9 * scene.dx, axis=1)
+    if not near.any():
+        near = np.all(np.abs(x[:, 1:] - x[np.argmin(np.sum((x[:, 1:] - mid[1:]) ** 2, axis=1)), 1:]) < 1e-9, axis=1)
+    xs = np.linspace(scene.domain[0][0], scene.domain[0][1], 4000)
+    line = np.repeat(x[near][:1], len(xs), axis=0)
+    line[:, 0] = xs
+    return x[near, 0], p[near], xs, np.asarray(theory_pressure(scene, line, float(t))), "x (m), the middle row"
+
+
+def plot_field_nd(scene: Scene, x0, shape, x, p, t, path):
+    """A 2D or 3D pressure field at time ``t``: the field as an image (3D: the
+    mid-plane of axis 2), its error ``p - p_th`` beside it, and a profile: the
+    theory as a line and the particles as points against the distance from a
+    radial pulse's centre (or along the middle row).  ``x0`` (N, d) lattice
+    sites, ``shape`` sites per axis, ``x`` (N, d) positions, ``p`` (N,)."""
+    x0, x, p = np.asarray(x0), np.asarray(x), np.asarray(p)
+    err = p - np.asarray(theory_pressure(scene, x, float(t)))
+    grid_p, grid_e = p.reshape(shape), err.reshape(shape)
+    title = f"{scene.name}, t = {float(t):.4g} s"
+    if scene.dim == 3:
+        k = shape[2] // 2
+        grid_p, grid_e = grid_p[:, :, k], grid_e[:, :, k]
+        title += f", mid-plane z = {x0.reshape(*shape, 3)[0, 0, k, 2]:.3g} m"
+    (x_lo, x_hi), (y_lo, y_hi) = scene.domain[0], scene.domain[1]
+    ext = (x0[:, 0].min(), x0[:, 0].max(), x0[:, 1].min(), x0[:, 1].max())
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.4))
+    vmax = float(np.max(np.abs(grid_p))) or 1.0
+    im = ax[0].imshow(grid_p.T, origin="lower", extent=ext, cmap="RdBu_r", vmin=-vmax, vmax=vmax)
+    fig.colorbar(im, ax=ax[0], label="acoustic pressure (Pa)")
+    ax[0].set_title(title, fontsize=9)
+    emax = float(np.max(np.abs(grid_e))) or 1.0
+    im = ax[1].imshow(grid_e.T, origin="lower", extent=ext, cmap="PuOr_r", vmin=-emax, vmax=emax)
+    fig.colorbar(im, ax=ax[1], label="p - p_th (Pa)")
+    ax[1].set_title("error against the theory", fontsize=9)
+    for a in ax[:2]:
+        a.set_xlabel("x (m)")
+        a.set_ylabel("y (m)")
+    r, pr, rs, th, name = _profile(scene, x, p, t)
+    # at most two particles per r-bin of 1/1500 of the range, so that the few near the centre show
+    bins = np.floor(r / (max(float(r.max() - r.min()), 1e-300) / 1500)).astype(np.int64)
+    order = np.lexsort((np.arange(len(r)), bins))
+    first = np.unique(bins[order], return_index=True)[1]
+    keep = np.union1d(order[first], order[np.minimum(first + 1, len(r) - 1)])
+    ax[2].plot(r[keep], pr[keep], ".", ms=2.5, color="C3", alpha=0.6, label="SPH particles")
+    ax[2].plot(rs, th, "k-", lw=1.2, label="theory")
+    ax[2].set_xlabel(name)
+    ax[2].set_ylabel("acoustic pressure (Pa)")
+    ax[2].grid(alpha=0.3)
+    ax[2].legend(fontsize=8)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=100)
+    plt.close(fig)
 
 
 def plot_field(scene: Scene, x, p, t, path, every: int = 20, label: str = "SPH", zooms=()):
