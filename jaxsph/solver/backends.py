@@ -159,8 +159,8 @@ class PairList:
         return kernel.F(jnp.sqrt(jnp.sum(r * r, axis=-1, keepdims=True)), h, dim) * r
 
     @staticmethod
-    def masked(g, valid, dtype):
-        return g
+    def weight(valid, dtype):
+        return None
 
     @staticmethod
     def pad(f):
@@ -197,8 +197,8 @@ class Grid:
     range ``[f, f + n_0 S_0)`` that holds every particle (``f``: the
     flat index of the first one) and the particles are picked out of it
     once per sum (:meth:`mask_out`).  A pair with a padding site across a
-    free face does not exist: its kernel gradient is multiplied by
-    ``ind~[p] ind~[p + k]``, the padded indicator of the particles."""
+    free face does not exist: its scalar terms are multiplied by the weight
+    ``ind~[p] ind~[p + k]``, ``ind`` the padded indicator of the particles."""
 
     def __init__(self, pairs: Pairs):
         self.shape = shape = tuple(int(n) for n in pairs.shape)
@@ -266,13 +266,15 @@ class Grid:
         """∇_i W_ij = F(|r|) r_ij (r: (d, ...))."""
         return kernel.F(jnp.sqrt(self.r2(r)), h, dim)[None] * r
 
-    def masked(self, g, valid, dtype):
-        """The kernel gradient ``g`` (d, ...) zeroed on the pairs across a free face."""
+    def weight(self, valid, dtype):
+        """Per pair of the frame, 1 for a pair and 0 across a free face (None:
+        every entry is a pair), from the padded indicator of the particles;
+        it multiplies the pair's scalar terms, never a stored gradient."""
         if valid is None:
-            return g
+            return None
         ind = jnp.asarray(self._ind, dtype)
         k = self.ks[valid]
-        return g * (ind[: self.L] * ind[k : k + self.L])[None]
+        return ind[: self.L] * ind[k : k + self.L]
 
     def pad(self, f):
         """A field (n,) or (d, n) padded and flattened: (Ltot,) or (d, Ltot)."""

@@ -32,8 +32,10 @@ __all__ = ["Rates", "make_rates"]
 class Rates(NamedTuple):
     """The traced pair sums of a scene (see :func:`make_rates`).
 
-    geometry(xi) -> per pair group (r_ij, g_ij): separations (m) and kernel
-      gradients (1/m^(d+1)); for fixed particles computed once, constants.
+    geometry(xi) -> per pair group (r_ij, g_ij, w_ij): separations (m), kernel
+      gradients (1/m^(d+1)) and the pair weight (1 for a pair, 0 for a frame
+      entry that is not one; None where the gradient is already masked); for
+      fixed particles r and g are computed once, constants.
     continuity(geom, u) -> dδρ/dt, (n,) (kg/m³/s).
     acceleration(geom, drho, u, params, keep=None) -> du/dt, (n, d) (m/s²).
     rates(geom, drho, u, params, keep=None) -> both.
@@ -72,7 +74,10 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             for g in B.groups:
                 xi_i, xi_j = B.pick(g, xi)
                 r = jnp.asarray(B.r0[g], dtype) + (xi_i - xi_j)
-                out.append((r, B.masked(B.grad(kern, r, h, dim), valid[g], dtype)))
+                if stencil:
+                    out.append((r, B.masked(B.grad(kern, r, h, dim), valid[g], dtype), None))
+                else:
+                    out.append((r, B.grad(kern, r, h, dim), B.weight(valid[g], dtype)))
             return out
     else:
         fixed = []
@@ -88,9 +93,9 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             fixed.append((r_c, jnp.asarray(grad, dtype)))
 
         def geometry(xi):
-            if stencil or B.valid is None:
-                return fixed
-            return [(r, B.masked(g, v, dtype)) for (r, g), v in zip(fixed, valid)]
+            if stencil:
+                return [(r, g, None) for r, g in fixed]
+            return [(r, g, B.weight(v, dtype)) for (r, g), v in zip(fixed, valid)]
 
     pair_terms_of_effects = [(e.name, e.pair_momentum(scene, dtype, tuning)) for e in effects
                              if getattr(e, "pair_momentum", None) is not None]
@@ -100,16 +105,18 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
     def continuity(geom, u):
         upad = B.pad(B.components(u))
         out = 0.0
-        for grp, (r, g) in zip(B.groups, geom):
+        for grp, (r, g, w) in zip(B.groups, geom):
             u_i, u_j = B.pick(grp, upad)
             c = m * B.dot(u_i - u_j, g)
+            if w is not None:
+                c = c * w
             out = out + B.to_first(grp, c) + B.to_second(grp, c)
         return B.mask_out(out, dtype)
 
     def momentum_pair_terms(geom, upad, Ppad, dpad, params):
         """Per group: m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij."""
         terms = []
-        for grp, (r, g) in zip(B.groups, geom):
+        for grp, (r, g, w) in zip(B.groups, geom):
             u_i, u_j = B.pick(grp, upad)
             P_i, P_j = B.pick(grp, Ppad)
             coef = P_i + P_j
@@ -117,7 +124,7 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
                 with jax.named_scope(name):
                     d_i, d_j = B.pick(grp, dpad)
                     coef = coef + term(B.dot(u_i - u_j, r), B.r2(r), d_i, d_j, params)
-            terms.append(B.times(m * coef, g))
+            terms.append(B.times(m * coef if w is None else (m * coef) * w, g))
         return terms
 
     def acceleration(geom, drho, u, params, keep=None):
