@@ -277,3 +277,24 @@ def test_float32_against_float64_in_2d():
     # measured: max |p32 - p64| = {d32} of A; RMS errors agree to {rel32}
     assert d < 1e-4, d
     assert abs(e32 / e64 - 1) < 1e-3, (e32, e64)
+
+
+# ---------------------------------------------------------------- calibration and cost in 2D
+def test_calibration_by_gradient_on_the_two_pulse_scene():
+    # forward mode on a smaller two-pulse scene: the gradient equals a central finite difference, and
+    # the calibration walks from alpha = 0.2 down to the brute-force scan's minimum, alpha = 0 (in 2D,
+    # with fixed and with moving particles, Monaghan's term only adds error to these pulses: on the
+    # pulses2d preset at half its length eps_pre is 2.94e-5 at alpha = 0, 3.48e-5 at 0.1, 4.04e-5 at 0.2)
+    from jaxsph.scene import RadialPulse
+
+    sc = js.pulses2d(alpha=0.1, radial_pulses=(RadialPulse((-1.0, 0.0), 0.5, 50.0), RadialPulse((1.0, 0.25), 0.5, 20.0)),
+                     domain=((-4.8, 4.8), (-3.8, 4.1)), end_time=1.0 / 340.0)
+    v, g = js.value_and_grad(sc, 0.1, 0.0, free=("alpha",))
+    h = 1e-4
+    lp, lm = (js.value_and_grad(sc, 0.1 + s, 0.0, free=("alpha",))[0] for s in (h, -h))
+    fd = (float(lp) - float(lm)) / (2 * h)
+    assert float(g[0]) > 0 and abs(float(g[0]) / fd - 1) < 1e-5, (float(g[0]), fd)
+    scan = js.landscape(sc, [0.0, 0.05, 0.1, 0.2], [0.0])[:, 0]
+    assert int(np.argmin(scan)) == 0 and np.all(np.diff(scan) > 0)
+    cal = js.calibrate(sc, free=("alpha",), start=(0.2, 0.0), iterations=10, learning_rate=8.0)
+    assert cal.alpha < 0.02 and cal.eps_pre < scan[1], (cal.alpha, cal.eps_pre, scan)
