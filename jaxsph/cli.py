@@ -641,7 +641,8 @@ def make_parser():
     _add_common(st)
     st.set_defaults(func=cmd_study)
     co = sub.add_parser("cost", help="what accuracy costs in time (error against run time, Pareto front)")
-    co.add_argument("scene", nargs="?", default="all", choices=["all", "propagation", "interference"])
+    co.add_argument("scene", nargs="?", default="all",
+                    choices=["all", "propagation", "interference", "pulse2d", "pulses2d", "mode2d"])
     co.add_argument("--quick", action="store_true", help="end time / 10 and fewer variants")
     co.add_argument("--repeats", type=_int("--repeats"), default=3)
     co.add_argument("--out", default="cost", metavar="DIR")

@@ -50,7 +50,7 @@ def liu_courant_limit(scene, growth: float = 0.1) -> float:
     """Largest C at which the liu scheme's fastest mode grows by at most
     ``growth`` over the scene's run (it is weakly unstable at every C)."""
     eta = scene.h / scene.dx
-    kmax = stability_limit(scene.kernel, eta, "liu")["k_eff_max"]
+    kmax = stability_limit(scene.kernel, eta, "liu", dim=scene.dim)["k_eff_max"]
     lo, hi = 1e-3, 2.0
     for _ in range(50):
         mid = 0.5 * (lo + hi)
@@ -61,16 +61,27 @@ def liu_courant_limit(scene, growth: float = 0.1) -> float:
 
 
 def variants(base, quick: bool = False, alpha_cal: float = 0.04, alpha_label: str = ""):
-    """(factor, label, scene) of each variant, one factor at a time from ``base``."""
-    out = [("study settings", "cubic dx=0.04 h=0.13 C=0.04 liu", base)]
-    dxs = [0.08, 0.06, 0.04] if quick else [0.08, 0.06, 0.05, 0.04, 0.03]
-    for dx in dxs:
-        out.append(("dx at h/dx=3", f"dx={dx} h={3 * dx:.3g}", base.replace(dx=dx, h=round(3 * dx, 9))))
-        out.append(("dx at h=0.13", f"dx={dx} h=0.13", base.replace(dx=dx)))
-    ratios = [2.0, 3.0, 4.0] if quick else [2.0 + 0.25 * k for k in range(9)]
+    """(factor, label, scene) of each variant, one factor at a time from
+    ``base``: spacings 2, 1.5, 1.25, 1 and 0.75 times the base's (at an
+    integer h/dx and at the base's h), h/dx from 2 to 4 in 1D (1.5 to 3 in 2D
+    and 3D, where the offsets grow as (h/dx)^d), Courant numbers up to each
+    integrator's limit, the other kernels, fixed particles, float32 and the
+    viscosity at ``alpha_cal``."""
+    dx0, h0 = base.dx, base.h
+    ratio = int(round(h0 / dx0))
+    out = [("study settings", f"{base.kernel} dx={dx0:g} h={h0:g} C={base.courant:g} {base.integrator}", base)]
+    facs = [2.0, 1.5, 1.0] if quick else [2.0, 1.5, 1.25, 1.0, 0.75]
+    for f in facs:
+        dx = round(f * dx0, 9)
+        out.append((f"dx at h/dx={ratio}", f"dx={dx:g} h={ratio * dx:.3g}", base.replace(dx=dx, h=round(ratio * dx, 9))))
+        out.append((f"dx at h={h0:g}", f"dx={dx:g} h={h0:g}", base.replace(dx=dx)))
+    if base.dim == 1:
+        ratios = [2.0, 3.0, 4.0] if quick else [2.0 + 0.25 * k for k in range(9)]
+    else:
+        ratios = [1.5, 2.0, 3.0] if quick else [1.5, 2.0, 2.5, 3.0]
     for r in ratios:
-        out.append(("h/dx at dx=0.04", f"h/dx={r:g}", base.replace(h=round(r * 0.04, 6))))
-    lim_s = 0.9 * stability_limit(base.kernel, base.h / base.dx, "symplectic")["courant"]
+        out.append((f"h/dx at dx={dx0:g}", f"h/dx={r:g}", base.replace(h=round(r * dx0, 9))))
+    lim_s = 0.9 * stability_limit(base.kernel, base.h / base.dx, "symplectic", dim=base.dim)["courant"]
     lim_l = liu_courant_limit(base)
     for integ, lim in (("liu", lim_l), ("symplectic", lim_s)):
         cs = np.geomspace(0.02, lim, 3 if quick else 6)
@@ -78,7 +89,7 @@ def variants(base, quick: bool = False, alpha_cal: float = 0.04, alpha_label: st
             out.append((f"courant, {integ}", f"{integ} C={c:.3g}", base.replace(integrator=integ, courant=float(c))))
     for k in ("gaussian", "quintic"):
         out.append(("kernel", k, base.replace(kernel=k)))
-    out.append(("particles", "fixed", base.replace(moving=False)))
+    out.append(("particles", "fixed" if base.moving else "moving", base.replace(moving=not base.moving)))
     out.append(("precision", "float32", base.replace(dtype="float32")))
     out.append(("viscosity", f"alpha={alpha_cal:.4g}{alpha_label} beta=0.5",
                 base.replace(viscosity="monaghan", alpha=alpha_cal, beta=0.5)))

@@ -690,8 +690,9 @@ def _box(centers, reach, dx, dim):
 def pulse2d(alpha=None, beta=None, **overrides) -> Scene:
     """A radial Gaussian pulse in 2D (docs/physics.md §8): A = 50 Pa, σ = 1 m,
     at the origin, 3/340 s (the wave travels 3 m); cubic kernel at h = 2 Δx,
-    Δx = 0.1 m, fixed particles; error in the disc of radius c0 T + 4σ."""
-    base = dict(name="pulse2d", domain=_box([(0.0, 0.0)], 3.0 + 4.0 + 0.8 + 0.2, 0.1, 2), dx=0.1, h=0.2,
+    Δx = 0.1 m, fixed particles; error in the disc of radius c0 T + 4σ.  The
+    box leaves room for h up to 3 Δx (``jaxsph cost`` varies it)."""
+    base = dict(name="pulse2d", domain=_box([(0.0, 0.0)], 3.0 + 4.0 + 1.2 + 0.2, 0.1, 2), dx=0.1, h=0.2,
                 kernel="cubic", end_time=3.0 / 340.0, radial_pulses=(RadialPulse((0.0, 0.0), 1.0, 50.0),),
                 error_P=50.0, moving=False)
     return _with_viscosity(base, alpha, beta, overrides)
@@ -702,7 +703,7 @@ def pulses2d(alpha=None, beta=None, **overrides) -> Scene:
     20 Pa at (2, 0.5) m, σ = 1 m, 3/340 s; otherwise as :func:`pulse2d`.
     Error over the union of both discs, P = 35 Pa (the mean amplitude)."""
     c1, c2 = (-2.0, 0.0), (2.0, 0.5)
-    base = dict(name="pulses2d", domain=_box([c1, c2], 3.0 + 4.0 + 0.8 + 0.2, 0.1, 2), dx=0.1, h=0.2,
+    base = dict(name="pulses2d", domain=_box([c1, c2], 3.0 + 4.0 + 1.2 + 0.2, 0.1, 2), dx=0.1, h=0.2,
                 kernel="cubic", end_time=3.0 / 340.0,
                 radial_pulses=(RadialPulse(c1, 1.0, 50.0), RadialPulse(c2, 1.0, 20.0)),
                 error_P=35.0, moving=False)

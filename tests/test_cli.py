@@ -85,3 +85,33 @@ def test_sensors_and_snapshots_from_the_cli(tmp_path, capsys):
     d = np.load(npz)
     assert d["sensor_p"].shape == (len(d["sensor_t"]), 2) and d["snapshot_p"].shape[0] == 2
     np.testing.assert_allclose(np.diff(d["sensor_t"]), 7 * out["dt"])
+
+
+@pytest.mark.parametrize("preset", ["mode2d", "pulse3d"])
+def test_2d_and_3d_presets_run_from_the_cli_with_plot_and_paraview_file(preset, capsys, tmp_path):
+    import meshio
+
+    png, vtu = tmp_path / "f.png", tmp_path / "f.vtu"
+    args = ["run", preset, "--json", "--plot", str(png), "--save", str(vtu)]
+    if preset == "pulse3d":
+        args += ["--end-time", str(0.1 / 340)]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    mesh = meshio.read(vtu)  # the file ParaView opens, read back
+    p, pth, err = (mesh.point_data[k] for k in ("p", "p_theory", "error"))
+    assert mesh.points.shape == (out["n_particles"], 3) and mesh.point_data["u"].shape == (out["n_particles"], 3)
+    np.testing.assert_allclose(err, p - pth, atol=1e-12)
+    sel = mesh.point_data["error_region"] > 0
+    assert np.sqrt(np.mean(err[sel] ** 2)) == pytest.approx(out["rms"], rel=1e-9)
+    if preset == "mode2d":
+        assert np.all(mesh.points[:, 2] == 0.0)
+
+
+def test_paraview_output_without_meshio_is_refused_before_running(tmp_path, monkeypatch, capsys):
+    import jaxsph.io
+
+    monkeypatch.setattr(jaxsph.io, "have_meshio", lambda: False)
+    assert main(["run", "mode2d", "--save", str(tmp_path / "f.vtu")]) == 2
+    assert "pip install 'jaxsph[paraview]'" in capsys.readouterr().err
+    assert not (tmp_path / "f.vtu").exists()
