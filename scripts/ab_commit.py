@@ -45,9 +45,15 @@ def load_old(commit: str, where: Path):
 
 
 def old_programs(old):
+    """The old commit's compiled run and gradient program: the solver package of
+    the redesign (29b8f39 and later) or the one module before it (bed3897)."""
     sol = importlib.import_module("jaxsph_old.solver")
+    if hasattr(sol, "compiled"):
+        cal = importlib.import_module("jaxsph_old.calibration")
+        vg = cal._vg.__wrapped__
+        return (lambda sc: sol.compiled(sc).fn), (lambda *a: vg(*a, False)), sol.static_key
     cal = importlib.import_module("jaxsph_old.calibrate")
-    return (lambda sc: sol._compiled(sol.static_key(sc), False)), cal._vg, sol.static_key
+    return (lambda sc: sol._compiled(sol.static_key(sc), False)), cal._vg.__wrapped__, sol.static_key
 
 
 def main(argv=None):
@@ -91,7 +97,7 @@ def main(argv=None):
             for free in (("alpha",), ("alpha", "beta")):
                 th = jnp.asarray([0.03, 0.5])
                 args = (th[: len(free)], th)
-                fo = old_vg.__wrapped__(old_key(so), free, "forward", None, None)
+                fo = old_vg(old_key(so), free, "forward", None, None)
                 fn = new_vg.__wrapped__(new.solver.static_key(sn), free, "forward", None, None, False)  # the same work
                 progs = {"before": (compile_fn(fo, args)[0], args), "now": (compile_fn(fn, args)[0], args)}
                 times, outs = time_interleaved(progs, a.repeats)

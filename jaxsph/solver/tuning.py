@@ -105,14 +105,19 @@ class Tuning:
 def default_tuning(scene) -> Tuning:
     """The devices that pay on ``scene``'s path (measured: docs/performance.md).
 
-    Lattice path: everything, two steps per loop iteration with fixed
-    particles.  General pair path: no storing conditional (its gathers and
+    1D lattice path: everything, two steps per loop iteration with fixed
+    particles.  2D/3D lattice path: everything, the pair terms stored at
+    every size, one step per iteration.  General pair path: no storing conditional (its gathers and
     scatters already write their arrays: storing the rates there measured
     0.96-1.01x) and no padding; Newton's reciprocal and the dense source drive
     act on both paths.
     """
     from .backends import uses_stencil
 
+    if uses_stencil(scene) and scene.dim > 1:
+        # 2D/3D lattice: storing the pair terms pays at every size measured (x2.1-2.2 at 1e4-1e5
+        # particles, fixed and moving); two steps per iteration do not (0.98-1.07x)
+        return Tuning(unroll=1, store_pairs_max=2**62)
     if uses_stencil(scene):
         return Tuning(unroll=1 if scene.moving else 2)
     return Tuning(store_rates=False, store_pairs_max=0, in_branch=False, pad_multiple=1)
