@@ -1,6 +1,6 @@
 """Speed of the 2D and 3D paths: pair interactions per second.
 
-    python scripts/bench_nd.py --out bench_nd            # ~10 min on the project's 2-core VM
+    python scripts/bench_nd.py --out bench_nd            # ~15 min on the project's 2-core VM
     python scripts/bench_nd.py --quick --out bench_nd    # smaller sizes, fewer rounds
 
 Scenes: the standing mode in a periodic box (2D and 3D), viscosity on
@@ -54,6 +54,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--only-ratio", action="store_true", help="the general / lattice ratio alone")
     a = ap.parse_args(argv)
     show = progress_printer(a.quiet)
     reps = 2 if a.quick else a.repeats
@@ -68,11 +69,14 @@ def main(argv=None):
     for dim, sizes in ((2, sizes2), (3, sizes3)):
         for n in sizes:
             steps = 40 if n ** dim >= 10 ** 6 else (100 if n ** dim >= 10 ** 5 else 400)
+            steps = steps if dim == 2 else steps // 4
             for moving in (False, True):
                 for dtype in ("float64", "float32"):
                     if n ** dim >= 10 ** 6 and (moving or dtype == "float32") and a.quick:
                         continue
                     cases.append((f"{dim}D {n}^{dim}", mode_scene(dim, n, steps, moving=moving, dtype=dtype)))
+    if a.only_ratio:
+        cases = []
     for label, sc in cases:
         exe, args, c, temp = program(sc)
         times, _ = time_interleaved({"run": (exe, args)}, reps)

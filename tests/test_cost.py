@@ -72,3 +72,20 @@ def test_bisection_finds_the_symplectic_limit():
     assert 0.9 * lim < m <= lim * 1.02  # measured 1.89 against the analysed 1.925 over 2.5 s
 
 
+
+
+@pytest.mark.slow
+def test_cost_on_a_2d_preset(tmp_path):
+    # `jaxsph cost pulse2d --quick`: variants relative to the 2D preset; the winner, rerun, is as accurate
+    from jaxsph.cli import main
+
+    assert main(["cost", "pulse2d", "--quick", "--repeats", "1", "--quiet", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "cost_pulse2d.png").read_bytes()[:4] == b"\x89PNG"
+    rows = list(csv.DictReader(open(tmp_path / "cost.csv")))
+    assert {r["factor"] for r in rows} >= {"study settings", "dx at h/dx=2", "dx at h=0.2", "h/dx at dx=0.1",
+                                          "courant, symplectic", "particles"}
+    assert any(r["factor"] == "particles" and r["label"] == "moving" for r in rows)
+    ref = next(r for r in rows if r["factor"] == "study settings")
+    base = js.pulse2d()
+    sc = base.replace(end_time=base.end_time / 10)
+    assert float(ref["rms"]) == pytest.approx(evaluate(sc, js.simulate(sc))["rms"], rel=1e-9)

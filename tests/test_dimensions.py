@@ -130,6 +130,7 @@ def test_propagation_along_axis_0_of_a_periodic_box():
     assert diff < 0.5 * max(e1, e2), (e1, e2, diff)  # and each other, closer than either to the theory
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kernel,hdx", [("quintic", 1.0), ("cubic", 2.0)])
 def test_2d_pulse_converges_at_the_kernels_order(kernel, hdx):
     # a pulse at fixed h/dx, dx halving: the fitted slope of the RMS error is the kernels' second
@@ -235,6 +236,7 @@ def test_k_e_turns_away_from_k_off_the_axes_and_diagonals():
 
 
 # ---------------------------------------------------------------- stability
+@pytest.mark.slow
 def test_measured_2d_stability_limit_equals_the_analysed_one():
     # symplectic, cubic at h = 2 dx, a 20 x 20 periodic lattice: bisection on the energy growth of the
     # standing mode (round-off seeds the fastest mode) against max |k_e| over the lattice's own
@@ -280,6 +282,7 @@ def test_float32_against_float64_in_2d():
 
 
 # ---------------------------------------------------------------- calibration and cost in 2D
+@pytest.mark.slow
 def test_calibration_by_gradient_on_the_two_pulse_scene():
     # forward mode on a smaller two-pulse scene: the gradient equals a central finite difference, and
     # the calibration walks from alpha = 0.2 down to the brute-force scan's minimum, alpha = 0 (in 2D,

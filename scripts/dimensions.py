@@ -1,0 +1,164 @@
+"""The 2D/3D verification tables and the anisotropy figure (docs/verification.md, docs/stability.md).
+
+    python scripts/dimensions.py --out dimensions          # ~8 min on the project's 2-core VM
+    python scripts/dimensions.py --quick --out dimensions  # the presets at a quarter of their length
+
+Writes OUT/dimensions.md (and .json): every 2D/3D preset against its theory;
+the standing modes' phase-speed error measured from the run against the
+d-dimensional analysis at several angles and resolutions; the symplectic
+stability limits analysed in 1D, 2D and 3D beside the 2D limits measured by
+bisection; and OUT/anisotropy.png, the phase-speed error against the angle of
+k for each kernel at the study's h/dx and at an integer one, the runs' points on it.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxsph as js  # noqa: E402
+from jaxsph.analysis import anisotropy, discrete_phase_error, stability_limit  # noqa: E402
+from jaxsph.cost import measured_stability_limit  # noqa: E402
+from jaxsph.io import atomic_savefig  # noqa: E402
+from jaxsph.metrics import evaluate, mode_phase_speed_error  # noqa: E402
+from jaxsph.solver import make_model, simulate_timed  # noqa: E402
+from timing import machine, progress_printer, write_report  # noqa: E402
+
+PRESETS_ND = ("pulse2d", "pulses2d", "pulse3d", "mode2d", "propagation2d")
+
+
+def presets_table(quick, show):
+    rows = []
+    for name in PRESETS_ND:
+        sc = js.PRESETS[name]()
+        if quick:
+            sc = js.PRESETS[name](end_time=sc.end_time / 4)
+        res, tm = simulate_timed(sc)
+        e = evaluate(sc, res)
+        rows.append(dict(preset=name, particles=make_model(sc).lattice.n, pairs=make_model(sc).pairs.n_pairs,
+                         steps=sc.n_steps, rms_over_P=e["rms"] / sc.error_P, eps_pre=e["eps_pre"], l2_rel=e["l2_rel"],
+                         linf=e["linf"], compile_s=tm.compile_s, run_s=tm.run_s))
+        show(f"{name}: RMS/P {rows[-1]['rms_over_P']:.3e}")
+        if not sc.moving:
+            rm = js.simulate(sc.replace(moving=True))
+            em = evaluate(sc, rm)
+            rows[-1]["moving_rms_over_P"] = em["rms"] / sc.error_P
+            rows[-1]["fixed_vs_moving"] = float(np.sqrt(np.mean((np.asarray(rm.final.p) - np.asarray(res.final.p)) ** 2))) / sc.error_P
+    return rows
+
+
+def modes_table(show):
+    rows = []
+    for kernel, hdx in (("cubic", 2.0), ("cubic", 3.25), ("quintic", 1.0)):
+        for nums in ((1, 0), (2, 1), (1, 1)):
+            for dx in (0.2, 0.1):
+                L = 4.0
+                k = 2 * np.pi * np.array(nums) / L
+                T = 2 * np.pi / (340.0 * np.linalg.norm(k))
+                sc = js.mode2d(domain=((0.0, L), (0.0, L)), dx=dx, h=round(hdx * dx, 9), kernel=kernel,
+                               mode=js.StandingMode(nums, 1.0), end_time=T, snapshots=tuple(np.linspace(0, T, 21)))
+                m = mode_phase_speed_error(sc, js.simulate(sc))
+                an = float(discrete_phase_error(kernel, hdx, "liu", sc.dt * sc.c0 / sc.h, k * dx)[0])
+                rows.append(dict(kernel=kernel, h_over_dx=hdx, numbers=list(nums),
+                                 angle_deg=float(np.degrees(np.arctan2(nums[1], nums[0]))), k_dx=float(np.linalg.norm(k) * dx),
+                                 measured=m, analysed=an))
+                show(f"mode {nums} {kernel} h/dx={hdx} dx={dx}: {m:.4e} vs {an:.4e}")
+    return rows
+
+
+def limits_table(quick, show):
+    rows = []
+    for kernel, hdx in (("cubic", 3.25), ("cubic", 2.0), ("quintic", 1.0), ("gaussian", 1.0)):
+        row = dict(kernel=kernel, h_over_dx=hdx)
+        for d in (1, 2, 3):
+            row[f"analysed_{d}d"] = stability_limit(kernel, hdx, "symplectic", dim=d)["courant"]
+        n = 20 if hdx <= 2 else 30
+        sc = js.mode2d(domain=((0.0, n * 0.2), (0.0, n * 0.2)), dx=0.2, h=round(hdx * 0.2, 9), kernel=kernel)
+        row["lattice"] = f"{n} x {n}"
+        row["analysed_lattice"] = stability_limit(kernel, hdx, "symplectic", dim=2, shape=(n, n))["courant"]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            row["measured_2d"] = measured_stability_limit(kernel, "symplectic", False,
+                                                          run_length=400 * 2.0 * sc.h / 340, scene=sc,
+                                                          lo=0.8 * row["analysed_lattice"],
+                                                          hi=1.2 * row["analysed_lattice"],
+                                                          iterations=5 if quick else 8)
+        rows.append(row)
+        show(f"limit {kernel} h/dx={hdx}: measured {row['measured_2d']:.4f} analysed {row['analysed_lattice']:.4f}")
+    return rows
+
+
+def plot_anisotropy(path, modes):
+    a = np.linspace(0, np.pi / 2, 181)
+    fig, axes = plt.subplots(1, 2, subplot_kw=dict(projection="polar"), figsize=(11, 5))
+    for ax, kd in zip(axes, (np.pi / 8, np.pi / 4)):
+        for (kernel, hdx), col in zip((("cubic", 3.25), ("cubic", 2.0), ("quintic", 1.3), ("quintic", 1.0)),
+                                      ("C0", "C1", "C2", "C3")):
+            pe = anisotropy(kernel, hdx, kd, a)["phase_error"]
+            ax.plot(a, np.abs(pe), color=col, label=f"{kernel}, h/dx = {hdx:g}")
+        ax.set_thetamax(90)
+        ax.set_title(f"|phase-speed error| against the angle of k, |k| dx = {kd:.3g}", fontsize=9)
+    pts = [m for m in modes if m["kernel"] == "cubic" and m["h_over_dx"] == 2.0]
+    for m in pts:  # the runs' measured points at their own |k| dx
+        ax = axes[0] if abs(m["k_dx"] - np.pi / 8) < abs(m["k_dx"] - np.pi / 4) else axes[1]
+        ax.plot(np.radians(m["angle_deg"]), abs(m["measured"]), "k+", ms=8)
+    axes[1].legend(loc="upper right", fontsize=7, bbox_to_anchor=(1.25, 1.12))
+    fig.text(0.5, 0.02, "radius: |c - c0| / c0 (semi-discrete analysis); +: standing modes measured by their frequency "
+             "(cubic, h = 2 dx, at their own |k| dx)", ha="center", fontsize=8)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="dimensions")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    show = progress_printer(a.quiet)
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    pre = presets_table(a.quick, show)
+    modes = modes_table(show)
+    lim = limits_table(a.quick, show)
+    plot_anisotropy(Path(a.out) / "anisotropy.png", modes)
+    L = [f"Machine: {machine()}; {time.perf_counter() - t0:.0f} s{' (quick: a quarter of each preset)' if a.quick else ''}.", "",
+         "### The presets against their theory", "",
+         "| preset | particles | pairs | steps | RMS / P | eps_pre | L2 rel | Linf / P | moving: RMS / P | fixed vs moving / P | run s |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in pre:
+        L.append(f"| {r['preset']} | {r['particles']} | {r['pairs']} | {r['steps']} | {r['rms_over_P']:.3e} | "
+                 f"{r['eps_pre']:.3e} | {r['l2_rel']:.3e} | {r['linf']:.3e} | {r.get('moving_rms_over_P', float('nan')):.3e} | "
+                 f"{r.get('fixed_vs_moving', float('nan')):.2e} | {r['run_s']:.2f} |")
+    L += ["", "### Standing modes: phase-speed error measured from the run and analysed", "",
+          "| kernel | h/dx | (m, n) | angle | abs k dx | measured | analysed | difference |", "|---|---|---|---|---|---|---|---|"]
+    for r in modes:
+        L.append(f"| {r['kernel']} | {r['h_over_dx']:g} | {tuple(r['numbers'])} | {r['angle_deg']:.1f}° | {r['k_dx']:.3f} | "
+                 f"{r['measured']:.4e} | {r['analysed']:.4e} | {r['measured'] - r['analysed']:.1e} |")
+    L += ["", "### Symplectic stability limits", "",
+          "| kernel | h/dx | analysed 1D | analysed 2D | analysed 3D | 2D lattice | analysed on it | measured on it |",
+          "|---|---|---|---|---|---|---|---|"]
+    for r in lim:
+        L.append(f"| {r['kernel']} | {r['h_over_dx']:g} | {r['analysed_1d']:.4f} | {r['analysed_2d']:.4f} | "
+                 f"{r['analysed_3d']:.4f} | {r['lattice']} | {r['analysed_lattice']:.4f} | {r['measured_2d']:.4f} |")
+    print(write_report(a.out, "dimensions", L, dict(presets=pre, modes=modes, limits=lim, machine=machine())))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
