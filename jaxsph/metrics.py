@@ -123,8 +123,8 @@ def mode_phase_speed_error(scene: Scene, result) -> float:
     """The phase-speed error ``ω / (c0 |k|) − 1`` of a standing-mode run,
     measured from the run itself: the mode's amplitude at each snapshot,
     ``a(t) = Σ p cos(k·(x − lo)) / Σ cos²``, fitted by ``a(0) cos(ω t)``
-    (least squares in ω within ±30% of ``c0 |k|``).  Needs snapshots
-    spanning a good part of a period."""
+    (least squares in ω: a scan over 0.05 to 1.5 times ``c0 |k|``, refined
+    around its best).  Needs snapshots spanning a good part of a period."""
     from scipy.optimize import minimize_scalar
 
     from .analytic import mode_wavevector
@@ -138,8 +138,11 @@ def mode_phase_speed_error(scene: Scene, result) -> float:
     a = np.sum(np.asarray(result.snapshots.p) * c, axis=-1) / np.sum(c * c, axis=-1)
     t = np.asarray(result.snapshot_times)
     w0 = scene.c0 * float(np.linalg.norm(k))
-    res = minimize_scalar(lambda w: float(np.sum((a - a[0] * np.cos(w * t)) ** 2)), bounds=(0.7 * w0, 1.3 * w0),
-                          method="bounded", options=dict(xatol=1e-12 * w0))
+    cost = lambda w: float(np.sum((a - a[0] * np.cos(w * t)) ** 2))  # noqa: E731
+    grid = np.linspace(0.05, 1.5, 2901) * w0  # a scan first: the misfit has side minima
+    best = grid[int(np.argmin([cost(w) for w in grid]))]
+    step = grid[1] - grid[0]
+    res = minimize_scalar(cost, bounds=(best - step, best + step), method="bounded", options=dict(xatol=1e-12 * w0))
     return float(res.x / w0 - 1)
 
 

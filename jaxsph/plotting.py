@@ -48,7 +48,6 @@ def plot_field_nd(scene: Scene, x0, shape, x, p, t, path):
         k = shape[2] // 2
         grid_p, grid_e = grid_p[:, :, k], grid_e[:, :, k]
         title += f", mid-plane z = {x0.reshape(*shape, 3)[0, 0, k, 2]:.3g} m"
-    (x_lo, x_hi), (y_lo, y_hi) = scene.domain[0], scene.domain[1]
     ext = (x0[:, 0].min(), x0[:, 0].max(), x0[:, 1].min(), x0[:, 1].max())
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.4))
     vmax = float(np.max(np.abs(grid_p))) or 1.0

@@ -1,7 +1,7 @@
 """Speed of the 2D and 3D paths: pair interactions per second.
 
     python scripts/bench_nd.py --out bench_nd            # ~15 min on the project's 2-core VM
-    python scripts/bench_nd.py --quick --out bench_nd    # smaller sizes, fewer rounds
+    python scripts/bench_nd.py --quick --out bench_nd    # the smallest sizes, two rounds
 
 Scenes: the standing mode in a periodic box (2D and 3D), viscosity on
 (alpha_Pi = 0.1, beta_Pi = 0.5), cubic kernel at h = 2 dx (2D: 24 offsets
@@ -58,9 +58,9 @@ def main(argv=None):
     a = ap.parse_args(argv)
     show = progress_printer(a.quiet)
     reps = 2 if a.quick else a.repeats
-    sizes2 = [100, 316] if a.quick else [100, 316, 1000]
-    sizes3 = [22, 46] if a.quick else [22, 46]
-    rows, data = [], []
+    sizes2 = [100] if a.quick else [100, 316, 1000]
+    sizes3 = [22] if a.quick else [22, 46]
+    data = []
 
     # the 1D path, for the rate to compare with
     prop = js.propagation(alpha=0.1, beta=0.5, moving=False)

@@ -1,7 +1,7 @@
 """The 2D/3D verification tables and the anisotropy figure (docs/verification.md, docs/stability.md).
 
     python scripts/dimensions.py --out dimensions          # ~8 min on the project's 2-core VM
-    python scripts/dimensions.py --quick --out dimensions  # the presets at a quarter of their length
+    python scripts/dimensions.py --quick --out dimensions  # a quarter of each preset, fewer modes and limits
 
 Writes OUT/dimensions.md (and .json): every 2D/3D preset against its theory;
 the standing modes' phase-speed error measured from the run against the
@@ -61,11 +61,11 @@ def presets_table(quick, show):
     return rows
 
 
-def modes_table(show):
+def modes_table(quick, show):
     rows = []
-    for kernel, hdx in (("cubic", 2.0), ("cubic", 3.25), ("quintic", 1.0)):
-        for nums in ((1, 0), (2, 1), (1, 1)):
-            for dx in (0.2, 0.1):
+    for kernel, hdx in (("cubic", 2.0),) if quick else (("cubic", 2.0), ("cubic", 3.25), ("quintic", 1.0)):
+        for nums in ((1, 0), (2, 1)) if quick else ((1, 0), (2, 1), (1, 1)):
+            for dx in (0.2,) if quick else (0.2, 0.1):
                 L = 4.0
                 k = 2 * np.pi * np.array(nums) / L
                 T = 2 * np.pi / (340.0 * np.linalg.norm(k))
@@ -82,7 +82,7 @@ def modes_table(show):
 
 def limits_table(quick, show):
     rows = []
-    for kernel, hdx in (("cubic", 3.25), ("cubic", 2.0), ("quintic", 1.0), ("gaussian", 1.0)):
+    for kernel, hdx in (("cubic", 2.0),) if quick else (("cubic", 3.25), ("cubic", 2.0), ("quintic", 1.0), ("gaussian", 1.0)):
         row = dict(kernel=kernel, h_over_dx=hdx)
         for d in (1, 2, 3):
             row[f"analysed_{d}d"] = stability_limit(kernel, hdx, "symplectic", dim=d)["courant"]
@@ -100,6 +100,21 @@ def limits_table(quick, show):
         rows.append(row)
         show(f"limit {kernel} h/dx={hdx}: measured {row['measured_2d']:.4f} analysed {row['analysed_lattice']:.4f}")
     return rows
+
+
+def limit_3d(quick, show):
+    """The 3D symplectic limit measured by bisection (cubic at h = 1.5 dx, a 12^3 periodic lattice)
+    beside the analysis on the same lattice and over the whole Brillouin zone."""
+    sc = js.Scene(name="mode3d", domain=((0.0, 2.4),) * 3, periodic=True, dx=0.2, h=0.3,
+                  mode=js.StandingMode((1, 1, 0), 1.0), end_time=1.0, error_P=1.0, moving=False)
+    an = stability_limit("cubic", 1.5, "symplectic", dim=3, shape=(12, 12, 12))["courant"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = measured_stability_limit("cubic", "symplectic", False, run_length=400 * 2.0 * sc.h / 340, scene=sc,
+                                     lo=0.8 * an, hi=1.2 * an, iterations=5 if quick else 8)
+    show(f"limit 3D cubic h/dx=1.5: measured {m:.4f} analysed {an:.4f}")
+    return dict(kernel="cubic", h_over_dx=1.5, lattice="12 x 12 x 12", analysed_lattice=an, measured_3d=m,
+                analysed_3d=stability_limit("cubic", 1.5, "symplectic", dim=3)["courant"])
 
 
 def plot_anisotropy(path, modes):
@@ -134,8 +149,9 @@ def main(argv=None):
     Path(a.out).mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     pre = presets_table(a.quick, show)
-    modes = modes_table(show)
+    modes = modes_table(a.quick, show)
     lim = limits_table(a.quick, show)
+    lim3 = limit_3d(a.quick, show)
     plot_anisotropy(Path(a.out) / "anisotropy.png", modes)
     L = [f"Machine: {machine()}; {time.perf_counter() - t0:.0f} s{' (quick: a quarter of each preset)' if a.quick else ''}.", "",
          "### The presets against their theory", "",
@@ -156,7 +172,11 @@ def main(argv=None):
     for r in lim:
         L.append(f"| {r['kernel']} | {r['h_over_dx']:g} | {r['analysed_1d']:.4f} | {r['analysed_2d']:.4f} | "
                  f"{r['analysed_3d']:.4f} | {r['lattice']} | {r['analysed_lattice']:.4f} | {r['measured_2d']:.4f} |")
-    print(write_report(a.out, "dimensions", L, dict(presets=pre, modes=modes, limits=lim, machine=machine())))
+    L += ["", f"3D, {lim3['kernel']} at h/dx = {lim3['h_over_dx']:g}: measured on a {lim3['lattice']} periodic lattice "
+          f"{lim3['measured_3d']:.4f}, analysed on it {lim3['analysed_lattice']:.4f}, over the whole Brillouin zone "
+          f"{lim3['analysed_3d']:.4f}."]
+    print(write_report(a.out, "dimensions", L, dict(presets=pre, modes=modes, limits=lim, limit_3d=lim3,
+                                                   machine=machine())))
     return 0
 
 

@@ -1,6 +1,5 @@
 """Sound in 2D and 3D (docs/physics.md §8): the theory, the lattice fast path
 against the general pair path, and the checks that prove the d-dimensional code."""
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
