@@ -118,22 +118,37 @@ def limit_3d(quick, show):
 
 
 def plot_anisotropy(path, modes):
+    """Left: the semi-discrete phase-speed error against the angle of k, relative to its value
+    along an axis, for each kernel (polar; |k| dx = pi/4).  Right: every standing mode's phase-speed
+    error measured from its run against the analysis."""
     a = np.linspace(0, np.pi / 2, 181)
-    fig, axes = plt.subplots(1, 2, subplot_kw=dict(projection="polar"), figsize=(11, 5))
-    for ax, kd in zip(axes, (np.pi / 8, np.pi / 4)):
-        for (kernel, hdx), col in zip((("cubic", 3.25), ("cubic", 2.0), ("quintic", 1.3), ("quintic", 1.0)),
-                                      ("C0", "C1", "C2", "C3")):
-            pe = anisotropy(kernel, hdx, kd, a)["phase_error"]
-            ax.plot(a, np.abs(pe), color=col, label=f"{kernel}, h/dx = {hdx:g}")
-        ax.set_thetamax(90)
-        ax.set_title(f"|phase-speed error| against the angle of k, |k| dx = {kd:.3g}", fontsize=9)
-    pts = [m for m in modes if m["kernel"] == "cubic" and m["h_over_dx"] == 2.0]
-    for m in pts:  # the runs' measured points at their own |k| dx
-        ax = axes[0] if abs(m["k_dx"] - np.pi / 8) < abs(m["k_dx"] - np.pi / 4) else axes[1]
-        ax.plot(np.radians(m["angle_deg"]), abs(m["measured"]), "k+", ms=8)
-    axes[1].legend(loc="upper right", fontsize=7, bbox_to_anchor=(1.25, 1.12))
-    fig.text(0.5, 0.02, "radius: |c - c0| / c0 (semi-discrete analysis); +: standing modes measured by their frequency "
-             "(cubic, h = 2 dx, at their own |k| dx)", ha="center", fontsize=8)
+    fig = plt.figure(figsize=(12, 5))
+    ax = fig.add_subplot(1, 2, 1, projection="polar")
+    kd = np.pi / 4
+    for (kernel, hdx), col in zip((("cubic", 3.25), ("cubic", 2.0), ("quintic", 1.3), ("quintic", 1.0)),
+                                  ("C0", "C1", "C2", "C3")):
+        pe = anisotropy(kernel, hdx, kd, a)["phase_error"]
+        ax.plot(a, pe / pe[0], color=col, label=f"{kernel}, h/dx = {hdx:g} (axis: {pe[0]:+.3f})")
+    ax.set_thetamax(90)
+    ax.set_rlim(0.994, 1.006)
+    ax.set_rorigin(0.99)
+    ax.set_rticks([0.996, 1.0, 1.004])
+    ax.set_title(f"phase-speed error against the angle of k, over its value along an axis; |k| dx = {kd:.3g}",
+                 fontsize=9)
+    ax.legend(loc="lower left", fontsize=7, bbox_to_anchor=(0.0, -0.25))
+    bx = fig.add_subplot(1, 2, 2)
+    for kernel, hdx, mk in (("cubic", 2.0, "o"), ("cubic", 3.25, "s"), ("quintic", 1.0, "^")):
+        sel = [m for m in modes if m["kernel"] == kernel and m["h_over_dx"] == hdx]
+        if sel:
+            bx.plot([-m["analysed"] for m in sel], [-m["measured"] for m in sel], mk, mfc="none",
+                    label=f"{kernel}, h/dx = {hdx:g}")
+    lim = [1e-3, 1.0]
+    bx.loglog(lim, lim, "k-", lw=0.8, label="measured = analysed")
+    bx.set_xlabel("analysed  (c0 - c)/c0  (d-dimensional dispersion, the run's Courant number)")
+    bx.set_ylabel("measured  (c0 - c)/c0  (the standing mode's frequency)")
+    bx.set_title("standing modes at 0°, 26.6° and 45°, two spacings", fontsize=9)
+    bx.grid(alpha=0.3, which="both")
+    bx.legend(fontsize=8)
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
