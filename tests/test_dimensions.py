@@ -71,7 +71,7 @@ CASES = [
     (2, dict(moving=False)),
     (2, dict(moving=True, viscosity="monaghan", alpha=0.2, beta=1.0)),
     (2, dict(moving=True, integrator="symplectic")),
-    (3, dict(moving=False, viscosity="monaghan", alpha=0.2, beta=1.0)),
+    pytest.param(3, dict(moving=False, viscosity="monaghan", alpha=0.2, beta=1.0), marks=pytest.mark.slow),
     (3, dict(moving=True)),
 ]
 
@@ -187,7 +187,8 @@ def test_presets_build_and_their_error_regions():
 
 
 # ---------------------------------------------------------------- anisotropy
-@pytest.mark.parametrize("nums,dx", [((1, 0), 0.1), ((1, 1), 0.1), ((2, 1), 0.1), ((2, 1), 0.2)])
+@pytest.mark.parametrize("nums,dx", [pytest.param((1, 0), 0.1, marks=pytest.mark.slow), ((1, 1), 0.1), ((2, 1), 0.1),
+                                     pytest.param((2, 1), 0.2, marks=pytest.mark.slow)])
 def test_standing_mode_phase_speed_measured_equals_the_analysis(nums, dx):
     # the mode's frequency, read from the run, against the d-dimensional dispersion analysis at the
     # run's own Courant number; they differ by the nonlinearity of p/rho^2 (~2 drho/rho0 ~ 2e-5 of

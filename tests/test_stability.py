@@ -20,8 +20,8 @@ LONG = 2.5  # ten times the propagation scene's duration (s)
 
 def energy_growth(sc, res):
     x0 = make_lattice(sc).x0
-    p0, u0 = initial_fields(sc, jnp.asarray(x0[:, 0]))
-    e0 = float(acoustic_energy(p0, jnp.zeros_like(jnp.asarray(x0)).at[:, 0].set(u0), sc))
+    p0, u0 = initial_fields(sc, jnp.asarray(x0))
+    e0 = float(acoustic_energy(p0, u0, sc))
     return float(acoustic_energy(res.final.p, res.final.u, sc)) / e0 - 1
 
 
