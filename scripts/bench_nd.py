@@ -72,7 +72,7 @@ def main(argv=None):
             steps = steps if dim == 2 else steps // 4
             for moving in (False, True):
                 for dtype in ("float64", "float32"):
-                    if n ** dim >= 10 ** 6 and (moving or dtype == "float32") and a.quick:
+                    if a.quick and (moving or dtype == "float32") and dim == 3:
                         continue
                     cases.append((f"{dim}D {n}^{dim}", mode_scene(dim, n, steps, moving=moving, dtype=dtype)))
     if a.only_ratio:

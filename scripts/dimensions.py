@@ -1,7 +1,7 @@
 """The 2D/3D verification tables and the anisotropy figure (docs/verification.md, docs/stability.md).
 
     python scripts/dimensions.py --out dimensions          # ~8 min on the project's 2-core VM
-    python scripts/dimensions.py --quick --out dimensions  # a quarter of each preset, fewer modes and limits
+    python scripts/dimensions.py --quick --out dimensions  # a quarter of each preset (fixed only), fewer modes, one 2D limit
 
 Writes OUT/dimensions.md (and .json): every 2D/3D preset against its theory;
 the standing modes' phase-speed error measured from the run against the
@@ -53,7 +53,7 @@ def presets_table(quick, show):
                          steps=sc.n_steps, rms_over_P=e["rms"] / sc.error_P, eps_pre=e["eps_pre"], l2_rel=e["l2_rel"],
                          linf=e["linf"], compile_s=tm.compile_s, run_s=tm.run_s))
         show(f"{name}: RMS/P {rows[-1]['rms_over_P']:.3e}")
-        if not sc.moving:
+        if not sc.moving and not quick:
             rm = js.simulate(sc.replace(moving=True))
             em = evaluate(sc, rm)
             rows[-1]["moving_rms_over_P"] = em["rms"] / sc.error_P
@@ -166,7 +166,7 @@ def main(argv=None):
     pre = presets_table(a.quick, show)
     modes = modes_table(a.quick, show)
     lim = limits_table(a.quick, show)
-    lim3 = limit_3d(a.quick, show)
+    lim3 = limit_3d(a.quick, show) if not a.quick else None
     plot_anisotropy(Path(a.out) / "anisotropy.png", modes)
     L = [f"Machine: {machine()}; {time.perf_counter() - t0:.0f} s{' (quick: a quarter of each preset)' if a.quick else ''}.", "",
          "### The presets against their theory", "",
@@ -187,9 +187,10 @@ def main(argv=None):
     for r in lim:
         L.append(f"| {r['kernel']} | {r['h_over_dx']:g} | {r['analysed_1d']:.4f} | {r['analysed_2d']:.4f} | "
                  f"{r['analysed_3d']:.4f} | {r['lattice']} | {r['analysed_lattice']:.4f} | {r['measured_2d']:.4f} |")
-    L += ["", f"3D, {lim3['kernel']} at h/dx = {lim3['h_over_dx']:g}: measured on a {lim3['lattice']} periodic lattice "
-          f"{lim3['measured_3d']:.4f}, analysed on it {lim3['analysed_lattice']:.4f}, over the whole Brillouin zone "
-          f"{lim3['analysed_3d']:.4f}."]
+    if lim3 is not None:
+        L += ["", f"3D, {lim3['kernel']} at h/dx = {lim3['h_over_dx']:g}: measured on a {lim3['lattice']} periodic "
+              f"lattice {lim3['measured_3d']:.4f}, analysed on it {lim3['analysed_lattice']:.4f}, over the whole "
+              f"Brillouin zone {lim3['analysed_3d']:.4f}."]
     print(write_report(a.out, "dimensions", L, dict(presets=pre, modes=modes, limits=lim, limit_3d=lim3,
                                                    machine=machine())))
     return 0

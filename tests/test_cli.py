@@ -87,7 +87,7 @@ def test_sensors_and_snapshots_from_the_cli(tmp_path, capsys):
     np.testing.assert_allclose(np.diff(d["sensor_t"]), 7 * out["dt"])
 
 
-@pytest.mark.parametrize("preset", ["mode2d", "pulse3d"])
+@pytest.mark.parametrize("preset", ["mode2d", pytest.param("pulse3d", marks=pytest.mark.slow)])
 def test_2d_and_3d_presets_run_from_the_cli_with_plot_and_paraview_file(preset, capsys, tmp_path):
     import meshio
 

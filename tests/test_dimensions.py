@@ -72,7 +72,7 @@ CASES = [
     (2, dict(moving=True, viscosity="monaghan", alpha=0.2, beta=1.0)),
     (2, dict(moving=True, integrator="symplectic")),
     pytest.param(3, dict(moving=False, viscosity="monaghan", alpha=0.2, beta=1.0), marks=pytest.mark.slow),
-    (3, dict(moving=True)),
+    pytest.param(3, dict(moving=True), marks=pytest.mark.slow),
 ]
 
 
@@ -147,6 +147,7 @@ def test_2d_pulse_converges_at_the_kernels_order(kernel, hdx):
     assert 1.85 < slope < 2.3, (errs, slope)
 
 
+@pytest.mark.slow
 def test_fixed_and_moving_agree_in_2d():
     sc = js.pulse2d(domain=((-6.0, 6.0), (-6.0, 6.0)), end_time=1.0 / 340.0)
     rf = js.simulate(sc)
