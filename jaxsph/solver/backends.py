@@ -10,8 +10,8 @@ particle ``i`` and to its second ``j``.
   ``k`` are ``(i, i + k)``, so every pair array of every offset is a shifted
   slice of a padded field (no gather, no scatter).
 - :class:`Grid`, the lattice fast path in 2D and 3D: the same construction
-  over d-dimensional fields, each lattice offset a shifted box of a field
-  padded along every axis.
+  over the flattened padded box, each lattice offset one flat shift, its
+  pairs two contiguous slices of the padded field.
 - :class:`PairList`, the general path, any particle set: one flat list of
   pairs, gathers and scatter-adds.
 
