@@ -10,6 +10,7 @@ Positions ``x`` are ``(..., d)`` arrays (m); a 1D scene also takes ``(...,)``.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax.numpy as jnp
@@ -18,7 +19,7 @@ import numpy as np
 from .scene import Pulse, RadialPulse, Scene, Source
 
 __all__ = ["plane_wave", "source_distance", "pulse_profile", "theory_pressure", "initial_fields",
-           "radial_pulse_pressure", "hankel_table", "mode_wavevector"]
+           "radial_pulse_pressure", "hankel_table", "mode_wavevector", "images"]
 
 
 def source_distance(src: Source, x):
@@ -127,6 +128,41 @@ def mode_wavevector(scene: Scene) -> np.ndarray:
     return np.array([2 * np.pi * q / (hi - lo) for q, (lo, hi) in zip(scene.mode.numbers, scene.domain)])
 
 
+@functools.lru_cache(maxsize=64)
+def images(scene: Scene, rp: RadialPulse) -> tuple:
+    """The pulse and its images (docs/physics.md §9): ``((pulse, sign), ...)``,
+    the pulse first with sign +1.  Each image is the reflection of another
+    across a rigid (sign kept) or soft (sign flipped) face, or its copy one
+    period along a periodic axis; they repeat (a pipe's images form a row) as
+    long as the image lies within ``c0 T + 8 sigma`` of the domain, beyond
+    which its wave cannot reach it by ``T``.  Absorbing faces have none (the
+    ideal layer)."""
+    faces = [(a, x, {"rigid": 1, "soft": -1}[kind]) for a, (pair, (lo, hi)) in enumerate(zip(scene.faces, scene.domain))
+             for kind, x in zip(pair, (lo, hi)) if kind in ("rigid", "soft") and not scene.periodic_axes[a]]
+    periods = [(a, hi - lo) for a, (lo, hi) in enumerate(scene.domain) if scene.periodic_axes[a]]
+    reach = scene.c0 * scene.end_time + 8 * rp.sigma
+    key = lambda c: tuple(round(v / scene.dx * 1e6) for v in c)  # noqa: E731
+
+    def near(c):
+        gap2 = sum(max(lo - v, 0.0, v - hi) ** 2 for v, (lo, hi) in zip(c, scene.domain))
+        return gap2 <= reach * reach
+
+    out, seen, todo = [(tuple(rp.center), 1)], {key(rp.center)}, [(tuple(rp.center), 1)]
+    while todo:
+        c, sgn = todo.pop()
+        moves = [(a, lambda v, x=x: 2 * x - v, s) for a, x, s in faces]
+        moves += [(a, lambda v, L=L, q=q: v + q * L, 1) for a, L in periods for q in (-1, 1)]
+        for a, f, s in moves:
+            m = list(c)
+            m[a] = f(c[a])
+            m = tuple(m)
+            if key(m) not in seen and near(m):
+                seen.add(key(m))
+                out.append((m, sgn * s))
+                todo.append((m, sgn * s))
+    return tuple((dataclasses.replace(rp, center=c, amplitude=sgn * rp.amplitude), sgn) for c, sgn in out)
+
+
 def _radial_extent(scene: Scene, rp: RadialPulse) -> float:
     """The farthest distance from the pulse's centre to a corner of the box (m)."""
     return float(np.sqrt(sum(max(c - lo, hi - c) ** 2 for c, (lo, hi) in zip(rp.center, scene.domain))))
@@ -139,7 +175,8 @@ def theory_pressure(scene: Scene, x, t):
     - each source strip's travelling wave where ``s <= c0 t``, 0 ahead of its front;
     - a 1D pulse: ``(p0(x - c0 t) + p0(x + c0 t)) / 2`` for ``direction = 0``,
       ``p0(x ∓ c0 t)`` for ``direction = ±1``, wrapped (along axis 0);
-    - each radial pulse (:func:`radial_pulse_pressure`);
+    - each radial pulse (:func:`radial_pulse_pressure`) and its images
+      across the walls (:func:`images`);
     - the standing mode ``A cos(k·(x − lo)) cos(c0 |k| t)``.
     """
     xs = _coords(scene, x)
@@ -161,12 +198,15 @@ def theory_pressure(scene: Scene, x, t):
             p = p + right
         else:
             p = p + left
-    for rp in scene.radial_pulses:
-        if scene.dim == 1:
-            r = x0 - rp.center[0]
-        else:
-            r = jnp.sqrt(sum((xa - c) ** 2 for xa, c in zip(xs, rp.center)))
-        p = p + radial_pulse_pressure(rp, scene.dim, r, t, scene.c0, _radial_extent(scene, rp), scene.end_time)
+    for rp0 in scene.radial_pulses:
+        imgs = images(scene, rp0)
+        r_max = max(_radial_extent(scene, rp) for rp, _ in imgs)  # one 2D table for all images
+        for rp, _ in imgs:
+            if scene.dim == 1:
+                r = x0 - rp.center[0]
+            else:
+                r = jnp.sqrt(sum((xa - c) ** 2 for xa, c in zip(xs, rp.center)))
+            p = p + radial_pulse_pressure(rp, scene.dim, r, t, scene.c0, r_max, scene.end_time)
     if scene.mode is not None:
         k = mode_wavevector(scene)
         phase = sum(float(ka) * (xa - lo) for ka, xa, (lo, _) in zip(k, xs, scene.domain))
@@ -176,7 +216,7 @@ def theory_pressure(scene: Scene, x, t):
 
 def initial_fields(scene: Scene, x):
     """Initial ``(p, u)`` (Pa (N,), m/s (N, d)) at positions ``x`` (N, d): the
-    pulses and the mode at t = 0 (sources start from rest; a 1D pulse with a
+    pulses (radial ones with their images across walls) and the mode at t = 0 (sources start from rest; a 1D pulse with a
     direction starts with ``u_x = ±p0/(rho0 c0)``)."""
     x = jnp.asarray(x)
     xs = _coords(scene, x)
@@ -187,9 +227,10 @@ def initial_fields(scene: Scene, x):
         lo, hi = scene.domain[0]
         p0 = pulse_profile(pl, _wrapped(xs[0], pl.center, hi - lo) / pl.half_width)
         p, ux = p + p0, ux + pl.direction * p0 / (scene.rho0 * scene.c0)
-    for rp in scene.radial_pulses:
-        r2 = sum((xa - c) ** 2 for xa, c in zip(xs, rp.center))
-        p = p + rp.amplitude * jnp.exp(-r2 / (2 * rp.sigma**2))
+    for rp0 in scene.radial_pulses:
+        for rp, _ in images(scene, rp0):  # an image's tail inside the domain is part of the initial field
+            r2 = sum((xa - c) ** 2 for xa, c in zip(xs, rp.center))
+            p = p + rp.amplitude * jnp.exp(-r2 / (2 * rp.sigma**2))
     if scene.mode is not None:
         k = mode_wavevector(scene)
         p = p + scene.mode.amplitude * jnp.cos(sum(float(ka) * (xa - lo) for ka, xa, (lo, _) in

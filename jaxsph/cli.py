@@ -120,6 +120,14 @@ def _floats(name):
     return conv
 
 
+def _walls(s):
+    """``LO,HI[;LO,HI...]``: one pair of face kinds per axis."""
+    pairs = tuple(tuple(k.strip() for k in axis.split(",")) for axis in s.split(";") if axis.strip())
+    if not pairs or any(len(p) != 2 for p in pairs):
+        raise argparse.ArgumentTypeError(f"--walls: expected LO,HI per axis (axes separated by ';'), e.g. rigid,open; got {s!r}")
+    return pairs
+
+
 def _int(name):
     def conv(s):
         try:
@@ -185,7 +193,8 @@ def _add_common(p):
 
 def _add_scene_options(p, positional=True):
     if positional:
-        p.add_argument("scene", help="a preset (propagation, interference, pulse, pulse2d, pulses2d, pulse3d, mode2d, propagation2d) or a TOML file")
+        p.add_argument("scene", help="a preset (propagation, interference, pulse, pulse2d, pulses2d, pulse3d, mode2d, "
+                       "propagation2d, rigid_end, soft_end, pipe, absorber, room2d) or a TOML file")
     p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
     p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
     p.add_argument("--viscosity", choices=["off", "monaghan"], help="force artificial viscosity off or on")
@@ -205,10 +214,13 @@ def _add_scene_options(p, positional=True):
     p.add_argument("--sensor-stride", dest="sensor_stride", type=_int("--sensor-stride"),
                    help="record the sensors every N steps (default 1)")
     p.add_argument("--snapshots", type=_floats("--snapshots"), help="snapshot times T1,T2,... (s)")
+    p.add_argument("--walls", type=_walls, help="the faces per axis, LO,HI[;LO,HI]: open, rigid, soft or absorbing")
+    p.add_argument("--kernel-correction", dest="kernel_correction", help="off or cspm (corrected kernel gradients)")
+    p.add_argument("--jitter", type=_float("--jitter"), help="start the particles up to this fraction of dx off their sites")
 
 
 _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "dt_scale", "end_time", "moving",
-                 "sensors", "sensor_stride", "snapshots")
+                 "sensors", "sensor_stride", "snapshots", "walls", "kernel_correction", "jitter")
 
 
 def build_scene(args):
@@ -252,7 +264,7 @@ def cmd_run(args) -> int:
     from . import __version__
     from .analytic import theory_pressure
     from .io import atomic_save_vtu, atomic_savez, have_meshio
-    from .metrics import evaluate, scene_error_mask
+    from .metrics import evaluate, pipe_resonances, scene_error_mask
     from .sensors import sensor_sites
     from .solver import default_params, effect_names, make_model, problems, simulate_timed
     from .sources import make_sources
@@ -281,6 +293,11 @@ def cmd_run(args) -> int:
     out = {
         "scene": scene.name,
         **{k: ev[k] for k in ("eps_pre", "rms", "l2_rel", "linf", "energy")},
+        **({"reflected_energy": ev["reflected_energy"]} if "reflected_energy" in ev else {}),
+        **({"walls": [list(f) for f in scene.walls]} if scene.walls else {}),
+        **({"resonances": pipe_resonances(scene, res, 8)}
+           if scene.faces[0] == ("rigid", "rigid") and scene.sensors and scene.n_steps // scene.sensor_stride > 64
+           else {}),
         "n_particles": n,
         "n_pairs": model.pairs.n_pairs,
         "n_steps": N,
@@ -343,7 +360,15 @@ def cmd_run(args) -> int:
         print(f"{scene.name}: {scene.kernel} kernel, {scene.integrator}, {'moving' if scene.moving else 'fixed'} "
               f"particles, viscosity {vis}, {scene.dtype}")
         print(f"  eps_pre      {out['eps_pre']:.4e}")
-        print(f"  RMS error    {out['rms']:.4g} Pa   L2 rel {out['l2_rel']:.4g}   Linf/P {out['linf']:.4g}")
+        l2 = "n/a" if out["l2_rel"] is None else f"{out['l2_rel']:.4g}"
+        print(f"  RMS error    {out['rms']:.4g} Pa   L2 rel {l2}   Linf/P {out['linf']:.4g}")
+        if "reflected_energy" in out:
+            print(f"  reflected    {out['reflected_energy']:.3e} of the energy outside the absorbing layers")
+        if "resonances" in out:
+            print("  resonances   n   n c0/2L (Hz)   measured (Hz)   error     analysis")
+            for m in out["resonances"]:
+                print(f"               {m['n']:<3d} {m['f_theory']:12.4f}   {m['f_measured']:13.4f}   "
+                      f"{m['error']:+.2e}  {m['predicted_error']:+.2e}")
         print(f"  particles    {n}   steps {N}   dt {scene.dt:.4g} s   C {scene.courant:g}")
         print(f"  compile      {tm.compile_s:.2f} s   run {tm.run_s:.2f} s   "
               f"{out['particle_steps_per_s']:.3g} particle-steps/s")

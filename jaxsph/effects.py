@@ -8,12 +8,17 @@ the compile cache keys on the tuple, so a different effect is a different
 program.
 
 An effect is a frozen dataclass (hashable by value) with a ``name`` and any
-of three hooks, called while the step is built (never inside it):
+of four hooks, called while the step is built (never inside it):
 
 - ``pair_momentum(scene, dtype, tuning) -> term(vr, r2, drho_i, drho_j, params)``:
   a pair term Π_ij added to ``p_i/ρ_i² + p_j/ρ_j²`` in the momentum sum,
   with ``vr = u_ij · r_ij`` (m²/s), ``r2 = |r_ij|²`` (m²), the pair's δρ
   (kg/m³) and the traced :class:`~jaxsph.Params`.  Shapes: one value per pair.
+- ``local_rates(scene, n, dtype) -> f(drho, u, params) -> (ddrho, du)``: a
+  per-particle term added to the rates (dδρ/dt in kg/m³/s, du/dt in m/s²);
+  ``f`` is called with ``u = None`` for the continuity part and ``drho =
+  None`` for the momentum part, and returns 0 for the part it was not given
+  what it needs.  Fields are (n,) and (n, d) (spares must get 0).
 - ``drive(scene, lattice, tuning) -> f(drho, u, t) -> (drho, u)``: applied
   after every update at the time ``t`` (s) each quantity lives at; either
   field may be None (leave it alone).  Fields are (n,) and (n, d) with
@@ -57,5 +62,9 @@ class Effect:
 
     name: ClassVar[str] = "effect"
     pair_momentum: ClassVar[Callable | None] = None
+    local_rates: ClassVar[Callable | None] = None
+    #: True for an effect that corrects the kernel gradients (CSPM): the
+    #: rates then multiply every gradient a particle sees by its matrix.
+    gradient_correction: ClassVar[bool] = False
     drive: ClassVar[Callable | None] = None
     recorder: ClassVar[Callable | None] = None

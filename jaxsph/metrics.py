@@ -7,13 +7,14 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from .analytic import theory_pressure
+from .absorbing import layer_depth
+from .analytic import images, initial_fields, theory_pressure
 from .pairs import make_lattice
 from .scene import Scene
 from .sources import make_sources
 
 __all__ = ["eps_pre", "rms_error", "l2_relative", "linf_over_P", "acoustic_energy", "error_mask", "errors",
-           "evaluate", "scene_error_mask", "phase_speed_error", "mode_phase_speed_error", "fitted_order"]
+           "evaluate", "scene_error_mask", "reflected_energy", "wall_weights", "pipe_resonances", "phase_speed_error", "mode_phase_speed_error", "fitted_order"]
 
 
 def eps_pre(p, p_th, P):
@@ -41,29 +42,65 @@ def linf_over_P(p, p_th, P):
     return jnp.max(jnp.abs(p - p_th), axis=-1) / P
 
 
-def acoustic_energy(p, u, scene: Scene):
-    """``E = sum_j m_j (p_j^2 / (2 rho0^2 c0^2) + |u_j|^2 / 2)`` (J per unit cross-section in 1D).
+def acoustic_energy(p, u, scene: Scene, weights=None):
+    """``E = sum_j w_j m (p_j^2 / (2 rho0^2 c0^2) + |u_j|^2 / 2)`` (J per unit cross-section in 1D).
 
-    ``p``: (..., N) pressure (Pa); ``u``: (..., N, d) velocity (m/s).
+    ``p``: (..., N) pressure (Pa); ``u``: (..., N, d) velocity (m/s);
+    ``weights``: (N,) ``w_j`` (default 1; :func:`wall_weights` for the share
+    of the particles on a wall that lies inside the domain).
     """
     m = scene.mass
-    return m * jnp.sum(p**2 / (2 * scene.rho0**2 * scene.c0**2) + 0.5 * jnp.sum(u**2, axis=-1), axis=-1)
+    e = p**2 / (2 * scene.rho0**2 * scene.c0**2) + 0.5 * jnp.sum(u**2, axis=-1)
+    return m * jnp.sum(e if weights is None else e * jnp.asarray(weights, e.dtype), axis=-1)
+
+
+def wall_weights(scene: Scene, x0) -> np.ndarray:
+    """(N,) the part of each particle inside the walls: 1/2 for one sitting on
+    a rigid or soft wall (its mirror image is itself), 1/4 in a corner; 1 else.
+    With these the energy of a walled domain is half that of the mirrored one."""
+    x0 = np.asarray(x0, np.float64)
+    w = np.ones(len(x0))
+    for a, (pair, (lo, hi)) in enumerate(zip(scene.faces, scene.domain)):
+        for kind, x in zip(pair, (lo, hi)):
+            if kind in ("rigid", "soft"):
+                w *= np.where(np.abs(x0[:, a] - x) < 1e-6 * scene.dx, 0.5, 1.0)
+    return w
+
+
+def reflected_energy(scene: Scene, result) -> float:
+    """The energy outside the absorbing layers at the end of the run over the
+    energy there at the start (:func:`acoustic_energy`): the fraction the
+    layers reflected, once the waves have gone into them and whatever they
+    sent back is out again (the ``absorber`` preset's end time)."""
+    if scene.absorber is None:
+        raise ValueError("reflected_energy: the scene has no absorbing layer")
+    x0 = make_lattice(scene).x0
+    out = np.nonzero(layer_depth(scene, x0) == 0)[0]
+    p0, u0 = initial_fields(scene, x0)
+    w = wall_weights(scene, x0)[out]
+    e0 = acoustic_energy(p0[out], u0[out], scene, w)
+    e1 = acoustic_energy(result.final.p[..., out], result.final.u[..., out, :], scene, w)
+    return e1 / e0
 
 
 def error_mask(scene: Scene, x0, is_source) -> np.ndarray:
     """Boolean (N,) mask of the particles in the error region (by initial
     position: ``error_region`` along axis 0; with radial pulses, the union of
-    the discs or balls of radius ``c0 T + 4 sigma`` around their centres),
-    source particles excluded."""
+    the discs or balls of radius ``c0 T + 4 sigma`` around their centres and
+    those of their images across walls), source particles and absorbing
+    layers excluded."""
     x0 = np.asarray(x0)
     x = x0[:, 0]
     mask = ~np.asarray(is_source)
     if scene.radial_pulses:
         inside = np.zeros(len(x), bool)
-        for rp in scene.radial_pulses:
-            R = scene.c0 * scene.end_time + 4 * rp.sigma
-            inside |= np.sum((x0 - np.asarray(rp.center)) ** 2, axis=1) <= R * R * (1 + 1e-12)
+        for rp0 in scene.radial_pulses:
+            R = scene.c0 * scene.end_time + 4 * rp0.sigma
+            for rp, _ in images(scene, rp0):
+                inside |= np.sum((x0 - np.asarray(rp.center)) ** 2, axis=1) <= R * R * (1 + 1e-12)
         mask &= inside
+    if scene.absorber is not None:
+        mask &= layer_depth(scene, x0) == 0
     if scene.error_region is not None:
         lo, hi = scene.error_region
         eps = 1e-9 * scene.dx
@@ -93,11 +130,18 @@ def errors(scene: Scene, p, x, t, mask) -> dict:
 
 def evaluate(scene: Scene, result) -> dict:
     """ε_pre, RMS, L2, L∞ of a :class:`~jaxsph.solver.Result`'s final pressure
-    against the theory, and the final acoustic energy, as Python floats."""
+    against the theory, the final acoustic energy (walls: :func:`wall_weights`)
+    and, with an absorbing layer, ``reflected_energy``, as Python floats."""
     mask = scene_error_mask(scene)
     out = {k: float(v) for k, v in errors(scene, result.final.p, result.final.x, result.t, mask).items()}
-    out["energy"] = float(acoustic_energy(result.final.p, result.final.u, scene))
+    th = np.asarray(theory_pressure(scene, np.asarray(result.final.x)[mask], result.t))
+    if not np.sqrt(np.mean(th**2)) > 1e-9 * scene.error_P:  # the theory is silence (an absorber): no relative error
+        out["l2_rel"] = None
+    w = wall_weights(scene, make_lattice(scene).x0) if scene.walls else None
+    out["energy"] = float(acoustic_energy(result.final.p, result.final.u, scene, w))
     out["n_error"] = int(mask.sum())
+    if scene.absorber is not None:
+        out["reflected_energy"] = float(reflected_energy(scene, result))
     return out
 
 
@@ -149,3 +193,50 @@ def mode_phase_speed_error(scene: Scene, result) -> float:
 def fitted_order(h, err) -> float:
     """The slope of ``log err`` against ``log h`` by least squares: the convergence order."""
     return float(np.polyfit(np.log(np.asarray(h, float)), np.log(np.asarray(err, float)), 1)[0])
+
+
+def pipe_resonances(scene: Scene, result, n_modes: int = 8) -> list:
+    """The resonances of a closed pipe (rigid walls at both ends of axis 0,
+    length L) read from the first sensor's pressure: per mode n = 1..n_modes,
+    the peak of the Hann-windowed spectrum within ``0.4 c0 / (2 L)`` of where
+    the modes below put it (the first at ``c0 / (2 L)``, then each one spacing
+    past the last found: dispersion shifts the higher modes by more than a
+    spacing), with 8x zero padding, refined by a parabola through the log
+    magnitudes; against the
+    theory ``n c0 / (2 L)`` and against the scheme's own frequency from the
+    dispersion analysis at ``k = n π / L`` (the pipe's modes are the lattice's
+    cosines, so the only difference is the scheme's phase-speed error).
+
+    Returns one dict per mode: ``n``, ``f_theory``, ``f_measured``,
+    ``f_predicted`` (Hz), ``error`` (measured / theory − 1) and
+    ``predicted_error`` (the analysis's phase-speed error)."""
+    from .analysis import discrete_phase_error
+
+    if scene.faces[0] != ("rigid", "rigid") or result.records is None or "sensors" not in result.records:
+        raise ValueError("pipe_resonances: needs rigid walls at both ends of axis 0 and a sensor")
+    lo, hi = scene.domain[0]
+    L = hi - lo
+    p = np.asarray(result.records["sensors"])[:, 0]
+    t = np.asarray(result.record_times)
+    dt = float(t[1] - t[0])
+    p = (p - p.mean()) * np.hanning(len(p))
+    n_fft = 8 * int(2 ** np.ceil(np.log2(len(p))))
+    spec = np.abs(np.fft.rfft(p, n_fft))
+    freqs = np.fft.rfftfreq(n_fft, dt)
+    df = freqs[1]
+    f1 = scene.c0 / (2 * L)
+    out, found = [], [0.0]
+    for n in range(1, n_modes + 1):
+        f_th = n * f1
+        guess = found[-1] + (found[-1] - found[-2] if len(found) > 2 else f1)
+        sel = np.nonzero(np.abs(freqs - guess) < 0.4 * f1)[0]
+        i = sel[int(np.argmax(spec[sel]))]
+        y0, y1, y2 = np.log(spec[i - 1 : i + 2])
+        f_meas = freqs[i] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * df
+        found.append(float(f_meas))
+        k_dx = n * np.pi / L * scene.dx
+        pred = float(discrete_phase_error(scene.kernel, scene.h / scene.dx, scene.integrator, scene.courant,
+                                          [[k_dx]], scene.dt_scale)[0])
+        out.append(dict(n=n, f_theory=f_th, f_measured=float(f_meas), f_predicted=f_th * (1 + pred),
+                        error=float(f_meas / f_th - 1), predicted_error=pred))
+    return out

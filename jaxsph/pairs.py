@@ -22,7 +22,7 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["Lattice", "Pairs", "make_lattice", "make_pairs"]
+__all__ = ["Lattice", "Pairs", "make_lattice", "make_pairs", "jitter_displacement"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +60,23 @@ def make_lattice(scene: Scene) -> Lattice:
     grids = np.meshgrid(*axes, indexing="ij")
     idx = np.stack([g.ravel() for g in grids], axis=-1)
     return Lattice(x0=idx.astype(np.float64) * scene.dx, shape=tuple(len(a) for a in axes), index=idx)
+
+
+def jitter_displacement(scene: Scene, lattice: Lattice | None = None) -> np.ndarray:
+    """(N, d) the particles' initial displacement from their sites (m):
+    uniform in ``[-jitter dx, jitter dx]`` per axis from ``jitter_seed``, 0 in
+    the normal direction on a wall (rigid, soft, absorbing) face; zeros
+    without jitter."""
+    lat = make_lattice(scene) if lattice is None else lattice
+    if not scene.jitter:
+        return np.zeros_like(lat.x0)
+    rng = np.random.default_rng(scene.jitter_seed)
+    xi = rng.uniform(-1.0, 1.0, lat.x0.shape) * scene.jitter * scene.dx
+    for a, (pair, (lo, hi)) in enumerate(zip(scene.faces, scene.domain)):
+        for kind, x in zip(pair, (lo, hi)):
+            if kind != "open" and not scene.periodic_axes[a]:
+                xi[np.abs(lat.x0[:, a] - x) < 1e-6 * scene.dx, a] = 0.0
+    return xi
 
 
 def _half_offsets(kmax: int, dim: int):
@@ -118,6 +135,10 @@ def make_pairs(scene: Scene, lattice: Lattice | None = None) -> Pairs:
         dist = dx * float(np.sqrt(np.dot(o, o)))
         (listed if dist <= radius * (1 + 1e-12) else unlisted).append((o, dist))
     skin = min(d for _, d in unlisted) - radius
+    if scene.jitter and not 2 * np.sqrt(dim) * scene.jitter * dx < skin:
+        raise ValueError(f"jitter: got {scene.jitter!r}; with h/dx = {scene.h / dx:.4g} the {scene.kernel} kernel's "
+                         f"fixed support leaves a skin of {skin / dx:.3g} dx, so the jitter must be below "
+                         f"{skin / (2 * np.sqrt(dim) * dx):.3g} (a fraction of dx)")
     shape = np.array(lat.shape)
     flat_index = np.arange(lat.n).reshape(lat.shape)
     site = lat.index - lat.index.min(axis=0)  # 0-based per axis

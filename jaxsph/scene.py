@@ -30,6 +30,8 @@ __all__ = [
     "Pulse",
     "RadialPulse",
     "StandingMode",
+    "Absorber",
+    "WALL_KINDS",
     "Scene",
     "propagation",
     "interference",
@@ -40,6 +42,11 @@ __all__ = [
     "pulse3d",
     "mode2d",
     "propagation2d",
+    "rigid_end",
+    "soft_end",
+    "pipe",
+    "absorber",
+    "room2d",
     "load_scene",
     "scene_from_dict",
     "PRESETS",
@@ -182,8 +189,9 @@ class RadialPulse:
     """A radial Gaussian pulse ``p0(r) = amplitude * exp(-r^2 / (2 sigma^2))``,
     ``r = |x - center|``, ``u0 = 0`` (docs/physics.md §8), in any dimension.
 
-    Its theory is exact in 1, 2 and 3 dimensions; the scene's box must keep
-    the wave away from its edges until the end time.
+    Its theory is exact in 1, 2 and 3 dimensions (with images across walls
+    and periods); the scene's box must keep the wave away from its open
+    faces until the end time.
 
     Attributes:
       center: one coordinate per axis (m).
@@ -225,6 +233,49 @@ class StandingMode:
         object.__setattr__(self, "amplitude", _real("mode.amplitude", self.amplitude))
 
 
+@dataclass(frozen=True)
+class Absorber:
+    """The absorbing layer of every face declared ``"absorbing"`` (docs/physics.md §9).
+
+    Inside a layer of thickness ``thickness`` next to its face the equations
+    gain the damping ``dδρ/dt -= σ δρ`` and ``du/dt -= σ u``, with
+
+        σ(ξ) = (c0 / thickness) · Σ_q a_q ξ^q,   q = 1 .. 4,
+
+    ``ξ`` the depth into the layer as a fraction of its thickness (0 at its
+    inner edge, 1 at the face); behind the layer the face is a rigid wall.
+    The hand-chosen profile is ``a_order = strength`` (the others 0); the
+    coefficients are traced (``Params.absorber``), so they can be optimised.
+
+    Attributes:
+      thickness: layer thickness (m).
+      strength: ``a_order`` (dimensionless; the wave's amplitude falls by
+        ``exp(-strength / (order + 1))`` on one crossing of the layer).
+      order: the profile's power, 1 to 4.
+    """
+
+    thickness: float
+    strength: float
+    order: int = 2
+
+    def __post_init__(self):
+        object.__setattr__(self, "thickness", _real("absorber.thickness", self.thickness, positive=True))
+        object.__setattr__(self, "strength", _real("absorber.strength", self.strength, nonneg=True))
+        if isinstance(self.order, bool) or self.order not in (1, 2, 3, 4):
+            raise _bad("absorber.order", self.order, "valid values are 1, 2, 3 and 4")
+        object.__setattr__(self, "order", int(self.order))
+
+    @property
+    def coefficients(self) -> tuple:
+        """The profile's ``(a_1, a_2, a_3, a_4)``."""
+        return tuple(self.strength if q == self.order else 0.0 for q in (1, 2, 3, 4))
+
+
+#: What a domain face may be: ``open`` (the domain just ends: a particle there
+#: misses part of its support), ``rigid`` (u·n = 0, ∂p/∂n = 0), ``soft``
+#: (pressure release, p = 0) or ``absorbing`` (a damping layer, then rigid).
+WALL_KINDS = ("open", "rigid", "soft", "absorbing")
+
 _CHOICES = MappingProxyType({
     "integrator": ("liu", "symplectic"),
     "dt_scale": ("h", "dx"),
@@ -232,6 +283,7 @@ _CHOICES = MappingProxyType({
     "viscosity": ("off", "monaghan"),
     "dtype": ("float64", "float32"),
     "pair_path": ("auto", "lattice", "general"),
+    "kernel_correction": ("off", "cspm"),
 })
 
 
@@ -279,6 +331,23 @@ class Scene:
       pair_path: ``"auto"`` (the lattice fast path: shifted slices of the
         padded fields, any dimension), ``"lattice"`` or ``"general"``
         (gather/scatter over pair arrays, for any particle set).
+      walls: what each face of the domain is, one ``(lo, hi)`` pair of
+        :data:`WALL_KINDS` per axis (a 1D scene may give one pair); empty:
+        every face open.  A ``rigid`` or ``soft`` wall lies at its face, which
+        must be a lattice site; the particle there sits on the wall and the
+        mirror images of the particles beyond it complete every support
+        (docs/physics.md §9).  Walls need the lattice path and a non-periodic axis.
+      absorber: the :class:`Absorber` of the ``absorbing`` faces (required
+        when one is declared).
+      jitter: particles start displaced from their lattice sites by up to
+        ``jitter * dx`` along each axis (uniform, seeded by ``jitter_seed``;
+        0: on the lattice).  A perturbed arrangement for testing gradient
+        corrections; the displacement must keep every pair of the fixed
+        support within it (``2 sqrt(d) jitter dx`` below the support's skin).
+        Particles on a wall keep their normal coordinate.
+      jitter_seed: the seed of the jitter (an integer >= 0).
+      kernel_correction: ``"off"`` (default) or ``"cspm"``: every kernel
+        gradient corrected by the particle's CSPM matrix (docs/physics.md §10).
     """
 
     name: str = "custom"
@@ -309,6 +378,11 @@ class Scene:
     sensor_stride: int = 1
     dtype: str = "float64"
     pair_path: str = "auto"
+    walls: tuple = ()
+    absorber: Absorber | None = None
+    jitter: float = 0.0
+    jitter_seed: int = 0
+    kernel_correction: str = "off"
 
     # ------------------------------------------------------------------ checks
     def __post_init__(self):
@@ -335,6 +409,11 @@ class Scene:
             s(k, _real(k, getattr(self, k), positive=True))
         for k in ("alpha", "beta"):
             s(k, _real(k, getattr(self, k), nonneg=True))
+        s("jitter", _real("jitter", self.jitter, nonneg=True))
+        if not self.jitter < 0.5:
+            raise _bad("jitter", self.jitter, "must be < 0.5 (a fraction of dx)")
+        if isinstance(self.jitter_seed, bool) or not isinstance(self.jitter_seed, int) or self.jitter_seed < 0:
+            raise _bad("jitter_seed", self.jitter_seed, "expected an integer >= 0")
         if not isinstance(self.kernel, str) or self.kernel not in KERNELS:
             raise _bad("kernel", self.kernel, f"valid kernels are {sorted(KERNELS)}")
         for k, choices in _CHOICES.items():
@@ -370,6 +449,7 @@ class Scene:
             raise _bad("courant", self.courant,
                        f"the time step C*{self.dt_scale}/c0 = {dt0:.3g} s gives {self.end_time / dt0 if dt0 > 0 else math.inf:.3g} "
                        f"steps to end_time = {self.end_time:g} s; at most {MAX_STEPS:.0e} are supported")
+        self._check_walls()
         # sources
         if not isinstance(self.sources, (tuple, list)):
             raise _bad("sources", self.sources, "expected a list of sources")
@@ -445,6 +525,64 @@ class Scene:
         if isinstance(self.sensor_stride, bool) or not isinstance(self.sensor_stride, int) or self.sensor_stride < 1:
             raise _bad("sensor_stride", self.sensor_stride, "expected an integer >= 1")
 
+    def _check_walls(self):
+        w = self.walls
+        if isinstance(w, (tuple, list)) and len(w) == 2 and all(isinstance(v, str) for v in w):
+            w = (tuple(w),)
+        if not isinstance(w, (tuple, list)) or (w and len(w) != self.dim):
+            raise _bad("walls", self.walls, f"expected one [lo, hi] pair of {list(WALL_KINDS)} per axis ({self.dim})")
+        faces = []
+        for a, pair in enumerate(w):
+            if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+                raise _bad(f"walls[{a}]", pair, f"expected a [lo, hi] pair of {list(WALL_KINDS)}")
+            faces.append(tuple(_choice(f"walls[{a}][{b}]", v, WALL_KINDS) for b, v in enumerate(pair)))
+        faces = tuple(faces)
+        if all(f == ("open", "open") for f in faces):
+            faces = ()
+        object.__setattr__(self, "walls", faces)
+        ab = self.absorber
+        if isinstance(ab, dict):
+            ab = _from_table(Absorber, ab, "absorber")
+            object.__setattr__(self, "absorber", ab)
+        if ab is not None and not isinstance(ab, Absorber):
+            raise _bad("absorber", ab, "expected an Absorber or a table")
+        kinds = {k for f in faces for k in f}
+        if "absorbing" in kinds and ab is None:
+            raise _bad("absorber", None, "a face is absorbing: give the layer ([absorber] thickness, strength)")
+        if ab is not None and "absorbing" not in kinds:
+            raise _bad("absorber", ab, "no face is absorbing: declare one in walls, or drop the absorber")
+        if not faces:
+            return
+        if self.pair_path == "general":
+            raise _bad("walls", faces, "walls and absorbing layers need the lattice path (pair_path auto or lattice)")
+        for a, (pair, (lo, hi)) in enumerate(zip(faces, self.domain)):
+            if self.periodic_axes[a] and pair != ("open", "open"):
+                raise _bad(f"walls[{a}]", pair, "a periodic axis has no faces: use open, or periodic = false")
+            for b, (kind, x) in enumerate(zip(pair, (lo, hi))):
+                if kind == "open":
+                    continue
+                q = x / self.dx
+                if abs(q - round(q)) > 1e-6 * max(1.0, abs(q)):
+                    raise _bad(f"domain[{a}][{b}]", x, f"a {kind} face must lie on a lattice site (a multiple of "
+                               f"dx = {self.dx}): e.g. {round(q) * self.dx:g}")
+            if ab is not None and "absorbing" in pair:
+                n_layers = pair.count("absorbing")
+                if n_layers * ab.thickness > (hi - lo) - 2 * get_kernel(self.kernel).radius(self.h):
+                    raise _bad("absorber.thickness", ab.thickness, f"the layer(s) leave no room in domain[{a}] = {(lo, hi)}")
+
+    @property
+    def faces(self) -> tuple:
+        """Per axis ``(lo, hi)`` of :data:`WALL_KINDS` (open where ``walls`` is empty)."""
+        return self.walls if self.walls else (("open", "open"),) * self.dim
+
+    @property
+    def mirrors(self) -> tuple:
+        """Per axis ``(s_lo, s_hi)``: the parity of δρ in the mirror images
+        across each face (+1 rigid and the wall behind an absorbing layer,
+        -1 soft) or 0 (no images: open or periodic)."""
+        sign = {"open": 0, "rigid": 1, "soft": -1, "absorbing": 1}
+        return tuple(tuple(0 if per else sign[k] for k in pair) for pair, per in zip(self.faces, self.periodic_axes))
+
     def _check_radial_and_mode(self, support: float):
         if not isinstance(self.radial_pulses, (tuple, list)):
             raise _bad("radial_pulses", self.radial_pulses, "expected a list of radial pulses")
@@ -457,9 +595,13 @@ class Scene:
             if len(rp.center) != self.dim:
                 raise _bad(f"radial_pulses[{q}].center", rp.center, f"expected {self.dim} coordinates")
             reach = self.c0 * self.end_time + 4 * rp.sigma + 2 * support
-            for a, (c, (lo, hi)) in enumerate(zip(rp.center, self.domain)):
-                if c - reach < lo or c + reach > hi:
-                    room = min(c - lo, hi - c) - 4 * rp.sigma - 2 * support
+            for a, (c, (lo, hi), (k_lo, k_hi)) in enumerate(zip(rp.center, self.domain, self.faces)):
+                if not lo < c < hi:
+                    raise _bad(f"radial_pulses[{q}].center", rp.center, f"must lie inside domain[{a}] = {(lo, hi)}")
+                open_lo = open_hi = not self.periodic_axes[a]  # periodic: the theory's images wrap around
+                open_lo, open_hi = open_lo and k_lo == "open", open_hi and k_hi == "open"
+                if (open_lo and c - reach < lo) or (open_hi and c + reach > hi):
+                    room = min(c - lo if open_lo else math.inf, hi - c if open_hi else math.inf) - 4 * rp.sigma - 2 * support
                     raise _bad("end_time", self.end_time,
                                f"radial pulse {q}'s wave (c0 T + 4 sigma + two kernel supports = {reach:g} m from "
                                f"its centre) would reach the edge of domain[{a}] = {(lo, hi)}; "
@@ -741,9 +883,72 @@ def propagation2d(alpha=None, beta=None, **overrides) -> Scene:
     return _with_viscosity(base, alpha, beta, overrides)
 
 
+def _reflection(kind, alpha, beta, overrides) -> Scene:
+    base = dict(name=f"{kind}_end", domain=((0.0, 20.0),), walls=((kind, "open"),), dx=0.05, h=0.1, kernel="cubic",
+                end_time=8.0 / 340.0, courant=0.1, radial_pulses=(RadialPulse((5.0,), 0.5, 50.0),), error_P=50.0,
+                moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def rigid_end(alpha=None, beta=None, **overrides) -> Scene:
+    """A 1D Gaussian pulse (50 Pa, σ = 0.5 m, at x = 5 m) whose left half is
+    reflected by a rigid wall at x = 0 (the image: the same pulse at -5 m),
+    8/340 s; the right end is open and far enough; cubic kernel at h = 2 Δx,
+    Δx = 0.05 m, C = 0.1, fixed particles; error over [0, 15] m."""
+    return _reflection("rigid", alpha, beta, overrides)
+
+
+def soft_end(alpha=None, beta=None, **overrides) -> Scene:
+    """As :func:`rigid_end` with a pressure-release (soft) wall at x = 0:
+    the reflected half comes back with its sign flipped."""
+    return _reflection("soft", alpha, beta, overrides)
+
+
+def pipe(alpha=None, beta=None, **overrides) -> Scene:
+    """A closed pipe: rigid walls at both ends of [0, 10] m, driven by a 1 Pa
+    Gaussian pulse (σ = 0.25 m) at x = 2.3 m (no mode up to n = 20 has a
+    node there); 20 round trips (40 L / c0 = 1.18 s); a sensor on the wall
+    at x = 0 records the pressure every 2 steps (its spectrum's peaks are the
+    resonances n c0 / (2 L), 17 Hz apart); cubic kernel at h = 2 Δx,
+    Δx = 0.05 m, the symplectic integrator at C = 0.5 (stable over the long
+    run), fixed particles."""
+    base = dict(name="pipe", domain=((0.0, 10.0),), walls=(("rigid", "rigid"),), dx=0.05, h=0.1, kernel="cubic",
+                end_time=40 * 10.0 / 340.0, integrator="symplectic", courant=0.5,
+                radial_pulses=(RadialPulse((2.3,), 0.25, 1.0),), error_P=1.0, moving=False, sensors=(0.0,),
+                sensor_stride=2)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def absorber(alpha=None, beta=None, **overrides) -> Scene:
+    """A 1D Gaussian pulse (50 Pa, σ = 0.5 m) at the centre of [0, 40] m
+    whose halves run into absorbing layers at both ends, each 2.4 m thick
+    (one wavelength at the centre of the band the pulse carries, k σ <= 2.63)
+    with the profile σ = 10 (c0/D) ξ²; 25.4/340 s, when whatever the layers
+    reflect is back outside them.  ``jaxsph run absorber --json`` reports the
+    energy left outside the layers over the energy there at the start as
+    ``reflected_energy``.  Cubic kernel at h = 2 Δx, Δx = 0.05 m, C = 0.1,
+    fixed particles."""
+    base = dict(name="absorber", domain=((0.0, 40.0),), walls=(("absorbing", "absorbing"),),
+                absorber=Absorber(2.4, 10.0, 2), dx=0.05, h=0.1, kernel="cubic", end_time=25.4 / 340.0, courant=0.1,
+                radial_pulses=(RadialPulse((20.0,), 0.5, 50.0),), error_P=50.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
+def room2d(alpha=None, beta=None, **overrides) -> Scene:
+    """A rectangular room, 5 m x 4 m, rigid on all four walls, with a 2D
+    Gaussian pulse (50 Pa, σ = 0.5 m) at (1.5, 2) m; 6/340 s (the wave
+    meets each wall at least once; its theory is the sum of the image
+    sources); cubic kernel at h = 2 Δx, Δx = 0.05 m, fixed particles."""
+    base = dict(name="room2d", domain=((0.0, 5.0), (0.0, 4.0)), walls=(("rigid", "rigid"), ("rigid", "rigid")),
+                dx=0.05, h=0.1, kernel="cubic", end_time=6.0 / 340.0,
+                radial_pulses=(RadialPulse((1.5, 2.0), 0.5, 50.0),), error_P=50.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
 PRESETS = MappingProxyType({"propagation": propagation, "interference": interference, "pulse": pulse,
                             "pulse2d": pulse2d, "pulses2d": pulses2d, "pulse3d": pulse3d, "mode2d": mode2d,
-                            "propagation2d": propagation2d})
+                            "propagation2d": propagation2d, "rigid_end": rigid_end, "soft_end": soft_end,
+                            "pipe": pipe, "absorber": absorber, "room2d": room2d})
 
 
 def scene_from_dict(table: dict) -> Scene:

@@ -12,7 +12,6 @@ k for each kernel at the study's h/dx and at an integer one, the runs' points on
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import warnings
@@ -36,7 +35,7 @@ from jaxsph.cost import measured_stability_limit  # noqa: E402
 from jaxsph.io import atomic_savefig  # noqa: E402
 from jaxsph.metrics import evaluate, mode_phase_speed_error  # noqa: E402
 from jaxsph.solver import make_model, simulate_timed  # noqa: E402
-from timing import machine, progress_printer, write_report  # noqa: E402
+from timing import machine, report_args, write_report  # noqa: E402
 
 PRESETS_ND = ("pulse2d", "pulses2d", "pulse3d", "mode2d", "propagation2d")
 
@@ -155,13 +154,7 @@ def plot_anisotropy(path, modes):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="dimensions")
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--quiet", action="store_true")
-    a = ap.parse_args(argv)
-    show = progress_printer(a.quiet)
-    Path(a.out).mkdir(parents=True, exist_ok=True)
+    a, show = report_args(__doc__, "dimensions", argv)
     t0 = time.perf_counter()
     pre = presets_table(a.quick, show)
     modes = modes_table(a.quick, show)

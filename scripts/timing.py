@@ -75,3 +75,18 @@ def progress_printer(quiet: bool):
         return lambda label: None
     t0 = time.perf_counter()
     return lambda label: print(f"  {label} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+
+
+def report_args(doc: str, default_out: str, argv=None):
+    """The report scripts' common command line (``--out DIR``, ``--quick``,
+    ``--quiet``): returns ``(args, show)`` with ``args.out`` created and
+    ``show`` from :func:`progress_printer`."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--out", default=default_out)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    return a, progress_printer(a.quiet)

@@ -15,6 +15,8 @@ SCENE_BAD = {
     "--courant": ["0", "-1", "x"], "--dx": ["0", "1", "x"], "--h": ["0", "0.01", "x"], "--kernel": ["box"],
     "--integrator": ["euler"], "--source-drive": ["x"], "--dt-scale": ["c"], "--end-time": ["0", "-1", "100"],
     "--sensors": ["1,a", "500"], "--sensor-stride": ["0", "x"], "--snapshots": ["0.5", "x"],
+    "--walls": ["rigid", "wall,open", "rigid,open;rigid,open"], "--kernel-correction": ["cspx"],
+    "--jitter": ["-0.1", "0.6", "x"],
 }
 OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt"]
 #: per subcommand: option -> bad values ("DIR": an existing directory; "FILE": an existing plain

@@ -19,6 +19,8 @@ import jax.numpy as jnp
 from ..scene import RUNAWAY_FACTOR, Scene
 from ..sensors import Sensors
 from ..sources import SourceStrips
+from ..absorbing import AbsorbingLayer
+from ..correction import KernelCorrection
 from ..viscosity import MonaghanViscosity
 from .integrators import make_integrator
 from .model import make_model
@@ -33,11 +35,18 @@ __all__ = ["default_effects", "effect_names", "make_run", "compiled", "simulate"
 
 def default_effects(scene: Scene) -> tuple:
     """The effects the scene's fields declare: Monaghan viscosity
-    (``viscosity = "monaghan"``), the source strips (``sources``) and the
-    pressure sensors (``sensors``), in that order."""
+    (``viscosity = "monaghan"``), the CSPM gradient correction
+    (``kernel_correction = "cspm"``), the absorbing layers (``absorber``), the
+    source strips (``sources``) and the pressure sensors (``sensors``), in
+    that order.  Walls are no effect: they are the padding of the fields
+    (:mod:`jaxsph.solver.backends`), compiled only when declared."""
     out = []
     if scene.viscosity == "monaghan":
         out.append(MonaghanViscosity())
+    if scene.kernel_correction == "cspm":
+        out.append(KernelCorrection())
+    if scene.absorber is not None:
+        out.append(AbsorbingLayer())
     if scene.sources:
         out.append(SourceStrips())
     if scene.sensors:
@@ -185,7 +194,8 @@ def compiled(scene: Scene, effects=None, tuning: Tuning | None = None, with_prog
 def _params(scene, params, alpha, beta, dt):
     p = default_params(scene) if params is None else params
     dtype = dtype_of(scene)
-    return Params(*(jnp.asarray(v if o is None else o, dtype) for v, o in zip(p[:3], (alpha, beta, dt))))
+    return Params(*(jnp.asarray(v if o is None else o, dtype) for v, o in zip(p[:3], (alpha, beta, dt))),
+                  absorber=None if p.absorber is None else jnp.asarray(p.absorber, dtype))
 
 
 def _call(c: _Compiled, fn, p, progress):

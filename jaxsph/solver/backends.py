@@ -18,10 +18,13 @@ particle ``i`` and to its second ``j``.
 Interface (``g`` a pair group: a lattice offset for the stencil, the one
 list for the pair list):
   ``n``: stored entries per field (the N particles, then spares that stay 0);
+  ``frame``: the length of every pair array of a group;
   ``groups``: the group ids; ``r0[g]``: initial separations ``x_i - x_j`` (m);
   ``valid[g]``: 1/0 per pair (pairs past a free end), or None;
   ``components(v)``: a vector field (n, d) in the backend's pair layout;
-  ``vector(a)``: back to (n, d);  ``pad(f)``: a field ready for :meth:`pick`;
+  ``vector(a)``: back to (n, d);  ``pad(f, vector)``: a field ready for :meth:`pick`
+  (``vector``: the velocity or displacement, whose wall images flip their normal);
+  ``comp(a, c)``: component c of a vector in the pair layout;
   ``pick(g, fpad) -> (f_i, f_j)`` per pair;  ``to_first / to_second(g, q)``:
   per-pair values summed onto particles i / j;  ``dot``, ``r2``, ``times``:
   vector algebra in the pair layout;  ``mask_out(f)``: a particle sum back to
@@ -56,19 +59,23 @@ class Stencil:
     (``pad_multiple``, :mod:`jaxsph.solver.tuning`); the spares have no pairs
     and stay 0."""
 
-    def __init__(self, pairs: Pairs, pad_multiple: int = 1):
+    def __init__(self, pairs: Pairs, pad_multiple: int = 1, mirrors=((0, 0),)):
         self.ks = [int(o[0]) for o in pairs.offsets]
         self.K = max(self.ks)
         self.n_real = N = pairs.n
         self.n = -(-N // pad_multiple) * pad_multiple
-        self.L = self.n + self.K
+        self.L = self.frame = self.n + self.K
         self.periodic = pairs.periodic[0]
+        self.mirrors = tuple(mirrors[0])
         a = np.arange(self.L)[None, :] - self.K
         k = np.array(self.ks)[:, None]
-        self.valid = None if self.periodic else list(((a >= 0) & (a + k < N)).astype(np.float64))
-        # periodic: frames past the last particle read spare entries; their sums
-        # land on the spare entries only, which this mask keeps at 0
-        self._out_mask = (np.arange(self.n) < N).astype(np.float64) if self.periodic and self.n > N else None
+        lo_ok = (a >= 0) | bool(self.mirrors[0])  # a wall's images complete the support
+        hi_ok = (a + k < N) | bool(self.mirrors[1])
+        self.valid = None if self.periodic or all(self.mirrors) else list((lo_ok & hi_ok).astype(np.float64))
+        # periodic or a wall at the far end: frames past the last particle read
+        # images or spare entries; their sums land on the spares only, which this mask keeps at 0
+        spill = self.periodic or bool(self.mirrors[1])
+        self._out_mask = (np.arange(self.n) < N).astype(np.float64) if spill and self.n > N else None
         self.r0 = [np.asarray(r[:1], np.float64) for r in pairs.r0]  # per offset: -k dx, shape (1,)
         self.groups = tuple(range(len(self.ks)))
 
@@ -90,6 +97,11 @@ class Stencil:
         return r * r
 
     @staticmethod
+    def comp(a, c):
+        """Component ``c`` of a vector in the pair layout (1D: the value)."""
+        return a
+
+    @staticmethod
     def times(coef, g):
         return coef * g
 
@@ -101,11 +113,20 @@ class Stencil:
     def masked(g, valid, dtype):
         return g if valid is None else g * valid
 
-    def pad(self, f):
+    def pad(self, f, vector=False):
+        """``f`` (n,) padded to (n + 2K,): wrapped, zeros past an open end, or
+        the mirror images past a wall (:func:`_images`; ``vector``: ``f`` is
+        the normal velocity or displacement, whose images flip sign)."""
         K, N = self.K, self.n_real
         if self.periodic:
             return jnp.concatenate([f[N - K : N], f[:N], f[:K], f[N:]])
-        return jnp.pad(f, (K, K))
+        if not any(self.mirrors):
+            return jnp.pad(f, (K, K))
+        s_lo, s_hi = (-m if vector else m for m in self.mirrors)
+        with jax.named_scope("walls"):
+            lo = _images(f[1 : K + 1], s_lo, 0) if s_lo else jnp.zeros(K, f.dtype)
+            hi = _images(f[N - 1 - K : N - 1], s_hi, 0) if s_hi else jnp.zeros(K, f.dtype)
+            return jnp.concatenate([lo, f[:N], hi, f[N:]])
 
     def pick(self, g, fpad):
         k = self.ks[g]
@@ -132,6 +153,7 @@ class PairList:
         self.r0 = [r0]
         self.valid = None
         self.n = self.n_real = pairs.n
+        self.frame = len(i)
         self.groups = (0,)
 
     @staticmethod
@@ -151,6 +173,10 @@ class PairList:
         return jnp.sum(r * r, axis=-1)
 
     @staticmethod
+    def comp(a, c):
+        return a[..., c]
+
+    @staticmethod
     def times(coef, g):
         return coef[:, None] * g
 
@@ -163,7 +189,7 @@ class PairList:
         return None
 
     @staticmethod
-    def pad(f):
+    def pad(f, vector=False):
         return f
 
     def pick(self, g, f):
@@ -198,44 +224,63 @@ class Grid:
     flat index of the first one) and the particles are picked out of it
     once per sum (:meth:`mask_out`).  A pair with a padding site across a
     free face does not exist: its scalar terms are multiplied by the weight
-    ``ind~[p] ind~[p + k]``, ``ind`` the padded indicator of the particles."""
+    ``ind~[p] ind~[p + k]``, ``ind`` the padded indicator of the particles.
+    Past a wall the padding holds the particles' mirror images instead
+    (:func:`_images`), which are pairs like any other."""
 
-    def __init__(self, pairs: Pairs):
+    def __init__(self, pairs: Pairs, mirrors=None):
         self.shape = shape = tuple(int(n) for n in pairs.shape)
         self.d = d = len(shape)
         self.n = self.n_real = pairs.n
         offs = np.asarray(pairs.offsets, np.int64)
         self.periodic = tuple(pairs.periodic)
+        self.mirrors = tuple(tuple(m) for m in mirrors) if mirrors is not None else ((0, 0),) * d
         K = [int(np.abs(offs[:, a]).max()) for a in range(d)]
+        self.K = K
         self.w = [K[0] + 2] + K[1:]  # pad widths per axis
         self.Q = [n + 2 * w for n, w in zip(shape, self.w)]  # padded box
         self.S = [int(np.prod(self.Q[a + 1:])) for a in range(d)]  # row-major strides
         self.ks = [int(np.dot(o, self.S)) for o in offs]
         self.Ltot = int(np.prod(self.Q))
-        self.L = self.Ltot - max(self.ks)  # frame length
+        self.L = self.frame = self.Ltot - max(self.ks)  # frame length
         self.first = int(np.dot(self.w, self.S))  # flat index of the first particle
         self.span = shape[0] * self.S[0]  # the sums' range: rows of the padded box holding the particles
         assert min(self.ks) > 0 and self.first >= max(self.ks) and self.first + self.span <= self.L
         self.groups = tuple(range(len(self.ks)))
         self.r0 = [np.asarray(r, np.float64).reshape(d, 1) for r in pairs.r0]
-        if all(self.periodic):
+        if all(p or all(m) for p, m in zip(self.periodic, self.mirrors)):
             self.valid = None
             self._ind = None
         else:
-            self._ind = np.asarray(self.pad_np(np.ones(shape)))
+            self._ind = np.abs(self.pad_np(np.ones(shape)))  # 1 at particles and their images
             self.valid = list(self.groups)  # per offset: built from the indicator in the traced program
 
-    def pad_np(self, f):
-        """The padded, flattened field of ``f`` (shape ``(..., n_0, .., n_{d-1})``) (numpy or jnp)."""
+    def pad_np(self, f, vector=False):
+        """The padded, flattened field of ``f`` (shape ``(..., n_0, .., n_{d-1})``;
+        ``vector``: the leading axis holds the d components) (numpy or jnp)."""
         xp = jnp if isinstance(f, jax.Array) else np
         lead = f.ndim - self.d
         for a in range(self.d):
             w, ax = self.w[a], lead + a
+            n = f.shape[ax]
             if self.periodic[a]:  # w <= n: the pairs need n > 2 K_a sites on a periodic axis
-                n = f.shape[ax]
                 f = xp.concatenate([_take(f, ax, n - w, n), f, _take(f, ax, 0, w)], axis=ax)
-            else:
-                f = xp.pad(f, [(0, 0)] * ax + [(w, w)] + [(0, 0)] * (f.ndim - ax - 1))
+                continue
+            K = self.K[a]
+            sides = []
+            for m, (lo, hi) in zip(self.mirrors[a], ((1, K + 1), (n - 1 - K, n - 1))):
+                zeros = xp.zeros(f.shape[:ax] + (w,) + f.shape[ax + 1:], f.dtype)
+                if not m:
+                    sides.append(zeros)
+                    continue
+                sign = m
+                if vector:  # the normal component's images flip sign against the scalar's
+                    sign = np.full((self.d,) + (1,) * self.d, float(m))
+                    sign[a] = -m
+                img = _images(_take(f, ax, lo, hi), sign, ax)
+                sides.append(img if w == K else xp.concatenate(
+                    [_take(zeros, ax, 0, w - K), img] if not sides else [img, _take(zeros, ax, 0, w - K)], axis=ax))
+            f = xp.concatenate([sides[0], f, sides[1]], axis=ax)
         return f.reshape(f.shape[:lead] + (self.Ltot,))
 
     def components(self, v):
@@ -259,6 +304,10 @@ class Grid:
         return cls.dot(r, r)
 
     @staticmethod
+    def comp(a, c):
+        return a[c]
+
+    @staticmethod
     def times(coef, g):
         return coef[None] * g
 
@@ -276,9 +325,12 @@ class Grid:
         k = self.ks[valid]
         return ind[: self.L] * ind[k : k + self.L]
 
-    def pad(self, f):
-        """A field (n,) or (d, n) padded and flattened: (Ltot,) or (d, Ltot)."""
-        return self.pad_np(f.reshape(f.shape[:-1] + self.shape))
+    def pad(self, f, vector=False):
+        """A field (n,) or (d, n) (``vector``) padded and flattened: (Ltot,) or (d, Ltot)."""
+        if any(any(m) for m in self.mirrors):
+            with jax.named_scope("walls"):
+                return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector)
+        return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector)
 
     def pick(self, g, fpad):
         k = self.ks[g]
@@ -299,6 +351,15 @@ class Grid:
         return box[idx].reshape(lead + (self.n,))
 
 
+def _images(f, sign, axis):
+    """The mirror images of the sites ``f`` next to a wall through the end
+    particle (docs/physics.md §9): the same sites in reverse order along
+    ``axis``, times the parity ``sign`` (+1 for δρ at a rigid wall, -1 at a
+    soft one; the normal velocity the opposite)."""
+    xp = jnp if isinstance(f, jax.Array) else np
+    return xp.flip(f, axis=axis) * sign
+
+
 def _take(f, axis, lo, hi):
     """``f[..., lo:hi, ...]`` along ``axis``."""
     idx = [slice(None)] * f.ndim
@@ -310,5 +371,5 @@ def make_backend(scene: Scene, pairs: Pairs, pad_multiple: int = 1):
     """The backend that runs ``scene``: :class:`Stencil` (1D) or :class:`Grid`
     (2D, 3D) on the lattice path, :class:`PairList` on the general one."""
     if uses_stencil(scene):
-        return Stencil(pairs, pad_multiple) if scene.dim == 1 else Grid(pairs)
+        return Stencil(pairs, pad_multiple, scene.mirrors) if scene.dim == 1 else Grid(pairs, scene.mirrors)
     return PairList(pairs)

@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from ..analytic import initial_fields
+from ..pairs import jitter_displacement
 from ..scene import Scene
 from .model import Model
 from .rates import Rates
@@ -79,9 +80,11 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
     R = rates
     moving = scene.moving
     limit = scene.runaway_drho
-    x0 = jnp.asarray(model.lattice.x0, dtype)
     n_part, dim = model.lattice.x0.shape
     n_store = R.n
+    jit0 = jitter_displacement(scene, model.lattice)  # (N, d), zeros on the lattice
+    # fixed particles sit at site + jitter for good; moving ones start there
+    x0 = jnp.asarray(model.lattice.x0 + (0.0 if moving else jit0), dtype)
 
     def real(a):
         """The particles' entries of a stored field."""
@@ -111,10 +114,10 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
             return xi + dt * u_h
 
     def start(params):
-        p0, u0 = initial_fields(scene, x0)
+        p0, u0 = initial_fields(scene, x0 + (jnp.asarray(jit0, dtype) if moving else 0.0))
         u = stored(u0.astype(dtype))
         drho, u = drive(stored(p0 / scene.c0**2), u, 0.0 * params.dt)
-        xi = jnp.zeros((n_store, dim), dtype) if moving else None
+        xi = stored(jnp.asarray(jit0, dtype)) if moving else None
         mon = Monitor(jnp.abs(drho), jnp.full((n_store,), -1, jnp.int32),
                       jnp.zeros((n_store,), dtype) if moving else None)
         return drho, u, xi, mon
@@ -171,7 +174,7 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
             geom_mid = R.geometry(0.5 * (s.xi + xi))
         else:
             xi, geom_mid = None, R.geometry(None)
-        drho = drive(s.drho + dt * R.continuity(geom_mid, u_h), None, t + dt)[0]
+        drho = drive(s.drho + dt * R.continuity(geom_mid, u_h, s.drho, params), None, t + dt)[0]
         return SymplecticState(drho, u_h, xi, monitor(s.mon, drho, xi, n + 1))
 
     def observe(s: SymplecticState, n: int, params) -> Fields:

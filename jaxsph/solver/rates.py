@@ -8,7 +8,8 @@ and the acoustic pressure ``p = c0² δρ``:
     momentum     du_i/dt  = −Σ_j m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij,   ρ = ρ0 + δρ
 
 ``Π_ij`` is the sum of the pair terms of the effects passed in (Monaghan's
-artificial viscosity is one; none: standard SPH).  Each unordered pair is
+artificial viscosity is one; none: standard SPH); effects with local rates
+(an absorbing layer's damping) add theirs to both sums.  Each unordered pair is
 visited once: ``g_ji = −g_ij`` and ``u_ji = −u_ij``, so its continuity term goes
 to both particles with the same sign and its momentum term with opposite signs.
 """
@@ -20,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..pairs import Pairs
+from ..pairs import Pairs, jitter_displacement
 from ..scene import Scene
 from .backends import Grid, Stencil, make_backend
 from .tuning import Tuning, store
@@ -36,7 +37,8 @@ class Rates(NamedTuple):
       gradients (1/m^(d+1)) and the pair weight (1 for a pair, 0 for a frame
       entry that is not one; None where the gradient is already masked); for
       fixed particles r and g are computed once, constants.
-    continuity(geom, u) -> dδρ/dt, (n,) (kg/m³/s).
+    continuity(geom, u, drho=None, params=None) -> dδρ/dt, (n,) (kg/m³/s)
+      (``drho`` and ``params`` feed the effects' local rates, if any).
     acceleration(geom, drho, u, params, keep=None) -> du/dt, (n, d) (m/s²).
     rates(geom, drho, u, params, keep=None) -> both.
     n: entries per stored field (N and spares that stay 0).
@@ -63,13 +65,13 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
 
     valid = B.valid or [None] * len(B.groups)  # pairs past a free end: gradient masked to 0
 
-    if scene.moving:
+    if scene.moving or scene.jitter:
         if stencil:
             valid = [None if v is None else jnp.asarray(v, dtype) for v in valid]
 
-        @jax.named_scope("kernel_evaluation")
-        def geometry(xi):
-            xi = B.pad(B.components(xi))
+        def displaced(xi):
+            """Per group (r, g, w) of particles displaced by ξ (n, d) from their sites."""
+            xi = B.pad(B.components(xi), vector=True)
             out = []
             for g in B.groups:
                 xi_i, xi_j = B.pick(g, xi)
@@ -79,6 +81,15 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
                 else:
                     out.append((r, B.grad(kern, r, h, dim), B.weight(valid[g], dtype)))
             return out
+
+    if scene.moving:
+        geometry = jax.named_scope("kernel_evaluation")(displaced)
+    elif scene.jitter:  # fixed particles off their sites: every pair's geometry computed once
+        jit0 = jitter_displacement(scene)
+        fixed_geom = displaced(jnp.asarray(np.concatenate([jit0, np.zeros((B.n - len(jit0), dim))]), dtype))
+
+        def geometry(xi):
+            return fixed_geom
     else:
         fixed = []
         for g in B.groups:
@@ -99,19 +110,82 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
 
     pair_terms_of_effects = [(e.name, e.pair_momentum(scene, dtype, tuning)) for e in effects
                              if getattr(e, "pair_momentum", None) is not None]
+    local = [(e.name, e.local_rates(scene, B.n, dtype)) for e in effects
+             if getattr(e, "local_rates", None) is not None]
+
+    def local_rates(drho, u, params):
+        """The sum of the effects' local (per particle) rates, or (0, 0)."""
+        a = b = 0.0
+        for name, f in local:
+            with jax.named_scope(name):
+                da, db = f(drho, u, params)
+            a, b = a + da, b + db
+        return a, b
+
+    corrected = any(getattr(e, "gradient_correction", False) for e in effects)
+    V = m / rho0  # particle volume Δx^d
+    real = np.arange(B.n) < B.n_real
+
+    @jax.named_scope("kernel_correction")
+    def correction(geom):
+        """CSPM (docs/physics.md §10): ``L_i = M_i^{-1}``,
+        ``M_i = −Σ_j V r_ij ⊗ ∇_i W_ij`` over every neighbour (V = m/ρ0,
+        m³ in 3D; M dimensionless, (n,) in 1D, (n, d, d) else; the identity
+        where the support is complete on a lattice at a kernel whose first
+        moment is exact).  Each pair's term is the same for both particles."""
+        M = [[0.0] * dim for _ in range(dim)]
+        for grp, (r, g, w) in zip(B.groups, geom):
+            for a in range(dim):
+                for b in range(dim):
+                    t = jnp.broadcast_to(-V * B.comp(r, a) * B.comp(g, b), (B.frame,))  # fixed: one value per offset
+                    t = t if w is None else t * w
+                    M[a][b] = M[a][b] + B.to_first(grp, t) + B.to_second(grp, t)
+        M = [[B.mask_out(M[a][b], dtype) for b in range(dim)] for a in range(dim)]
+        spare = jnp.asarray(~real, dtype)  # spares have no pairs: M = 1 there
+        if dim == 1:
+            return 1.0 / (M[0][0] + spare)
+        Mt = jnp.stack([jnp.stack(row, axis=-1) for row in M], axis=-2) + spare[:, None, None] * jnp.eye(dim, dtype=dtype)
+        return jnp.linalg.inv(Mt)
+
+    if corrected and not scene.moving:
+        fixed_correction = correction(geometry(None))
+
+    def correction_of(geom, corr):
+        if corr is not None:
+            return corr
+        return fixed_correction if not scene.moving else correction(geom)
+
     # store each pair's momentum term once for both particles where it is dear
     store_pairs = lattice and (bool(pair_terms_of_effects) or scene.moving) and B.n <= tuning.store_pairs_max
 
-    def continuity(geom, u):
-        upad = B.pad(B.components(u))
-        out = 0.0
-        for grp, (r, g, w) in zip(B.groups, geom):
-            u_i, u_j = B.pick(grp, upad)
-            c = m * B.dot(u_i - u_j, g)
-            if w is not None:
-                c = c * w
-            out = out + B.to_first(grp, c) + B.to_second(grp, c)
-        return B.mask_out(out, dtype)
+    def continuity(geom, u, drho=None, params=None, corr=None):
+        upad = B.pad(B.components(u), vector=True)
+        if corrected and dim > 1:  # Σ_j m u_ij · (L_i g_ij) = Σ_ab L_i^ab Σ_j m (u_ij)_a (g_ij)_b
+            L = correction_of(geom, corr)
+            out = 0.0
+            for a in range(dim):
+                for b in range(dim):
+                    T = 0.0
+                    for grp, (r, g, w) in zip(B.groups, geom):
+                        u_i, u_j = B.pick(grp, upad)
+                        c = m * B.comp(u_i - u_j, a) * B.comp(g, b)
+                        c = c if w is None else c * w
+                        T = T + B.to_first(grp, c) + B.to_second(grp, c)
+                    with jax.named_scope("kernel_correction"):
+                        out = out + L[:, a, b] * B.mask_out(T, dtype)
+        else:
+            out = 0.0
+            for grp, (r, g, w) in zip(B.groups, geom):
+                u_i, u_j = B.pick(grp, upad)
+                c = m * B.dot(u_i - u_j, g)
+                if w is not None:
+                    c = c * w
+                out = out + B.to_first(grp, c) + B.to_second(grp, c)
+            out = B.mask_out(out, dtype)
+            if corrected:
+                with jax.named_scope("kernel_correction"):
+                    out = correction_of(geom, corr) * out
+        return out + local_rates(drho, None, params)[0] if local else out
 
     def momentum_pair_terms(geom, upad, Ppad, dpad, params):
         """Per group: m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij."""
@@ -127,10 +201,45 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             terms.append(B.times(m * coef if w is None else (m * coef) * w, g))
         return terms
 
-    def acceleration(geom, drho, u, params, keep=None):
-        upad = B.pad(B.components(u))
-        Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / ρ²
-        dpad = B.pad(drho) if pair_terms_of_effects else None
+    def corrected_acceleration(geom, drho, u, params, corr):
+        """CSPM momentum: ``du_i/dt = L_i [−(V/ρ_i) Σ_j (p_j − p_i) g_ij − Σ_j m Π_ij g_ij]``:
+        the pressure gradient in its difference form (the corrected gradient
+        of a constant is 0 on any arrangement; the symmetric form's is not)."""
+        upad = B.pad(B.components(u), vector=True)
+        dpad = B.pad(drho)
+        ppad = c0**2 * dpad
+        S = visc = 0.0
+        for grp, (r, g, w) in zip(B.groups, geom):
+            p_i, p_j = B.pick(grp, ppad)
+            t = V * (p_j - p_i)
+            t = B.times(t if w is None else t * w, g)
+            S = S + B.to_first(grp, t) + B.to_second(grp, t)
+            if pair_terms_of_effects:
+                u_i, u_j = B.pick(grp, upad)
+                d_i, d_j = B.pick(grp, dpad)
+                coef = 0.0
+                for name, term in pair_terms_of_effects:
+                    with jax.named_scope(name):
+                        coef = coef + term(B.dot(u_i - u_j, r), B.r2(r), d_i, d_j, params)
+                a = B.times(m * coef if w is None else (m * coef) * w, g)
+                visc = visc + B.to_second(grp, a) - B.to_first(grp, a)
+        press = B.vector(B.mask_out(S, dtype)) / (rho0 + drho)[:, None]
+        out = -press + (B.vector(B.mask_out(visc, dtype)) if pair_terms_of_effects else 0.0)
+        with jax.named_scope("kernel_correction"):
+            L = correction_of(geom, corr)
+            return L[:, None] * out if dim == 1 else jnp.einsum("nab,nb->na", L, out)
+
+    def acceleration(geom, drho, u, params, keep=None, corr=None):
+        if corrected:
+            out = corrected_acceleration(geom, drho, u, params, corr)
+            return out + local_rates(None, u, params)[1] if local else out
+        upad = B.pad(B.components(u), vector=True)
+        if any(any(m) for m in scene.mirrors):  # an image's p/ρ² is its own δρ's
+            dpad = B.pad(drho)
+            Ppad = c0**2 * dpad / (rho0 + dpad) ** 2
+        else:
+            Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / ρ²
+            dpad = B.pad(drho) if pair_terms_of_effects else None
         args = (geom, upad, Ppad, dpad, params)
         if store_pairs and keep is not None:
             A = store(tuning, momentum_pair_terms, keep, args, fixed=not scene.moving)
@@ -139,9 +248,11 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
         out = 0.0
         for grp, a in zip(B.groups, A):
             out = out + B.to_second(grp, a) - B.to_first(grp, a)
-        return B.vector(B.mask_out(out, dtype))
+        out = B.vector(B.mask_out(out, dtype))
+        return out + local_rates(None, u, params)[1] if local else out
 
     def rates(geom, drho, u, params, keep=None):
-        return continuity(geom, u), acceleration(geom, drho, u, params, keep)
+        corr = correction(geom) if corrected and scene.moving else None  # once for both sums
+        return continuity(geom, u, drho, params, corr), acceleration(geom, drho, u, params, keep, corr)
 
     return Rates(geometry, continuity, acceleration, rates, B.n)

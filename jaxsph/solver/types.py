@@ -29,12 +29,15 @@ class Params(NamedTuple):
     n_active: masked runs only (Courant sweeps): the lane runs the scene's
       (largest) static step count but updates only while ``n < n_active``, so
       it ends at ``n_active * dt`` with the numbers it would have alone.
+    absorber: the absorbing layer's profile coefficients ``(a_1, .., a_4)``
+      (dimensionless, :class:`~jaxsph.scene.Absorber`), or None (the scene's).
     """
 
     alpha: jax.Array
     beta: jax.Array
     dt: jax.Array
     n_active: jax.Array | None = None
+    absorber: jax.Array | None = None
 
 
 class Fields(NamedTuple):
@@ -91,6 +94,7 @@ def dtype_of(scene: Scene):
 
 
 def default_params(scene: Scene) -> Params:
-    """The scene's α_Π, β_Π and Δt as traced parameters of its dtype."""
+    """The scene's α_Π, β_Π, Δt (and absorber profile) as traced parameters of its dtype."""
     dt = dtype_of(scene)
-    return Params(jnp.asarray(scene.alpha, dt), jnp.asarray(scene.beta, dt), jnp.asarray(scene.dt, dt))
+    ab = None if scene.absorber is None else jnp.asarray(scene.absorber.coefficients, dt)
+    return Params(jnp.asarray(scene.alpha, dt), jnp.asarray(scene.beta, dt), jnp.asarray(scene.dt, dt), None, ab)
