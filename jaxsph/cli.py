@@ -296,8 +296,8 @@ def cmd_run(args) -> int:
         **({"reflected_energy": ev["reflected_energy"]} if "reflected_energy" in ev else {}),
         **({"walls": [list(f) for f in scene.walls]} if scene.walls else {}),
         **({"resonances": pipe_resonances(scene, res, 8)}
-           if scene.faces[0] == ("rigid", "rigid") and scene.sensors and scene.n_steps // scene.sensor_stride > 64
-           else {}),
+           if scene.faces[0] == ("rigid", "rigid") and scene.sensors and scene.n_steps // scene.sensor_stride >= 16
+           and scene.end_time >= 16 * (scene.domain[0][1] - scene.domain[0][0]) / scene.c0 else {}),
         "n_particles": n,
         "n_pairs": model.pairs.n_pairs,
         "n_steps": N,
@@ -527,7 +527,7 @@ def cmd_cost(args) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .cost import accuracy_cost, halving_cost, headline, plot_dispersion, scaling, stability_table
+    from .cost import accuracy_cost, fdtd_front, halving_cost, headline, plot_dispersion, scaling, stability_table
     from .io import atomic_savefig, atomic_write_text
 
     if args.repeats < 1:
@@ -539,15 +539,23 @@ def cmd_cost(args) -> int:
         prog.update(k, n, "settings", label)
 
     presets = [args.scene] if args.scene != "all" else ["propagation", "interference"]
-    allrows, md = [], []
+    allrows, gridrows, md = [], [], []
     for preset in presets:
         prog.close()
         prog = Progress(args.quiet, delay=0.0)  # each stage its own rate and time left
         rows = accuracy_cost(preset, quick=args.quick, repeats=args.repeats, progress=show)
         allrows += rows
+        grid = fdtd_front(preset, quick=args.quick, repeats=args.repeats, progress=show) if preset in (
+            "propagation", "interference") else []
+        gridrows += grid
         ref, best = headline(rows)
         hc = halving_cost(rows)
         fig, ax = plt.subplots(figsize=(8, 5.5))
+        for q, col in ((2, "C2"), (4, "C4")):
+            g = sorted((r for r in grid if r["order"] == q), key=lambda r: r["run_s"])
+            if g:
+                ax.loglog([r["run_s"] for r in g], [r["rms"] for r in g], "s-", color=col, ms=4, lw=1,
+                          label=f"grid baseline: FDTD order {q}")
         for r in rows:
             ax.loglog(r["run_s"], r["rms"], "o" if r["stable"] else "x", color="C3" if r["pareto"] else "C0", ms=5)
             ax.annotate(r["label"], (r["run_s"], r["rms"]), fontsize=6, xytext=(3, 2), textcoords="offset points")
@@ -568,6 +576,11 @@ def cmd_cost(args) -> int:
                   f"(RMS {best['rms']:.4g} Pa, {ref['run_s'] / best['run_s']:.2f}x faster).")
         if hc:
             md.append(f"Along the Pareto front, halving the RMS error costs x{hc:.2f} in time.")
+        gok = [r for r in grid if r["stable"] and r["rms"] <= ref["rms"] * (1 + 1e-9)]
+        if gok:
+            gb = min(gok, key=lambda r: r["run_s"])
+            md.append(f"The grid baseline reaches that accuracy in {gb['run_s']:.4f} s with {gb['label']} "
+                      f"(RMS {gb['rms']:.4g} Pa): {best['run_s'] / gb['run_s']:.2f}x the speed of SPH's best.")
         vis = next((r for r in rows if r["factor"] == "viscosity" and r.get("calibration_s") is not None), None)
         if vis:
             md.append(f"The viscosity point's alpha_Pi = {vis['alpha']:.4g} was calibrated by gradient on this preset "
@@ -580,7 +593,18 @@ def cmd_cost(args) -> int:
             md.append(f"| {r['factor']} | {r['label']} | {r['n_particles']} | {r['n_steps']} | {r['rms']:.4g} | "
                       f"{r['eps_pre']:.4e} | {r['run_s']:.3f} | {r['compile_s']:.2f} | {'yes' if r['pareto'] else ''}"
                       f"{'' if r['stable'] else ' (unstable)'} |")
+        if grid:
+            md += ["", "| grid baseline | nodes | steps | C | RMS (Pa) | eps_pre | run s | compile s |",
+                   "|---|---|---|---|---|---|---|---|"]
+            md += [f"| {r['label']} | {r['n_particles']} | {r['n_steps']} | {r['courant']:.3g} | {r['rms']:.4g} | "
+                   f"{r['eps_pre']:.4e} | {r['run_s']:.4f} | {r['compile_s']:.2f} |" for r in grid]
         md.append("")
+    if gridrows:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(gridrows[0]))
+        w.writeheader()
+        w.writerows(gridrows)
+        atomic_write_text(os.path.join(args.out, "grid.csv"), buf.getvalue())
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(allrows[0]))
     w.writeheader()

@@ -23,7 +23,7 @@ from .metrics import evaluate
 from .solver import compiled, default_params, make_model
 
 __all__ = ["time_compiled", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit",
-           "accuracy_cost", "calibrated_alpha"]
+           "accuracy_cost", "calibrated_alpha", "fdtd_front"]
 
 
 def time_compiled(fn, args, repeats: int = 3):
@@ -147,6 +147,34 @@ def accuracy_cost(preset: str, quick: bool = False, repeats: int = 3, progress=N
     """The rows of :func:`measure` for ``preset``, marked by :func:`pareto`
     (what ``jaxsph cost`` tabulates and plots)."""
     return pareto(measure(preset, quick=quick, repeats=repeats, progress=progress))
+
+
+def fdtd_front(preset: str, quick: bool = False, repeats: int = 3, progress=None) -> list[dict]:
+    """The grid baseline's error against run time on ``preset`` (fixed-grid
+    FDTD, :mod:`jaxsph.fdtd`): orders 2 and 4 at 0.9 of their Courant limit,
+    spacings from 8 to 0.5 times the study's 0.04 m (fewer with ``quick``),
+    each the median of ``repeats`` runs with compile time apart."""
+    from .fdtd import fdtd_run, fdtd_stability_limit
+    from .metrics import errors, scene_error_mask
+
+    base = S.PRESETS[preset](snapshots=(), moving=False)
+    if quick:
+        base = base.replace(end_time=base.end_time / 10)
+    dxs = [0.32, 0.16, 0.08] if quick else [0.32, 0.16, 0.08, 0.04, 0.02]
+    rows, cases = [], [(q, dx) for q in (2, 4) for dx in dxs]
+    for k, (q, dx) in enumerate(cases):
+        sc = base.replace(dx=dx, h=max(base.h, 1.3 * dx))  # h only sizes the domain checks; FDTD has no kernel
+        C = 0.9 * fdtd_stability_limit(q)
+        fn = jax.jit(lambda sc=sc, q=q, C=C: fdtd_run(sc, q, C).p)
+        c, t, _, p = time_compiled(fn, (), repeats)
+        x = make_model(sc).lattice.x0
+        e = {key: float(v) for key, v in errors(sc, p, x, sc.end_time, scene_error_mask(sc)).items()}
+        rows.append(dict(preset=preset, method="fdtd", factor=f"FDTD order {q}", label=f"FDTD{q} dx={dx:g}", order=q,
+                         dx=dx, courant=C, n_particles=len(x), n_steps=int(np.ceil(sc.end_time * sc.c0 / (C * dx) - 1e-9)),
+                         compile_s=c, run_s=t, stable=bool(np.isfinite(np.asarray(p)).all()), **e))
+        if progress:
+            progress(k + 1, len(cases), rows[-1]["label"])
+    return rows
 
 
 def pareto(rows, key: str = "rms"):

@@ -218,19 +218,22 @@ def pipe_resonances(scene: Scene, result, n_modes: int = 8) -> list:
     L = hi - lo
     p = np.asarray(result.records["sensors"])[:, 0]
     t = np.asarray(result.record_times)
+    f1 = scene.c0 / (2 * L)
+    if len(t) < 16 or t[-1] < 8 / f1 * (1 - 1e-6):
+        raise ValueError(f"pipe_resonances: the sensor record spans {t[-1]:.3g} s; the modes {f1:.4g} Hz apart need "
+                         f"at least 8 periods of the first, {8 / f1:.3g} s (8 round trips of the pipe)")
     dt = float(t[1] - t[0])
     p = (p - p.mean()) * np.hanning(len(p))
     n_fft = 8 * int(2 ** np.ceil(np.log2(len(p))))
     spec = np.abs(np.fft.rfft(p, n_fft))
     freqs = np.fft.rfftfreq(n_fft, dt)
     df = freqs[1]
-    f1 = scene.c0 / (2 * L)
     out, found = [], [0.0]
     for n in range(1, n_modes + 1):
         f_th = n * f1
         guess = found[-1] + (found[-1] - found[-2] if len(found) > 2 else f1)
         sel = np.nonzero(np.abs(freqs - guess) < 0.4 * f1)[0]
-        i = sel[int(np.argmax(spec[sel]))]
+        i = min(max(int(sel[int(np.argmax(spec[sel]))]), 1), len(spec) - 2)
         y0, y1, y2 = np.log(spec[i - 1 : i + 2])
         f_meas = freqs[i] + 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) * df
         found.append(float(f_meas))

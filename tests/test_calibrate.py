@@ -21,8 +21,9 @@ def short(name, **kw):
     return js.PRESETS[name](**base)
 
 
-@pytest.mark.parametrize("name", ["propagation", "interference"])
-@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("moving, name", [(False, "propagation"), (False, "interference"),
+                                          pytest.param(True, "propagation", marks=pytest.mark.slow),
+                                          pytest.param(True, "interference", marks=pytest.mark.slow)])
 def test_gradients_match_central_differences(name, moving):
     sc = short(name, moving=moving, end_time=0.02)
     loss = jax.jit(make_loss(sc))
@@ -106,7 +107,7 @@ def test_bad_calibration_input():
             calibrate(sc, iterations=kw.pop("iterations", 1), **kw)
 
 
-@pytest.mark.parametrize("name", ["propagation", "interference"])
+@pytest.mark.parametrize("name", ["propagation", pytest.param("interference", marks=pytest.mark.slow)])
 def test_calibrated_alpha_matches_brute_force(name):
     sc = short(name)
     alphas = np.arange(0.0, 0.1001, 0.0025)

@@ -9,6 +9,7 @@ from jaxsph.cost import headline, halving_cost, pareto
 from jaxsph.metrics import evaluate
 
 
+# the quick cost run takes minutes: it and the tests that read it run with the slow tests
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("cost")
@@ -21,6 +22,7 @@ def quick(tmp_path_factory):
     return out, rows
 
 
+@pytest.mark.slow
 def test_outputs_exist(quick):
     out, rows = quick
     assert (out / "cost_propagation.png").read_bytes()[:4] == b"\x89PNG"
@@ -32,12 +34,14 @@ def test_outputs_exist(quick):
                                           "viscosity"}
 
 
+@pytest.mark.slow
 def test_rms_falls_with_dx_at_integer_ratio(quick):
     _, rows = quick
     s = sorted((r for r in rows if r["factor"] == "dx at h/dx=3"), key=lambda r: -r["dx"])
     assert len(s) >= 3 and all(a["rms"] > b["rms"] for a, b in zip(s, s[1:]))
 
 
+@pytest.mark.slow
 def test_pareto_front_is_not_dominated(quick):
     _, rows = quick
     rows = pareto(rows)
@@ -48,6 +52,7 @@ def test_pareto_front_is_not_dominated(quick):
     assert halving_cost(rows) is None or halving_cost(rows) > 0
 
 
+@pytest.mark.slow
 def test_the_cheaper_setting_really_is_as_accurate(quick):
     _, rows = quick
     ref, best = headline(rows)

@@ -12,6 +12,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from reference_numbers import compare, measure  # noqa: E402
 
 
+@pytest.mark.slow
 def test_short_presets_equal_the_reference():
     ref = json.loads((ROOT / "tests/data/reference_short.json").read_text())
     bad = compare(measure(full=False), ref)

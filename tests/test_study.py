@@ -1,9 +1,12 @@
 """`jaxsph study --quick` reruns docs/physics.md §7 end to end at a reduced size."""
 import csv
 
+import pytest
+
 from jaxsph.cli import main
 
 
+@pytest.mark.slow
 def test_quick_study(tmp_path, capsys):
     assert main(["study", "--quick", "--quiet", "--out", str(tmp_path)]) == 0
     for f in ("table2.csv", "table2.md", "report.md", "fig_propagation.png", "fig_interference_snapshots.png",
