@@ -21,6 +21,7 @@ pulse starts at second order in time.
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 from typing import NamedTuple
 
 import jax
@@ -34,7 +35,7 @@ from .scene import Scene
 __all__ = ["FDTDResult", "fdtd_run", "fdtd_stability_limit"]
 
 #: The largest stable c0 Δt/Δx of each spatial order (leap-frog).
-_LIMIT = {2: 1.0, 4: 6.0 / 7.0}
+_LIMIT = MappingProxyType({2: 1.0, 4: 6.0 / 7.0})
 
 
 def fdtd_stability_limit(order: int) -> float:

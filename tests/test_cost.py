@@ -29,6 +29,10 @@ def test_outputs_exist(quick):
     assert (out / "dispersion.png").read_bytes()[:4] == b"\x89PNG"
     md = (out / "cost.md").read_text()
     assert "Least time to that accuracy" in md
+    grid = list(csv.DictReader(open(out / "grid.csv")))  # the FDTD front beside SPH's
+    assert {int(r["order"]) for r in grid} == {2, 4} and "grid baseline" in md
+    rms = [float(r["rms"]) for r in grid if r["order"] == "2"]
+    assert rms == sorted(rms, reverse=True)  # finer grids are more accurate
     assert {r["factor"] for r in rows} >= {"study settings", "dx at h/dx=3", "dx at h=0.13", "h/dx at dx=0.04",
                                           "courant, liu", "courant, symplectic", "kernel", "particles", "precision",
                                           "viscosity"}
