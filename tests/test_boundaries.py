@@ -50,6 +50,7 @@ def test_a_rigid_wall_is_its_mirror_image_1d(moving):
     assert float(np.max(np.asarray(a.final.p)[(xa > 2) & (xa < 4)])) > 20.0
 
 
+@pytest.mark.slow
 def test_a_rigid_corner_is_its_three_images_2d():
     T = 2.0 / 340
     c = (1.5, 2.0)
@@ -149,6 +150,7 @@ def test_absorber_reflects_under_a_thousandth_over_the_band():
     assert float(metrics.reflected_energy(sc, none)) > 0.95
 
 
+@pytest.mark.slow
 def test_absorber_profile_gradient_matches_finite_differences_and_optimises():
     sc = js.PRESETS["absorber"](absorber=Absorber(0.6, 6.0, 2), end_time=23.6 / 340, domain=(8.0, 32.0))
     run = jax.jit(make_run(sc))
@@ -307,3 +309,24 @@ def test_the_toml_examples_of_the_boundaries_page_run(tmp_path):
         assert sc.walls and (sc.absorber is not None) == (q == 1)
         res = js.simulate(sc.replace(end_time=0.002, sensors=()))
         assert np.isfinite(np.asarray(res.final.p)).all()
+
+
+@pytest.mark.slow
+def test_a_rigid_and_soft_corner_is_its_images_in_3d():
+    """3D: rigid walls at the low faces of axes 0 and 1 and a soft one on axis 2
+    equal the free run with the seven images (signs by the soft face)."""
+    T = 0.1 / 340
+    c = (0.4, 0.5, 0.6)
+    kw = dict(dx=0.1, h=0.15, end_time=T, courant=0.1)
+    wall = _pulse_scene(domain=((0.0, 2.2),) * 3, walls=(("rigid", "open"), ("rigid", "open"), ("soft", "open")),
+                        radial_pulses=(RadialPulse(c, 0.2, 50.0),), **kw)
+    imgs = [RadialPulse((sx * c[0], sy * c[1], sz * c[2]), 0.2, 50.0 * (1 if sz > 0 else -1))
+            for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)]
+    free = _pulse_scene(domain=((-2.2, 2.2),) * 3, radial_pulses=tuple(imgs), **kw)
+    assert len(images(wall, wall.radial_pulses[0])) == 8
+    a, b = js.simulate(wall), js.simulate(free)
+    x0 = np.asarray(js.make_lattice(free).x0)
+    keep = np.nonzero(np.all(x0 >= -1e-9, axis=1))[0]
+    # soft: equal up to the p/rho^2 nonlinearity, which the free run's odd images do not share
+    # (delta rho / rho0 = 4e-4 at 50 Pa: measured 7e-5 Pa on the soft face, 1.4e-6 of P)
+    np.testing.assert_allclose(np.asarray(a.final.p), np.asarray(b.final.p)[keep], rtol=0, atol=1e-5 * 50)

@@ -44,7 +44,7 @@ def test_gradients_match_central_differences(name, moving):
     assert abs(float(gf[1])) < 1e-2 * abs(float(gf[0]))
 
 
-@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("moving", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_forward_mode_tuning_gives_the_plain_programs_gradient(moving):
     """calibrate's forward-mode gradient runs with tangents inside the storing
     conditionals (gradient_tuning): the same gradient, to 1e-11, as jacfwd of

@@ -208,7 +208,7 @@ def test_float64_without_x64_is_a_clear_error():
     assert "jax_enable_x64" in out.stdout, out.stderr
 
 
-@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("moving", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_plane_wave_in_2d_through_the_general_pair_path(moving):
     # the same right-going pulse on a periodic 2D lattice (uniform in y): the 2D kernels and pairs
     sc2 = js.pulse(domain=((0.0, 6.0), (0.0, 0.6)), pulse=js.Pulse(3.0, 1.0, 0.5, 1), error_P=0.5,
@@ -226,7 +226,7 @@ def test_plane_wave_in_2d_through_the_general_pair_path(moving):
     assert e2["l2_rel"] < 0.25 and 0.9 < e2["rms"] / e1["rms"] < 1.0, (e2, e1)
 
 
-@pytest.mark.parametrize("dim", [1, 2])
+@pytest.mark.parametrize("dim", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_dense_source_drive_equals_the_splice(dim):
     # two strips, one at each end, driving opposite ways: the whole-field select
     # (small scenes) and the per-strip splice (beyond Tuning.dense_drive_max)

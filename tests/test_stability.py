@@ -90,7 +90,7 @@ def test_coarse_spacing_high_frequency_stays_stable():
     assert finite_loss_gradient(sc.replace(end_time=0.005))
 
 
-@pytest.mark.parametrize("alpha,beta", [(5.0, 10.0), (1.0, 2.0)])
+@pytest.mark.parametrize("alpha,beta", [pytest.param(5.0, 10.0, marks=pytest.mark.slow), (1.0, 2.0)])
 def test_strong_viscosity_dissipates_without_instability(alpha, beta):
     sc = js.pulse(alpha=alpha, beta=beta, end_time=LONG, moving=False)
     r = js.simulate(sc)
