@@ -57,7 +57,7 @@ def presets_table(quick, show):
 
 
 def pipe_table(quick, show):
-    sc = js.pipe(end_time=js.pipe().end_time / (4 if quick else 1))
+    sc = js.pipe(end_time=js.pipe().end_time / (2 if quick else 1))  # the reading needs 8 periods of mode 1
     res, _ = simulate_timed(sc)
     modes = pipe_resonances(sc, res, 12)
     show(f"pipe: mode 12 error {modes[-1]['error']:+.3e}")
