@@ -167,7 +167,7 @@ def main(argv=None):
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in pre:
         L.append(f"| {r['preset']} | {r['particles']} | {r['pairs']} | {r['steps']} | {r['rms_over_P']:.3e} | "
-                 f"{r['eps_pre']:.3e} | {r['l2_rel']:.3e} | {r['linf']:.3e} | {r.get('moving_rms_over_P', float('nan')):.3e} | "
+                 f"{r['eps_pre']:.3e} | {float('nan') if r['l2_rel'] is None else r['l2_rel']:.3e} | {r['linf']:.3e} | {r.get('moving_rms_over_P', float('nan')):.3e} | "
                  f"{r.get('fixed_vs_moving', float('nan')):.2e} | {r['run_s']:.2f} |")
     L += ["", "### Standing modes: phase-speed error measured from the run and analysed", "",
           "| kernel | h/dx | (m, n) | angle | abs k dx | measured | analysed | difference |", "|---|---|---|---|---|---|---|---|"]
