@@ -2,9 +2,10 @@
 
 Data flows one way: :class:`Scene` (and its effects) → lattice and pairs →
 rates → integrator step → scan → :class:`Result` → metrics.  ``calibrate``,
-``sweep``, ``run_study`` and ``accuracy_cost`` stand on the solver; the CLI
+``sweep``, ``run_study``, ``accuracy_cost`` and ``advise`` stand on the solver; the CLI
 stands on them.  The physics is in docs/physics.md.
 """
+from .advise import Advice, Space, advise
 from .analytic import theory_pressure
 from .calibration import Calibration, Target, calibrate, landscape, load_target, make_loss, value_and_grad
 from .cost import accuracy_cost
@@ -43,5 +44,5 @@ __all__ = [
     "reflected_energy",
     # on the solver
     "calibrate", "value_and_grad", "make_loss", "landscape", "Calibration", "Target", "load_target", "sweep",
-    "run_study", "accuracy_cost",
+    "run_study", "accuracy_cost", "advise", "Advice", "Space",
 ]

@@ -35,13 +35,20 @@ BAD = {
               "--strategy": ["parallel"], "--out": ["FILE"]},
     "study": {"--out": ["FILE"]},
     "cost": {"--repeats": ["0", "x"], "--out": ["FILE"]},
+    "advise": {"--rms": ["0", "-1", "x"], "--eps-pre": ["x", "1e-3"], "--end-time": ["0", "100"],
+               "--kernels": ["box"], "--integrators": ["euler"], "--motion": ["floating"], "--precisions": ["float16"],
+               "--dx-factors": ["0", "1,-2", "x", "2000"], "--ratios": ["0.5", "x"], "--courant-fractions": ["1.2", "0"],
+               "--verify": ["0", "x"], "--max-verify": ["0"], "--calibration-runs": ["0"], "--repeats": ["0"],
+               "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD]},
 }
 FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
           ["sweep", "propagation", "--fixed", "--moving"]]
 POSITIONAL_BAD = [["run", "tsunami"], ["run", "missing.toml"], ["calibrate", "tsunami"], ["sweep", "tsunami"],
-                  ["cost", "tsunami"], ["fly"], ["run"]]
-SCENE_ARG = {"run": ["propagation"], "calibrate": ["propagation"], "sweep": ["propagation"], "study": [], "cost": []}
+                  ["cost", "tsunami"], ["advise", "tsunami", "--rms", "1"], ["advise", "propagation"],
+                  ["advise", "absorber", "--rms", "1"], ["fly"], ["run"]]
+SCENE_ARG = {"run": ["propagation"], "calibrate": ["propagation"], "sweep": ["propagation"], "study": [], "cost": [],
+             "advise": ["propagation", "--rms", "0.5"]}
 
 
 def _subparsers():

@@ -24,7 +24,10 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-__all__ = ["Tuning", "default_tuning", "store"]
+__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES"]
+
+#: fixed 1D lattice runs with fewer particles take one step per loop iteration (measured, default_tuning)
+UNROLL_MIN_PARTICLES = 1000
 
 
 @dataclass(frozen=True)
@@ -106,7 +109,7 @@ def default_tuning(scene) -> Tuning:
     """The devices that pay on ``scene``'s path (measured: docs/performance.md).
 
     1D lattice path: everything, two steps per loop iteration with fixed
-    particles.  2D/3D lattice path: everything, the pair terms stored at
+    particles from :data:`UNROLL_MIN_PARTICLES` of them.  2D/3D lattice path: everything, the pair terms stored at
     every size, one step per iteration.  General pair path: no storing conditional (its gathers and
     scatters already write their arrays: storing the rates there measured
     0.96-1.01x) and no padding; Newton's reciprocal and the dense source drive
@@ -119,7 +122,11 @@ def default_tuning(scene) -> Tuning:
         # particles, fixed and moving); two steps per iteration do not (0.98-1.07x)
         return Tuning(unroll=1, store_pairs_max=2**62)
     if uses_stencil(scene):
-        return Tuning(unroll=1 if scene.moving else 2)
+        # two steps per iteration pay with fixed particles from about a thousand of them (x1.44 viscous at
+        # 2501); below, the doubled body costs more than the iteration it saves (one step per iteration
+        # x1.09 at 625 particles and x1.11-1.20 at 313, inviscid; python scripts/fixed_cost.py)
+        small = scene.work_estimate()["n_particles"] < UNROLL_MIN_PARTICLES
+        return Tuning(unroll=1 if scene.moving or small else 2)
     return Tuning(store_rates=False, store_pairs_max=0, in_branch=False, pad_multiple=1)
 
 
