@@ -527,7 +527,7 @@ def cmd_cost(args) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .cost import accuracy_cost, fdtd_front, halving_cost, headline, plot_dispersion, scaling, stability_table
+    from .cost import accuracy_cost, advised, fdtd_front, halving_cost, headline, plot_dispersion, scaling, stability_table
     from .io import atomic_savefig, atomic_write_text
 
     if args.repeats < 1:
@@ -550,7 +550,13 @@ def cmd_cost(args) -> int:
         gridrows += grid
         ref, best = headline(rows)
         hc = halving_cost(rows)
+        prog.say(f"{preset}: jaxsph advise at the study's RMS {ref['rms']:.4g} Pa")
+        adv = advised(preset, ref["rms"], quick=args.quick, repeats=args.repeats, progress=prog.say)
         fig, ax = plt.subplots(figsize=(8, 5.5))
+        if adv.winner is not None:
+            w = adv.winner
+            ax.loglog([w.run_s], [w.rms], "*", color="C1", ms=16, zorder=5,
+                      label=f"advised (jaxsph advise): {w.candidate.label()}")
         for q, col in ((2, "C2"), (4, "C4")):
             g = sorted((r for r in grid if r["order"] == q), key=lambda r: r["run_s"])
             if g:
@@ -576,6 +582,14 @@ def cmd_cost(args) -> int:
                   f"(RMS {best['rms']:.4g} Pa, {ref['run_s'] / best['run_s']:.2f}x faster).")
         if hc:
             md.append(f"Along the Pareto front, halving the RMS error costs x{hc:.2f} in time.")
+        if adv.winner is not None:
+            w = adv.winner
+            md.append(f"Advised (`jaxsph advise {preset} --rms {ref['rms']:.4g}`, every factor at once): "
+                      f"**{w.run_s * 1e3:.3g} ms with {w.candidate.label()}** (RMS {w.rms:.4g} Pa, "
+                      f"{ref['run_s'] / w.run_s:.0f}x faster than the study's settings; predicted RMS "
+                      f"{w.predicted_rms:.4g} Pa).")
+        else:
+            md.append(f"Advised: no candidate of the searched ranges reached RMS {ref['rms']:.4g} Pa.")
         gok = [r for r in grid if r["stable"] and r["rms"] <= ref["rms"] * (1 + 1e-9)]
         if gok:
             gb = min(gok, key=lambda r: r["run_s"])

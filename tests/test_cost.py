@@ -29,6 +29,7 @@ def test_outputs_exist(quick):
     assert (out / "dispersion.png").read_bytes()[:4] == b"\x89PNG"
     md = (out / "cost.md").read_text()
     assert "Least time to that accuracy" in md
+    assert "Advised (`jaxsph advise propagation --rms" in md  # the plot's star, every factor at once
     grid = list(csv.DictReader(open(out / "grid.csv")))  # the FDTD front beside SPH's
     assert {int(r["order"]) for r in grid} == {2, 4} and "grid baseline" in md
     rms = [float(r["rms"]) for r in grid if r["order"] == "2"]

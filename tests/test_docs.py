@@ -56,9 +56,9 @@ def _cases(kind):
                     continue
                 for cmd in _commands(body):
                     if (kind == "script") == cmd.startswith("python scripts/"):
-                        # scripts, and the study and cost commands (each has its own test in the
-                        # default suite: test_study.py, test_cost.py), run with the slow tests
-                        slow = kind == "script" or cmd.startswith(("jaxsph study", "jaxsph cost"))
+                        # scripts, and the study, cost and advise commands (each has its own test in
+                        # the default suite: test_study.py, test_cost.py, test_advise.py), run with the slow tests
+                        slow = kind == "script" or cmd.startswith(("jaxsph study", "jaxsph cost", "jaxsph advise"))
                         marks = [pytest.mark.slow] if slow else []
                         yield pytest.param(cmd, id=f"{page.name}:{cmd[:60]}", marks=marks)
 
