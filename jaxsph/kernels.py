@@ -75,6 +75,9 @@ class Kernel:
       norms: ``(c1, c2, c3)`` with ``alpha_d = c_d / h**d``.
       w, dw: the dimensionless shape ``w(q)`` and its derivative ``w'(q)``.
       mass_deficit: fraction of the mass missing because of truncation, per d.
+      knots: the q where the shape changes piece (the last is the support's edge),
+        for piecewise-polynomial kernels; empty otherwise.
+      piece_degree: the degree of ``w'(q)`` on each piece (None: not a polynomial).
     """
 
     name: str
@@ -83,6 +86,8 @@ class Kernel:
     w: Callable = None
     dw: Callable = None
     mass_deficit: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    knots: tuple = ()
+    piece_degree: int | None = None
 
     def alpha(self, h, dim: int):
         """Normalisation ``alpha_d = c_d / h^d`` (m^-d)."""
@@ -111,7 +116,8 @@ class Kernel:
 
 
 cubic = Kernel(
-    "cubic", 2.0, (1.0, 15.0 / (7.0 * math.pi), 3.0 / (2.0 * math.pi)), _cubic_w, _cubic_dw
+    "cubic", 2.0, (1.0, 15.0 / (7.0 * math.pi), 3.0 / (2.0 * math.pi)), _cubic_w, _cubic_dw,
+    knots=(1.0, 2.0), piece_degree=2,
 )
 quintic = Kernel(
     "quintic",
@@ -119,6 +125,8 @@ quintic = Kernel(
     (1.0 / 120.0, 7.0 / (478.0 * math.pi), 1.0 / (120.0 * math.pi)),
     _quintic_w,
     _quintic_dw,
+    knots=(1.0, 2.0, 3.0),
+    piece_degree=4,
 )
 gaussian = Kernel(
     "gaussian",

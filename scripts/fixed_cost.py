@@ -12,10 +12,11 @@
    ``jaxsph.solver.tuning.default_tuning``).
 3. **The moving step**: fixed against moving particles at the preset's size
    (2501 particles, symplectic, inviscid), and the kernel-gradient evaluation
-   alone, as the moving path does it (piecewise, ``jnp.where`` per piece)
-   against the exact polynomial of the displacement that a fixed lattice
-   offset allows (the cubic's dW/dr is a quadratic on each piece, so three
-   constants per offset give it exactly while no pair crosses a knot).
+   alone, piecewise (``jnp.where`` per piece) against the exact polynomial of
+   the displacement that a fixed lattice offset allows (the cubic's dW/dr is
+   a quadratic on each piece, so three constants per offset give it exactly
+   while no pair crosses a knot); the moving step with the solver's
+   ``polynomial_gradients`` device on (the default) and off.
 
 Medians over ``--repeats`` interleaved rounds; ratios are medians of each
 round's ratio.  Writes OUT/fixed_cost.md and .json.
@@ -100,7 +101,9 @@ def _taylor(kern, r0, h, order):
 
 def moving_step(repeats, quick, say):
     base = js.propagation(snapshots=(), kernel="cubic", integrator="symplectic", courant=1.73)
-    progs = {"fixed": _program(base.replace(moving=False)), "moving": _program(base)}
+    piecewise_tuning = default_tuning(base).replace(polynomial_gradients=False)
+    progs = {"fixed": _program(base.replace(moving=False)), "moving": _program(base),
+             "moving, piecewise": _program(base, piecewise_tuning)}
     times, _ = time_interleaved(progs, max(10, repeats // 30), progress=None)
     n_steps = base.n_steps
     step = {k: statistics.median(v) / n_steps for k, v in times.items()}
@@ -129,6 +132,8 @@ def moving_step(repeats, quick, say):
     knots = [abs(l * dx - q * h) for l in range(1, K + 1) for q in (1, 2)]
     return dict(n_particles=N, offsets=K, n_steps=n_steps, fixed_step_us=step["fixed"] * 1e6,
                 moving_step_us=step["moving"] * 1e6, moving_over_fixed=paired_ratio(times, "moving", "fixed"),
+                moving_piecewise_step_us=step["moving, piecewise"] * 1e6,
+                piecewise_over_fixed=paired_ratio(times, "moving, piecewise", "fixed"),
                 piecewise_us=statistics.median(t2["piecewise"]) * 1e6,
                 polynomial_us=statistics.median(t2["polynomial"]) * 1e6,
                 piecewise_over_polynomial=paired_ratio(t2, "piecewise", "polynomial"), max_relative_difference=diff,
@@ -161,10 +166,12 @@ def main(argv=None):
     md += [f"| {r['n_particles']} | {r['n_steps']} | {r['unroll1_s']:.3e} | {r['unroll2_s']:.3e} | "
            f"{r['gain_of_2']:.3f} | {r['default']} |" for r in ur]
     md += ["", "### The moving step (propagation, 2501 particles, symplectic C = 1.73, inviscid)", "",
-           "| fixed step (us) | moving step (us) | moving / fixed | kernel gradients, piecewise (us) | "
+           "| fixed step (us) | moving step, piecewise gradients (us) | / fixed | moving step, polynomial "
+           "gradients (the default, us) | / fixed | kernel gradients alone, piecewise (us) | "
            "as a polynomial of the displacement (us) | piecewise / polynomial | largest relative difference |",
-           "|---|---|---|---|---|---|---|",
-           f"| {mv['fixed_step_us']:.1f} | {mv['moving_step_us']:.1f} | {mv['moving_over_fixed']:.2f} | "
+           "|---|---|---|---|---|---|---|---|---|",
+           f"| {mv['fixed_step_us']:.1f} | {mv['moving_piecewise_step_us']:.1f} | {mv['piecewise_over_fixed']:.2f} | "
+           f"{mv['moving_step_us']:.1f} | {mv['moving_over_fixed']:.2f} | "
            f"{mv['piecewise_us']:.1f} | {mv['polynomial_us']:.1f} | {mv['piecewise_over_polynomial']:.2f} | "
            f"{mv['max_relative_difference']:.1e} |"]
     Path(a.out).mkdir(parents=True, exist_ok=True)

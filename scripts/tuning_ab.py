@@ -36,6 +36,7 @@ DEVICES = {
     "unroll": (1, ("fixed f64", "fixed f32")),
     "newton_reciprocal": (False, ("fixed f64", "fixed f32", "moving f64", "grad fixed")),
     "dense_drive_max": (0, ("fixed f64", "fixed f32", "moving f64", "interference f64")),
+    "polynomial_gradients": (False, ("moving f64", "grad moving")),
 }
 
 

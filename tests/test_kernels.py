@@ -54,3 +54,33 @@ def test_vanishes_beyond_support(name):
         assert float(jnp.max(jnp.abs(k.dWdr(r, H, dim)))) == 0.0
     # and it is positive just inside
     assert float(k.W(jnp.asarray(0.99 * k.radius(H)), H, 1)) > 0
+
+
+def test_polynomial_gradients_equal_the_piecewise_kernel_on_their_piece():
+    """The moving path's polynomial form of a pair's gradient (tuning device
+    ``polynomial_gradients``) is the spline piece itself: equal to the
+    piecewise kernel to round-off for every displacement difference inside
+    the pair skin; refused where a knot lies within the skin."""
+    import jaxsph as js
+    from jaxsph.solver import Tuning
+
+    for kernel, ratio in (("cubic", 3.25), ("quintic", 1.3), ("cubic", 2.0)):
+        sc = js.propagation(kernel=kernel, h=round(ratio * 0.04, 9))
+        skin = js.make_pairs(sc).skin
+        kern = js.get_kernel(kernel)
+        K = int(np.floor(kern.support * sc.h / sc.dx + 1e-9))
+        got = {}
+        for l in range(1, K + 1):
+            r0 = -l * sc.dx
+            c = Tuning().gradient_polynomial(kern, r0, sc.h, skin)
+            near_knot = min(abs(l * sc.dx - q * sc.h) for q in kern.knots) < skin or l * sc.dx <= skin
+            assert (c is None) == near_knot, (kernel, ratio, l)
+            got[l] = c
+            if c is not None:
+                s = np.linspace(-0.999 * skin, 0.999 * skin, 41)
+                exact = np.asarray(kern.dWdr(np.abs(r0 + s), sc.h, 1)) * np.sign(r0 + s)
+                poly = np.polynomial.polynomial.polyval(s, c)
+                assert np.max(np.abs(poly - exact)) < 1e-12 * np.max(np.abs(exact)), (kernel, l)
+        if (kernel, ratio) == ("cubic", 3.25):  # offset 3 sits 0.25 dx from the knot at h, inside the 0.5 dx skin
+            assert got[3] is None and all(got[l] is not None for l in (1, 2, 4, 5, 6))
+        assert Tuning.plain().gradient_polynomial(kern, -sc.dx * 2, sc.h, skin) is None

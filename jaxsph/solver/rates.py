@@ -69,15 +69,26 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
         if stencil:
             valid = [None if v is None else jnp.asarray(v, dtype) for v in valid]
 
+        # 1D lattice: a pair's gradient as the polynomial of its displacement difference, where exact
+        polys = [tuning.gradient_polynomial(kern, float(B.r0[g][0]), h, pairs.skin) if stencil and scene.moving
+                 else None for g in B.groups]
+
         def displaced(xi):
             """Per group (r, g, w) of particles displaced by ξ (n, d) from their sites."""
             xi = B.pad(B.components(xi), vector=True)
             out = []
             for g in B.groups:
                 xi_i, xi_j = B.pick(g, xi)
-                r = jnp.asarray(B.r0[g], dtype) + (xi_i - xi_j)
+                s = xi_i - xi_j
+                r = jnp.asarray(B.r0[g], dtype) + s
                 if stencil:
-                    out.append((r, B.masked(B.grad(kern, r, h, dim), valid[g], dtype), None))
+                    if polys[g] is not None:
+                        grad = polys[g][-1]
+                        for c in polys[g][-2::-1]:  # Horner
+                            grad = c + s * grad
+                    else:
+                        grad = B.grad(kern, r, h, dim)
+                    out.append((r, B.masked(grad, valid[g], dtype), None))
                 else:
                     out.append((r, B.grad(kern, r, h, dim), B.weight(valid[g], dtype)))
             return out

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 __all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES"]
@@ -54,6 +55,11 @@ class Tuning:
     dense_drive_max: up to this many particles, sources are driven by one
       whole-field select from tabulated factors (fuses into the update);
       above it, by splicing the strips in.
+    polynomial_gradients: moving particles on the 1D lattice evaluate a pair's
+      kernel gradient as the polynomial of its displacement difference that
+      its spline piece is (three constants for the cubic), where no knot lies
+      within the pair skin of its lattice separation; exact while the pairs
+      are valid (:meth:`gradient_polynomial`).
     """
 
     store_rates: bool = True
@@ -65,6 +71,7 @@ class Tuning:
     unroll: int = 1
     newton_reciprocal: bool = True
     dense_drive_max: int = 200_000
+    polynomial_gradients: bool = True
 
     def replace(self, **changes) -> "Tuning":
         return dataclasses.replace(self, **changes)
@@ -74,9 +81,27 @@ class Tuning:
         """No device at all: the program as the equations are written."""
         return cls(store_rates=False, store_pairs_max=0, in_branch=False, tangents_in_branch=False,
                    literal_separations=False, pad_multiple=1, unroll=1, newton_reciprocal=False,
-                   dense_drive_max=0)
+                   dense_drive_max=0, polynomial_gradients=False)
 
     # ------------------------------------------------------------ helpers
+    def gradient_polynomial(self, kernel, r0: float, h: float, reach: float):
+        """Coefficients ``(c_0, ..., c_p)`` with ``∇W(r0 + s) = Σ c_k s^k`` (1D,
+        ``∇W(r) = dW/dr(|r|) sign(r)``) for every ``|s| < reach``, or None where
+        that is not exact: the device off, a kernel that is not piecewise
+        polynomial, or a knot (or ``r = 0``) within ``reach`` of ``r0``.  On one
+        piece ``∇W`` is a polynomial of degree ``p``, so ``p + 1`` samples in
+        float64 determine it (to round-off)."""
+        p = kernel.piece_degree
+        if not self.polynomial_gradients or p is None:
+            return None
+        if abs(r0) <= reach or min(abs(abs(r0) - q * h) for q in kernel.knots) < reach:
+            return None
+        u = np.cos(np.pi * (np.arange(p + 1) + 0.5) / (p + 1))  # Chebyshev nodes in (-1, 1)
+        r = r0 + reach * u
+        g = np.asarray(kernel.dWdr(np.abs(r), h, 1), np.float64) * np.sign(r)
+        c = np.polynomial.polynomial.polyfit(u, g, p) / reach ** np.arange(p + 1)
+        return tuple(float(v) for v in c)
+
     def reciprocal(self, x0: float, e_max: float, dtype):
         """``f(x) = 1/x`` for ``x`` within relative ``e_max`` of ``x0``: Newton's
         ``y <- y (2 - x y)`` from ``1/x0``, each pass squaring the relative
