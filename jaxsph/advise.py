@@ -36,13 +36,14 @@ import jax
 import numpy as np
 
 from . import scene as S
-from .analysis import amplification, effective_wavenumber, effective_wavevector, stability_limit
+from .analysis import amplification, effective_wavenumber, effective_wavevector, liu_practical_limit, stability_limit
 from .analytic import source_distance, theory_pressure
+from .cost import time_compiled
 from .solver import compiled, default_params
 
 __all__ = ["Candidate", "Space", "Basis", "prediction_basis", "predicted_error", "CostModel", "fit_cost_model",
            "ErrorCalibration", "Verified", "Advice", "advise", "candidates", "run_command", "advice_dict",
-           "plot_advice", "METRICS"]
+           "plot_advice", "advised", "METRICS"]
 
 METRICS = ("rms", "eps_pre")
 
@@ -124,15 +125,10 @@ def _ratios(space: Space, dim: int) -> tuple:
 
 
 def _liu_limit(base: S.Scene, kernel: str, ratio: float, dx: float, growth: float = 0.1) -> float:
-    kmax = stability_limit(kernel, ratio, "liu", dim=base.dim)["k_eff_max"]
+    """Largest liu Courant number whose fastest mode grows by at most ``growth`` over the run at ``dx``."""
     scale = ratio if base.dt_scale == "h" else 1.0
-    lo, hi = 1e-4, 2.0
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        n = max(1, round(base.end_time * base.c0 / (mid * scale * dx)))
-        _, g = amplification("liu", kmax * mid * scale)
-        lo, hi = (lo, mid) if n * np.log(float(g[0])) > np.log1p(growth) else (mid, hi)
-    return lo
+    return liu_practical_limit(kernel, ratio, lambda c: max(1, round(base.end_time * base.c0 / (c * scale * dx))),
+                               growth, base.dt_scale, base.dim)
 
 
 def candidates(base: S.Scene, space: Space = Space()) -> list[Candidate]:
@@ -310,16 +306,10 @@ def _offsets(cand: Candidate, dim: int) -> int:
 
 
 def _compile_and_time(scene, repeats: int):
-    """(executable, params, result, median run s) of one scene, compile apart."""
-    fn = compiled(scene).fn
+    """(executable, params, result, median run s) of one scene, compile apart (:func:`~jaxsph.cost.time_compiled`)."""
     p = default_params(scene)
-    exe = fn.lower(p).compile()
-    ts, res = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        res = jax.block_until_ready(exe(p))
-        ts.append(time.perf_counter() - t0)
-    return exe, p, res, statistics.median(ts)
+    _, t, exe, res = time_compiled(compiled(scene).fn, (p,), repeats)
+    return exe, p, res, t
 
 
 def _status(scene, res) -> str:
@@ -689,6 +679,21 @@ def _min(v):
 
 def _max(v):
     return float(max(v)) if v else None
+
+
+def advised(preset: str, target_rms: float, quick: bool = False, repeats: int = 3, progress=None):
+    """:func:`jaxsph.advise.advise` on the cost report's scene (the preset, its
+    end time / 10 with ``quick``) at ``target_rms``: the settings the cost
+    plot marks.  ``quick`` searches a reduced space (cubic, symplectic, four
+    spacings, h/dx 2 and 3, two Courant fractions, float64)."""
+    base = S.PRESETS[preset](snapshots=())
+    if quick:
+        base = base.replace(end_time=base.end_time / 10)
+        space = Space(dx_factors=(1.0, 2.0, 4.0, 8.0), ratios=(2.0, 3.0), kernels=("cubic",),
+                      integrators=("symplectic",), courant_fractions=(0.9, 0.97), dtypes=("float64",))
+    else:
+        space = Space()
+    return advise(base, target_rms, "rms", space, repeats=repeats, progress=progress)
 
 
 # ------------------------------------------------------------------ reporting

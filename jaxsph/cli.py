@@ -527,7 +527,8 @@ def cmd_cost(args) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .cost import accuracy_cost, advised, fdtd_front, halving_cost, headline, plot_dispersion, scaling, stability_table
+    from .advise import advised
+    from .cost import accuracy_cost, fdtd_front, halving_cost, headline, plot_dispersion, scaling, stability_table
     from .io import atomic_savefig, atomic_write_text
 
     if args.repeats < 1:

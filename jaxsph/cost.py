@@ -23,7 +23,7 @@ from .metrics import evaluate
 from .solver import compiled, default_params, make_model
 
 __all__ = ["time_compiled", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit",
-           "accuracy_cost", "calibrated_alpha", "fdtd_front", "advised"]
+           "accuracy_cost", "calibrated_alpha", "fdtd_front"]
 
 
 def time_compiled(fn, args, repeats: int = 3):
@@ -175,23 +175,6 @@ def fdtd_front(preset: str, quick: bool = False, repeats: int = 3, progress=None
         if progress:
             progress(k + 1, len(cases), rows[-1]["label"])
     return rows
-
-
-def advised(preset: str, target_rms: float, quick: bool = False, repeats: int = 3, progress=None):
-    """:func:`jaxsph.advise.advise` on the cost report's scene (the preset, its
-    end time / 10 with ``quick``) at ``target_rms``: the settings the cost
-    plot marks.  ``quick`` searches a reduced space (cubic, symplectic, four
-    spacings, h/dx 2 and 3, two Courant fractions, float64)."""
-    from .advise import Space, advise
-
-    base = S.PRESETS[preset](snapshots=())
-    if quick:
-        base = base.replace(end_time=base.end_time / 10)
-        space = Space(dx_factors=(1.0, 2.0, 4.0, 8.0), ratios=(2.0, 3.0), kernels=("cubic",),
-                      integrators=("symplectic",), courant_fractions=(0.9, 0.97), dtypes=("float64",))
-    else:
-        space = Space()
-    return advise(base, target_rms, "rms", space, repeats=repeats, progress=progress)
 
 
 def pareto(rows, key: str = "rms"):
