@@ -37,7 +37,8 @@ from .scene import Scene
 from .sensors import sensor_sites
 from .solver import SimulationError, Tuning, default_params, default_tuning, diagnose, make_model, make_run, static_key
 
-__all__ = ["Target", "load_target", "make_loss", "value_and_grad", "calibrate", "landscape", "Calibration",
+__all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "calibrate",
+           "calibrate_starts", "landscape", "Calibration",
            "PARAMS", "DEFAULT_SCALE", "gradient_tuning", "CalibrationUnstable"]
 
 PARAMS = ("alpha", "beta")
@@ -146,7 +147,19 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
 
 @functools.lru_cache(maxsize=32)
 def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
-    """The compiled ``vg(theta_free, theta_all) -> (ε_pre, gradient, monitors)``.
+    """The compiled :func:`_vg_fn`."""
+    return jax.jit(_vg_fn(key, free, mode, target, remat_block, monitored))
+
+
+@functools.lru_cache(maxsize=32)
+def _vg_batched(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None,
+                monitored: bool = True):
+    """The compiled :func:`_vg_fn` over lanes of starts (both arguments with a leading lane axis)."""
+    return jax.jit(jax.vmap(_vg_fn(key, free, mode, target, remat_block, monitored)))
+
+
+def _vg_fn(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
+    """``vg(theta_free, theta_all) -> (ε_pre, gradient, monitors)``.
     ``monitored``: the run's monitors (first bad step, largest displacement,
     finite) come out beside the gradient; without them they are
     dead code that XLA removes (measured cheaper with moving particles:
@@ -172,7 +185,7 @@ def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: 
             return v, g, mons
     else:
         raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
-    return jax.jit(vg)
+    return vg
 
 
 def _check_mode(mode):
@@ -205,14 +218,46 @@ def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", ta
     fn = _vg(static_key(scene), free, mode, target, remat_block if mode == "reverse" else None, check)
     v, g, mons = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
     if check:
-        bad, md, finite = mons
-        sc = scene if scene.viscosity == "monaghan" else scene.replace(viscosity="monaghan")
-        msgs = diagnose(sc.replace(alpha=float(alpha), beta=float(beta)), int(bad), float(md), bool(finite))
-        if not msgs and not (np.isfinite(float(v)) and np.all(np.isfinite(np.asarray(g)))):
-            msgs = ["eps_pre or its gradient is not finite"]
-        if msgs:
-            raise SimulationError("; ".join(msgs))
+        _raise_if_bad(scene, alpha, beta, v, g, mons)
     return v, g
+
+
+def _raise_if_bad(scene, alpha, beta, v, g, mons):
+    bad, md, finite = mons
+    sc = scene if scene.viscosity == "monaghan" else scene.replace(viscosity="monaghan")
+    msgs = diagnose(sc.replace(alpha=float(alpha), beta=float(beta)), int(bad), float(md), bool(finite))
+    if not msgs and not (np.isfinite(float(v)) and np.all(np.isfinite(np.asarray(g)))):
+        msgs = ["eps_pre or its gradient is not finite"]
+    if msgs:
+        raise SimulationError("; ".join(msgs))
+
+
+def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", target: Target | None = None,
+                         strategy: str = "auto", check: bool = True) -> tuple[list, str]:
+    """:func:`value_and_grad` at each ``(alpha, beta)`` of ``points``, the lanes of
+    one program (:func:`jaxsph.solver.lanes.map_lanes`: sequential, a thread
+    per core, or vmapped); the same numbers as one by one.  Returns
+    ``([(ε_pre, gradient), ...], strategy used)``; with ``check`` a lane that
+    went bad raises :class:`~jaxsph.SimulationError` naming its point."""
+    from .solver.lanes import map_lanes
+
+    free = _check_free(free)
+    _check_mode(mode)
+    dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    rb = max(1, int(np.sqrt(scene.n_steps))) if mode == "reverse" else None
+    key = (static_key(scene), free, mode, target, rb, check)
+    single, batched = _vg(*key), _vg_batched(*key)
+    ix = jnp.array([PARAMS.index(f) for f in free])
+    lanes = [(th[ix], th) for th in (jnp.asarray([a, b], dt) for a, b in points)]
+    out, used = map_lanes(lambda lane: single(*lane), lambda st, _n: batched(*st), lanes,
+                          [scene.n_steps] * len(lanes), strategy=strategy)
+    if check:
+        for (a, b), (v, g, mons) in zip(points, out):
+            try:
+                _raise_if_bad(scene, a, b, v, g, mons)
+            except SimulationError as e:
+                raise SimulationError(f"at alpha={a:g}, beta={b:g}: {e}") from None
+    return [(v, g) for v, g, _ in out], used
 
 
 def landscape(scene: Scene, alphas, betas, target: Target | None = None, progress=None):
@@ -299,6 +344,78 @@ def _append(f, rec: dict):
     os.fsync(f.fileno())
 
 
+def _update(opt, state, theta, v, g, free, sc_free, it):
+    """One optimiser step from ``theta`` with ε_pre ``v`` and gradient ``g``
+    (free parameters, scaled coordinates, projected onto >= 0); returns the
+    next point, the optimiser state and the iteration's history record."""
+    idx = [PARAMS.index(f) for f in free]
+    v, g = float(v), np.asarray(g, np.float64)
+    z = jnp.asarray(theta[idx] / sc_free)
+    upd, state = opt.update(jnp.asarray(g * sc_free), state, z)
+    z_new = np.maximum(np.asarray(optax.apply_updates(z, upd)), 0.0)  # projection onto >= 0
+    new = theta.copy()
+    new[idx] = z_new * sc_free
+    rec = dict(iteration=it, alpha=float(theta[0]), beta=float(theta[1]), eps_pre=v,
+               grad={f: float(gi) for f, gi in zip(free, g)},
+               next=dict(alpha=float(new[0]), beta=float(new[1])),
+               opt_state=[np.asarray(x).tolist() for x in jax.tree.leaves(state)])
+    return new, state, rec
+
+
+def _check_calibration(free, mode, iterations, learning_rate, starts):
+    free = _check_free(free)
+    _check_mode(mode)
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise ValueError(f"iterations: got {iterations!r}; expected an integer >= 1")
+    if not (isinstance(learning_rate, (int, float)) and np.isfinite(learning_rate) and learning_rate > 0):
+        raise ValueError(f"learning_rate: got {learning_rate!r}; expected a finite number > 0")
+    for a0, b0 in starts:
+        for name, v in zip(PARAMS, (a0, b0)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"start: {name} = {v!r}; expected a finite number >= 0")
+    return free
+
+
+def calibrate_starts(scene: Scene, starts, *, free=PARAMS, optimizer: str = "adam", learning_rate: float = 2.0,
+                     iterations: int = 40, mode: str = "forward", target: Target | None = None, scale=None,
+                     strategy: str = "auto", callback: Callable | None = None) -> list[Calibration]:
+    """:func:`calibrate` from each ``(alpha, beta)`` of ``starts`` at once: every
+    iteration evaluates all starts' ε_pre and gradient as lanes of one program
+    (:func:`value_and_grad_lanes`, ``strategy`` as there), then steps each
+    start's own optimiser.  The same iterates as calibrating each start alone
+    (no history file: use :func:`calibrate` for one start with a history).
+    ``callback(k, record)`` after each start's iteration."""
+    starts = [(float(a), float(b)) for a, b in starts]
+    if not starts:
+        raise ValueError("starts: got none; give at least one (alpha, beta)")
+    free = _check_calibration(free, mode, iterations, learning_rate, starts)
+    if scene.viscosity != "monaghan":
+        scene = scene.replace(viscosity="monaghan")
+    scale = dict(DEFAULT_SCALE if scale is None else scale)
+    sc_free = np.array([scale[f] for f in free])
+    idx = [PARAMS.index(f) for f in free]
+    opt = _optimizer(optimizer, learning_rate, iterations)
+    thetas = [np.array(s, np.float64) for s in starts]
+    states = [opt.init(jnp.asarray(th[idx] / sc_free)) for th in thetas]
+    hists: list[list] = [[] for _ in starts]
+    for it in range(iterations):
+        try:
+            vgs, _ = value_and_grad_lanes(scene, [tuple(th) for th in thetas], free=free, mode=mode, target=target,
+                                          strategy=strategy)
+        except SimulationError as e:
+            raise CalibrationUnstable(f"calibration: a run of iteration {it} cannot be trusted: {e}") from None
+        for k, (v, g) in enumerate(vgs):
+            thetas[k], states[k], rec = _update(opt, states[k], thetas[k], v, g, free, sc_free, it)
+            hists[k].append(rec)
+            if callback is not None:
+                callback(k, rec)
+    out = []
+    for h in hists:
+        best = min(h, key=lambda r: r["eps_pre"])
+        out.append(Calibration(best["alpha"], best["beta"], best["eps_pre"], h[0]["eps_pre"], len(h), h, free, None))
+    return out
+
+
 def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam", learning_rate: float = 2.0,
               iterations: int = 40, mode: str = "forward", target: Target | None = None, scale=None,
               history=None, resume: bool = False, callback: Callable | None = None) -> Calibration:
@@ -311,18 +428,10 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
     before the next one.  resume: continue exactly after the last complete
     line of ``history``.  callback(record) is called after every iteration.
     """
-    free = _check_free(free)
-    _check_mode(mode)  # before the history file is written
-    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-        raise ValueError(f"iterations: got {iterations!r}; expected an integer >= 1")
-    if not (isinstance(learning_rate, (int, float)) and np.isfinite(learning_rate) and learning_rate > 0):
-        raise ValueError(f"learning_rate: got {learning_rate!r}; expected a finite number > 0")
+    a0, b0 = (scene.alpha, scene.beta) if start is None else (float(start[0]), float(start[1]))
+    free = _check_calibration(free, mode, iterations, learning_rate, [(a0, b0)])  # before the history is written
     if scene.viscosity != "monaghan":
         scene = scene.replace(viscosity="monaghan")
-    a0, b0 = (scene.alpha, scene.beta) if start is None else (float(start[0]), float(start[1]))
-    for name, v in zip(PARAMS, (a0, b0)):
-        if not (np.isfinite(v) and v >= 0):
-            raise ValueError(f"start: {name} = {v!r}; expected a finite number >= 0")
     scale = dict(DEFAULT_SCALE if scale is None else scale)
     sc_free = np.array([scale[f] for f in free])
     opt = _optimizer(optimizer, learning_rate, iterations)
@@ -367,16 +476,7 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
                 raise CalibrationUnstable(
                     f"calibration: the run of iteration {it} (alpha={theta[0]:g}, beta={theta[1]:g}) cannot be "
                     f"trusted: {e}; {kept} in the history" + (f" {str(path)!r}" if path else "")) from None
-            v, g = float(v), np.asarray(g, np.float64)
-            z = jnp.asarray(theta[idx] / sc_free)
-            upd, state = opt.update(jnp.asarray(g * sc_free), state, z)
-            z_new = np.maximum(np.asarray(optax.apply_updates(z, upd)), 0.0)  # projection onto >= 0
-            new = theta.copy()
-            new[idx] = z_new * sc_free
-            rec = dict(iteration=it, alpha=float(theta[0]), beta=float(theta[1]), eps_pre=v,
-                       grad={f: float(gi) for f, gi in zip(free, g)},
-                       next=dict(alpha=float(new[0]), beta=float(new[1])),
-                       opt_state=[np.asarray(x).tolist() for x in jax.tree.leaves(state)])
+            new, state, rec = _update(opt, state, theta, v, g, free, sc_free, it)
             if fh is not None:
                 _append(fh, rec)
             hist.append(rec)

@@ -462,12 +462,13 @@ def cmd_sweep(args) -> int:
     import io
 
     from .io import atomic_write_text
+    from .solver.lanes import STRATEGIES
     from .sweeps import SWEEP_COLUMNS, sweep
 
     lists = {k: getattr(args, "sw_" + k) for k in ("courant", "alpha", "beta", "dx", "kernel", "integrator")}
     scene = build_scene(args)
-    if args.strategy not in ("auto", "vmap", "sequential"):
-        raise ValueError(f"--strategy: got {args.strategy!r}; valid strategies are 'auto', 'vmap' and 'sequential'")
+    if args.strategy not in STRATEGIES:
+        raise ValueError(f"--strategy: got {args.strategy!r}; valid strategies are {', '.join(STRATEGIES)}")
     if args.out:
         check_output_dir("--out", args.out)
     prog = Progress(args.quiet or args.json)
@@ -786,7 +787,7 @@ def make_parser():
     g.add_argument("--fixed", dest="moving", action="store_false", default=None)
     g.add_argument("--moving", dest="moving", action="store_true", default=None)
     w.add_argument("--float32", action="store_true")
-    w.add_argument("--strategy", default="auto", help="auto (default), vmap or sequential")
+    w.add_argument("--strategy", default="auto", help="auto (default: the fastest predicted), sequential, parallel (a thread per core) or vmap")
     w.add_argument("--out", metavar="DIR", help="write DIR/sweep.csv and DIR/sweep.json")
     w.add_argument("--json", action="store_true")
     _add_common(w)

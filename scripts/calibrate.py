@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
 from timing import write_report  # noqa: E402
-from jaxsph.calibration import calibrate, landscape  # noqa: E402
+from jaxsph.calibration import calibrate, calibrate_starts, landscape  # noqa: E402
 from jaxsph.plotting import plot_calibration  # noqa: E402
 
 
@@ -61,10 +61,8 @@ def main(argv=None):
         say(f"{name}: calibrating alpha (beta = 0.5) from 0")
         c1 = calibrate(sc, free=("alpha",), start=(0.0, 0.5), iterations=a.iterations)
         starts = [(0.0, 0.5), (0.1, 0.0), (0.05, 2.0)]
-        c2s = []
-        for s in starts:
-            say(f"{name}: calibrating alpha and beta from {s}")
-            c2s.append(calibrate(sc, start=s, iterations=a.iterations))
+        say(f"{name}: calibrating alpha and beta from {starts}, the starts as lanes of one program")
+        c2s = calibrate_starts(sc, starts, iterations=a.iterations)
         best2 = min(c2s, key=lambda c: c.eps_pre)
         flat = float(np.max((E.max(axis=1) - E.min(axis=1)) / E.min(axis=1)))
         out[name] = dict(

@@ -32,7 +32,7 @@ BAD = {
                   "--landscape-grid": ["9", "axb", "1x1"]},
     "sweep": {"--courant": ["0.02,-0.04", "x"], "--alpha": ["0,-1"], "--beta": ["0,nan"], "--dx": ["0.04,0"],
               "--kernel": ["box"], "--integrator": ["euler"], "--h": ["0", "x"], "--end-time": ["100"],
-              "--strategy": ["parallel"], "--out": ["FILE"]},
+              "--strategy": ["threads"], "--out": ["FILE"]},
     "study": {"--out": ["FILE"]},
     "cost": {"--repeats": ["0", "x"], "--out": ["FILE"]},
     "advise": {"--rms": ["0", "-1", "x"], "--eps-pre": ["x", "1e-3"], "--end-time": ["0", "100"],

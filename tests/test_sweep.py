@@ -16,7 +16,7 @@ from jaxsph.sweeps import sweep
 SC = js.propagation(end_time=0.02, moving=False)
 
 
-@pytest.mark.parametrize("strategy", ["vmap", "sequential"])
+@pytest.mark.parametrize("strategy", ["vmap", "sequential", "parallel"])
 def test_lanes_equal_single_runs(strategy):
     rows = sweep(SC, courant=[0.02, 0.05, 0.08], alpha=[0.0, 0.05], beta=[0.5], strategy=strategy)
     assert len(rows) == 6
@@ -90,13 +90,13 @@ def test_cli_sweep_bad_value_exits_2(capsys):
 def test_an_odd_number_of_lanes_is_padded_and_sharded_over_two_devices():
     code = (
         "import jax, json\njax.config.update('jax_enable_x64', True)\nimport jax.numpy as jnp\nimport jaxsph as js\n"
-        "from jaxsph.sweeps import _lane_params, _shard, sweep\nassert len(jax.devices()) == 2\n"
+        "from jaxsph.solver.lanes import _shard, _stack\nfrom jaxsph.sweeps import lane_params, sweep\n"
+        "assert len(jax.devices()) == 2\n"
         "sc = js.propagation(end_time=0.02, moving=False)\n"
-        "p, n = _lane_params(sc, [(0.02, 0.0, 0.0), (0.05, 0.0, 0.0), (0.08, 0.0, 0.0)], jnp.float64)\n"
-        "sp, B = _shard(p)\n"
-        "assert B == 3 and sp.alpha.shape == (4,) and len(sp.alpha.sharding.device_set) == 2\n"
-        "assert int(sp.n_active[3]) == 0\n"
-        "r = sweep(sc, courant=[0.02, 0.05, 0.08], strategy='auto')\n"
+        "p, n = lane_params(sc, [(0.02, 0.0, 0.0), (0.05, 0.0, 0.0), (0.08, 0.0, 0.0)], jnp.float64)\n"
+        "sp = _shard(_stack(p), 3)\n"
+        "assert sp.alpha.shape == (4,) and len(sp.alpha.sharding.device_set) == 2\n"
+        "r = sweep(sc, courant=[0.02, 0.05, 0.08], strategy='vmap')\n"
         "print(json.dumps([[x['courant'], x['eps_pre'], x['strategy']] for x in r]))\n"
     )
     rows = _on_two_devices(code)

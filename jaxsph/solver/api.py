@@ -25,7 +25,7 @@ from ..viscosity import MonaghanViscosity
 from .integrators import make_integrator
 from .model import make_model
 from .rates import make_rates
-from .schedule import Stepper, execute, make_plan
+from .schedule import Stepper, execute, execute_count, make_plan
 from .tuning import Tuning, default_tuning
 from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
 
@@ -79,13 +79,21 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
     remat_block: for reverse-mode gradients, the steps are scanned in blocks
       of this many under ``jax.checkpoint``: memory grows with
       ``n_steps / remat_block + remat_block`` states instead of ``n_steps``.
-    masked: Courant-sweep lanes; each lane updates while ``n < params.n_active``.
+    masked: the step count is traced, ``params.n_active`` (so runs that
+      differ only in Courant number share one program): ``run(params)`` takes
+      exactly that many steps of ``params.dt``; ``run(params, n_steps)``
+      takes ``n_steps`` steps (traced) but updates only while
+      ``n < params.n_active``, the form ``jax.vmap(run, in_axes=(0, None))``
+      batches lanes of different lengths with (:mod:`.lanes`).  No snapshots,
+      recorders or reverse-mode checkpointing.
     """
     effects = default_effects(scene) if effects is None else tuple(effects)
     tuning = default_tuning(scene) if tuning is None else tuning
     if masked and (scene.snapshots or scene.sensors):
         raise ValueError("snapshots/sensors: a masked (Courant-sweep) run records neither; their step "
                          "indices differ per lane; sweep without them or over alpha and beta only")
+    if masked and remat_block is not None:
+        raise ValueError("remat_block: a masked run's step count is traced; checkpointed blocks need a static one")
     model = make_model(scene)
     rates = make_rates(scene, model.pairs, effects, tuning)
     drives = [(e.name, e.drive(scene, model.lattice, tuning)) for e in effects if e.drive is not None]
@@ -110,13 +118,35 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
         # the state's first value rides along so the callback waits for the block
         jax.debug.callback(lambda d, _: progress(int(d), N), done, state.drho[0])
 
-    def run(params: Params) -> Result:
+    def result(state, final, t, snapshots=None, times=None, rec_out=None, rec_times=None) -> Result:
+        mon = state.mon
+        return Result(
+            t=t,
+            final=final,
+            snapshots=snapshots,
+            snapshot_times=times,
+            peak_drho=jnp.max(mon.peak),
+            first_bad_step=jnp.min(jnp.where(mon.bad < 0, NO_BAD_STEP, mon.bad)),
+            max_displacement=jnp.max(mon.maxdisp) if scene.moving else jnp.zeros((), final.p.dtype),
+            records=rec_out,
+            record_times=rec_times,
+        )
+
+    def run_counted(params: Params, n_steps=None) -> Result:
         def step(state, n):
             new = integ.step(state, n, params)
-            if masked:  # a lane whose own steps are done keeps its state
+            if n_steps is not None:  # a lane whose own steps are done keeps its state
                 live = n < params.n_active
                 new = jax.tree.map(lambda a, b: jnp.where(live, a, b), new, state)
             return new
+
+        count = params.n_active if n_steps is None else n_steps
+        state = execute_count(Stepper(step, None, None, tuning.unroll, None), integ.init(params), count)
+        return result(state, integ.observe(state, N, params), params.n_active * params.dt)
+
+    def run(params: Params) -> Result:
+        def step(state, n):
+            return integ.step(state, n, params)
 
         stepper = Stepper(step, record if recs else None, report if progress is not None else None,
                           tuning.unroll, remat_block)
@@ -143,20 +173,9 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
             rec_times = jnp.arange(0, N + 1, stride, dtype=jnp.int32).astype(dt.dtype) * dt
         else:
             rec_out = rec_times = None
-        mon = state.mon
-        return Result(
-            t=(params.n_active if masked else N) * dt,
-            final=final,
-            snapshots=snapshots,
-            snapshot_times=times,
-            peak_drho=jnp.max(mon.peak),
-            first_bad_step=jnp.min(jnp.where(mon.bad < 0, NO_BAD_STEP, mon.bad)),
-            max_displacement=jnp.max(mon.maxdisp) if scene.moving else jnp.zeros((), dt.dtype),
-            records=rec_out,
-            record_times=rec_times,
-        )
+        return result(state, final, N * dt, snapshots, times, rec_out, rec_times)
 
-    return run
+    return run_counted if masked else run
 
 
 def static_key(scene: Scene) -> Scene:

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-__all__ = ["Stretch", "Plan", "make_plan", "Stepper"]
+__all__ = ["Stretch", "Plan", "make_plan", "Stepper", "execute", "execute_count"]
 
 
 class Stretch(NamedTuple):
@@ -136,3 +136,23 @@ def execute(st: Stepper, state, s: Stretch):
     if not s.record:
         return state, None
     return state, jax.tree.map(lambda *a: jnp.concatenate(a), *ys)
+
+
+def execute_count(st: Stepper, state, count):
+    """``count`` steps (traced int32) from step 0: a loop of ``st.unroll``
+    steps per iteration while whole iterations fit, then each remaining step
+    under a conditional.  The loop's counter is never batched (under ``vmap``
+    ``count`` is the lanes' largest), so the conditionals inside a step stay
+    conditionals.  Nothing is recorded."""
+    u = st.unroll
+
+    def body(c):
+        n, s = c
+        for k in range(u):
+            s = st.step(s, n + k)
+        return n + u, s
+
+    n, state = lax.while_loop(lambda c: c[0] + u <= count, body, (jnp.zeros((), jnp.int32), state))
+    for k in range(u - 1):
+        state = lax.cond(n + k < count, lambda s, m=n + k: st.step(s, m), lambda s: s, state)
+    return state

@@ -26,9 +26,10 @@ class Params(NamedTuple):
 
     alpha, beta: Monaghan α_Π, β_Π (dimensionless; read only by a viscosity effect).
     dt: time step Δt (s) for the scene's static number of steps (normally ``T / n_steps``).
-    n_active: masked runs only (Courant sweeps): the lane runs the scene's
-      (largest) static step count but updates only while ``n < n_active``, so
-      it ends at ``n_active * dt`` with the numbers it would have alone.
+    n_active: masked runs only (``make_run(masked=True)``): the run's step
+      count (int32, traced), so runs of any Courant number share a program;
+      batched with a longer lane it updates only while ``n < n_active`` and
+      ends at ``n_active * dt`` with the numbers it would have alone.
     absorber: the absorbing layer's profile coefficients ``(a_1, .., a_4)``
       (dimensionless, :class:`~jaxsph.scene.Absorber`), or None (the scene's).
     """
