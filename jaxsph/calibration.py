@@ -260,19 +260,20 @@ def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", t
     return [(v, g) for v, g, _ in out], used
 
 
-def landscape(scene: Scene, alphas, betas, target: Target | None = None, progress=None):
-    """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)).
-    One compiled loss, run point by point (on one CPU device that is faster
-    than vmapping the grid: ``scripts/sweep_bench.py``)."""
-    loss = jax.jit(make_loss(scene, target, tuning=default_tuning(scene)))
+def landscape(scene: Scene, alphas, betas, target: Target | None = None, progress=None, strategy: str = "auto"):
+    """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)):
+    the grid's points are lanes of one compiled loss
+    (:func:`jaxsph.solver.lanes.map_lanes`; ``strategy`` as there)."""
+    from .solver.lanes import map_lanes
+
+    loss = make_loss(scene, target, tuning=default_tuning(scene))
+    single = jax.jit(lambda ab: loss(ab[0], ab[1]))
+    batched = jax.jit(jax.vmap(lambda ab: loss(ab[0], ab[1])))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
-    E = np.empty((len(alphas), len(betas)))
-    for i, a in enumerate(alphas):
-        for j, b in enumerate(betas):
-            E[i, j] = float(loss(jnp.asarray(a, dt), jnp.asarray(b, dt)))
-            if progress is not None:
-                progress(i * len(betas) + j + 1, E.size)
-    return E
+    pts = [jnp.asarray([a, b], dt) for a in alphas for b in betas]
+    out, _ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,
+                       progress=progress)
+    return np.asarray([float(v) for v in out]).reshape(len(alphas), len(betas))
 
 
 class CalibrationUnstable(SimulationError):

@@ -26,7 +26,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jaxsph as js  # noqa: E402
 from timing import machine, paired_ratio, progress_printer, write_report  # noqa: E402
-from jaxsph.solver.lanes import batches, host_cores  # noqa: E402
+from jaxsph.solver.lanes import batches, host_cores, makespan  # noqa: E402
 from jaxsph.sweeps import sweep  # noqa: E402
 
 ALPHAS = [0.01 * k for k in range(1, 9)]
@@ -73,12 +73,23 @@ def bench(label, sc, kw, repeats, say):
             assert worst < (1e-4 if sc.dtype == "float32" else 1e-11), (label, s, worst)
         say(f"{label}: round {rep + 1} of {repeats}")
     counts = [r["n_steps"] for r in rows]
-    waste = sum(len(b) * counts[b[0]] - sum(counts[i] for i in b) for b in batches(counts)) / sum(counts)
+    return summary(label, rows[0]["n_particles"], counts, times, auto)
+
+
+def summary(label, n_particles, counts, times, auto):
+    """A case's row: ratios to sequential, masked waste, and the per-lane-step
+    costs they imply (what ``LANE_COST`` is the median of)."""
+    bs = batches(counts)
+    run = sum(len(b) * counts[b[0]] for b in bs)
     med = {s: sorted(v)[len(v) // 2] for s, v in times.items()}
-    return dict(case=label, lanes=len(counts), n_particles=rows[0]["n_particles"], steps=max(counts),
-                sequential_s=med["sequential"], parallel=paired_ratio(times, "parallel", "sequential"),
-                vmap=paired_ratio(times, "vmap", "sequential"), masked_waste=waste, auto=auto,
-                lanes_per_s={s: len(counts) / med[s] for s in STRATS})
+    ratio = {s: paired_ratio(times, s, "sequential") for s in times}
+    out = dict(case=label, lanes=len(counts), n_particles=n_particles, steps=max(counts),
+               sequential_s=med["sequential"], masked_waste=run / sum(counts) - 1, auto=auto,
+               fastest=min(ratio, key=ratio.get), lanes_per_s={s: len(counts) / med[s] for s in times}, **ratio)
+    out["cost_vmap"] = ratio["vmap"] * sum(counts) / run
+    if "parallel" in ratio:
+        out["cost_parallel"] = ratio["parallel"] * sum(counts) / makespan(counts, host_cores())
+    return out
 
 
 def bench_gradients(sc, repeats, say):
@@ -107,40 +118,33 @@ def bench_gradients(sc, repeats, say):
             for (v, g), (v1, g1) in zip(out, ref):
                 assert abs(float(v) - float(v1)) <= 1e-12 * abs(float(v1)), (s, v, v1)
         say(f"calibration starts: round {rep + 1} of {repeats}")
-    med = {s: sorted(v)[len(v) // 2] for s, v in times.items()}
-    return dict(case="4 calibration starts: value and gradient (forward, alpha and beta), fixed, float64",
-                lanes=len(pts), n_particles=js.solver.make_model(sc).lattice.n, steps=sc.n_steps, sequential_s=med["sequential"],
-                parallel=paired_ratio(times, "parallel", "sequential"), vmap=paired_ratio(times, "vmap", "sequential"),
-                masked_waste=0.0, auto=auto, lanes_per_s={s: len(pts) / med[s] for s in STRATS})
+    return summary("4 calibration starts: value and gradient (forward, alpha and beta), fixed, float64",
+                   js.solver.make_model(sc).lattice.n, [sc.n_steps] * len(pts), times, auto)
 
 
 def child_one_core(quick, repeats):
     """The batched program against lone lanes with this process on one core."""
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    sc = cases(quick)[0][1]
-    times = {s: [] for s in ("sequential", "vmap")}
-    for s in times:
-        timed(sc, dict(alpha=ALPHAS, beta=[0.5]), s)
-    for _ in range(repeats):
-        for s in times:
-            times[s].append(timed(sc, dict(alpha=ALPHAS, beta=[0.5]), s)[0])
-    return dict(vmap_one_core=paired_ratio(times, "vmap", "sequential"))
+    return child(quick, repeats, ("sequential", "vmap"))
 
 
 def child_devices(quick, repeats):
-    """Lanes per second of the sharded vmap (and of the sequential lanes) on this process's devices."""
-    sc = cases(quick)[0][1]
-    kw = dict(alpha=ALPHAS, beta=[0.5])
-    times = {s: [] for s in ("sequential", "vmap")}
-    for s in times:
-        timed(sc, kw, s)
+    """Every strategy (vmap sharded over this process's devices) on 8 alpha lanes."""
+    return child(quick, repeats, STRATS)
+
+
+def child(quick, repeats, strats):
+    label, sc, kw = cases(quick)[0]
+    for s in strats + ("auto",):
+        _, rows = timed(sc, kw, s)
+    auto = rows[0]["strategy"]
+    times = {s: [] for s in strats}
     for _ in range(repeats):
-        for s in times:
+        for s in strats:
             times[s].append(timed(sc, kw, s)[0])
-    med = {s: sorted(v)[len(v) // 2] for s, v in times.items()}
-    return dict(devices=len(jax.devices()), vmap_lanes_per_s=len(ALPHAS) / med["vmap"],
-                sequential_lanes_per_s=len(ALPHAS) / med["sequential"],
-                vmap=paired_ratio(times, "vmap", "sequential"))
+    out = summary(label, rows[0]["n_particles"], [r["n_steps"] for r in rows], times, auto)
+    out["devices"] = len(jax.devices())
+    return out
 
 
 def spawn(flag, quick, repeats, devices=None):
@@ -178,15 +182,23 @@ def main(argv=None):
     dev2 = spawn("--child-devices", a.quick, a.repeats, devices=2)
     lines = [f"{machine()}, {host_cores()} cores; each strategy's time over the sequential one's in the same round, "
              f"median of {a.repeats} rounds.", "",
-             "| sweep | particles | steps | sequential s | parallel / seq | vmap / seq | vmap masked steps | auto |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| lanes | particles | steps | sequential s | parallel / seq | vmap / seq | vmap masked steps | fastest "
+             "| auto |", "|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['case']} | {r['n_particles']} | {r['steps']} | {r['sequential_s']:.2f} | {r['parallel']:.2f} | "
-              f"{r['vmap']:.2f} | {100 * r['masked_waste']:.0f}% | {r['auto']} |" for r in rows]
-    lines += ["", f"One core (8 alpha lanes, fixed, float64): vmap / sequential {one['vmap_one_core']:.2f}.", "",
-              "| host devices | sequential lanes/s | vmap (sharded) lanes/s | vmap / seq |", "|---|---|---|---|"]
-    lines += [f"| {d['devices']} | {d['sequential_lanes_per_s']:.2f} | {d['vmap_lanes_per_s']:.2f} | {d['vmap']:.2f} |"
-              for d in (dev1, dev2)]
-    print(write_report(a.out, "sweep_bench", lines, dict(cases=rows, one_core=one, devices=[dev1, dev2])))
+              f"{r['vmap']:.2f} | {100 * r['masked_waste']:.0f}% | {r['fastest']} | {r['auto']} |" for r in rows]
+    med = lambda v: sorted(v)[len(v) // 2]  # noqa: E731
+    cost = dict(vmap_one_core=one["cost_vmap"], vmap_cores=med([r["cost_vmap"] for r in rows]),
+                vmap_sharded=dev2["cost_vmap"] * min(2, host_cores()),
+                parallel=med([r["cost_parallel"] for r in rows]))
+    lines += ["", f"One core ({one['case']}): vmap / sequential {one['vmap']:.2f}.", "",
+              "| host devices | sequential lanes/s | parallel lanes/s | vmap lanes/s (sharded on 2) | auto |",
+              "|---|---|---|---|---|"]
+    lines += [f"| {d['devices']} | {d['lanes_per_s']['sequential']:.2f} | {d['lanes_per_s']['parallel']:.2f} | "
+              f"{d['lanes_per_s']['vmap']:.2f} | {d['auto']} |" for d in (dev1, dev2)]
+    lines += ["", "Per-lane-step costs these imply (jaxsph.solver.lanes.LANE_COST holds their medians): "
+              + ", ".join(f"{k} {v:.2f}" for k, v in cost.items()) + "."]
+    print(write_report(a.out, "sweep_bench", lines, dict(cases=rows, one_core=one, devices=[dev1, dev2],
+                                                           lane_cost=cost)))
 
 
 if __name__ == "__main__":

@@ -70,15 +70,19 @@ def test_the_rule_follows_the_measured_costs_and_the_step_counts():
     cpu2 = dict(workers=2, devices=1, platform="cpu")
     # this CPU's costs: threads win on two cores for equal and unequal lanes alike
     assert choose(equal, **cpu2) == "parallel" and choose(courant, **cpu2) == "parallel"
-    e = estimate(courant, **cpu2)
+    e = estimate(courant, cost=LaneCost(0.96, 0.9, 1.14, 1.02), **cpu2)
     assert e["sequential"] == sum(courant) and e["parallel"] == pytest.approx(4333 * 1.02)
     # one core: no threads; a batch is cheaper per lane than a lone run for equal lanes...
     assert choose(equal, workers=1, devices=1, platform="cpu") == "vmap"
     # ... but the Courant lanes' batches cost their longest lane: sequential wins there
-    cheap = LaneCost(vmap_one_core=0.95, vmap_cores=1.4, parallel=1.02)
+    cheap = LaneCost(vmap_one_core=0.95, vmap_cores=1.4, vmap_sharded=1.14, parallel=1.02)
     assert choose(courant, workers=1, devices=1, platform="cpu", cost=cheap) == "sequential"
     # a batch that costs less than half a lane per lane beats two threads
-    assert choose(equal, cost=LaneCost(0.4, 0.4, 1.02), **cpu2) == "vmap"
+    assert choose(equal, cost=LaneCost(0.4, 0.4, 1.14, 1.02), **cpu2) == "vmap"
+    # two devices: a sharded batch against two threads, by their measured costs
+    two = dict(workers=2, devices=2, platform="cpu")
+    assert choose(equal, **two) == "parallel"
+    assert choose(equal, cost=LaneCost(0.96, 0.9, 0.9, 1.06), **two) == "vmap"
     # off the CPU, a batch is one program: vmap
     assert choose(equal, workers=2, devices=1, platform="gpu") == "vmap"
     assert choose([1000], **cpu2) == "sequential"

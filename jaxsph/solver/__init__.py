@@ -8,6 +8,7 @@
 - :mod:`.schedule`: the plan of step ranges and the scan executor.
 - :mod:`.tuning`: every XLA:CPU performance device, behind one value.
 - :mod:`.api`: make_run, simulate, the compile cache, problems.
+- :mod:`.lanes`: many runs of one program (sequential, a thread per core, vmap) and the rule choosing.
 """
 from .api import (Timing, UnstableCourantWarning, compiled, default_effects, diagnose, effect_names, make_run,
                   problems, simulate, simulate_timed, static_key, status)

@@ -40,18 +40,18 @@ MASKED_WASTE = 0.25
 
 
 class LaneCost(NamedTuple):
-    """Per-lane wall time of a strategy, as a multiple of the lane run alone
-    on one core (measured, ``python scripts/sweep_bench.py``)."""
+    """Wall time of one lane-step by each strategy, as a multiple of the same
+    step of a lane run alone (measured, ``python scripts/sweep_bench.py``)."""
 
-    vmap_one_core: float  # a lane-step inside a vmapped batch, one core
-    vmap_cores: float  # the same with XLA free to split loops over several cores
+    vmap_one_core: float  # inside a vmapped batch, the process on one core
+    vmap_cores: float  # the same, XLA free to split the batch's loops over the cores
+    vmap_sharded: float  # inside a batch sharded over devices, per device (each on its own core)
     parallel: float  # a lane on a pool thread while the other threads run theirs
 
 
-#: measured on this project's 2-core CPU (docs/performance.md, "Lanes"); the
-#: batched program's loops split over both cores only sometimes (0.63-1.6x
-#: a lone lane-step, bimodal), so vmap on several CPU cores is costed at its median
-LANE_COST = LaneCost(vmap_one_core=0.93, vmap_cores=1.4, parallel=1.02)
+#: measured on this project's 2-core CPU (docs/performance.md, "Lanes"): medians over the
+#: benchmark's cases (fixed and moving, float64 and float32, 1D and 2D, alpha and Courant lanes)
+LANE_COST = LaneCost(vmap_one_core=0.98, vmap_cores=1.32, vmap_sharded=1.12, parallel=1.05)
 
 
 def host_cores() -> int:
@@ -99,8 +99,8 @@ def estimate(counts: Sequence[int], *, workers: int | None = None, devices: int 
     sequential: ``Σ n_i``.  parallel (CPU, two or more cores):
     ``makespan(n, cores) · cost.parallel``.  vmap: ``Σ_batches B · n_max · c``,
     with ``c`` the measured per-lane-step cost of a batch: on one core, on
-    several (one device), or the one-core cost shared by ``min(devices,
-    cores)`` devices.  Off the CPU nothing was measured: vmap is taken as
+    several (one device), or sharded, shared by ``min(devices, cores)``
+    devices.  Off the CPU nothing was measured: vmap is taken as
     free per lane (one step of the batch costs one lone step)."""
     workers = host_cores() if workers is None else workers
     devices = len(jax.devices()) if devices is None else devices
@@ -111,7 +111,7 @@ def estimate(counts: Sequence[int], *, workers: int | None = None, devices: int 
         if workers >= 2 and len(counts) > 1:
             out["parallel"] = makespan(counts, workers) * cost.parallel
         if devices > 1:  # each device's shard of a batch on its own core
-            per = cost.vmap_one_core / min(devices, max(1, workers))
+            per = cost.vmap_sharded / min(devices, max(1, workers))
         else:
             per = cost.vmap_one_core if workers < 2 else cost.vmap_cores
         out["vmap"] = sum(len(b) * counts[b[0]] for b in groups) * per
