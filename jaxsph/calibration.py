@@ -249,7 +249,7 @@ def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", t
     single, batched = _vg(*key), _vg_batched(*key)
     ix = jnp.array([PARAMS.index(f) for f in free])
     lanes = [(th[ix], th) for th in (jnp.asarray([a, b], dt) for a, b in points)]
-    out, used = map_lanes(lambda lane: single(*lane), lambda st, _n: batched(*st), lanes,
+    out, used, _ = map_lanes(lambda lane: single(*lane), lambda st, _n: batched(*st), lanes,
                           [scene.n_steps] * len(lanes), strategy=strategy)
     if check:
         for (a, b), (v, g, mons) in zip(points, out):
@@ -271,7 +271,7 @@ def landscape(scene: Scene, alphas, betas, target: Target | None = None, progres
     batched = jax.jit(jax.vmap(lambda ab: loss(ab[0], ab[1])))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     pts = [jnp.asarray([a, b], dt) for a in alphas for b in betas]
-    out, _ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,
+    out, _, _ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,
                        progress=progress)
     return np.asarray([float(v) for v in out]).reshape(len(alphas), len(betas))
 

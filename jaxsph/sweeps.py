@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import functools
 import itertools
-import time
 from typing import Callable
 
 import jax
@@ -80,8 +79,9 @@ def sweep(scene: Scene, *, courant=None, alpha=None, beta=None, dx=None, kernel=
     Each row carries ``status``: ``"ok"``, ``"unstable"`` or ``"left pairs"``
     (:func:`jaxsph.solver.status`) and, when not ok, ``problem`` (what went
     wrong, at which step) and no error numbers (None): a blown-up lane is
-    never reported as a result.  ``run_s``: the group's wall time shared
-    equally by its lanes; ``strategy``: the one used.
+    never reported as a result.  ``run_s``: the lane's own run (on its
+    thread; in a batch, the batch's time shared by its lanes); ``strategy``:
+    the one used.
     """
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy: got {strategy!r}; valid strategies are {', '.join(map(repr, STRATEGIES))}")
@@ -109,14 +109,12 @@ def sweep(scene: Scene, *, courant=None, alpha=None, beta=None, dx=None, kernel=
         params, counts = lane_params(g, lanes, dtype)
         single, batched = lane_programs(static_key(g))
         base = gi * len(lanes)
-        t0 = time.perf_counter()
-        res, used = map_lanes(single, batched, params, counts, strategy=strategy,
-                              progress=(lambda dn, _n: progress(base + dn, total)) if progress else None)
-        el = time.perf_counter() - t0
-        for (c, a, b), n, (e, bad, md, finite) in zip(lanes, counts, res):
+        res, used, secs = map_lanes(single, batched, params, counts, strategy=strategy,
+                                    progress=(lambda dn, _n: progress(base + dn, total)) if progress else None)
+        for (c, a, b), n, (e, bad, md, finite), el in zip(lanes, counts, res, secs):
             sc = g.replace(courant=c, alpha=a, beta=b)
             diag = (int(bad), float(md), bool(finite))
-            rows.append(_row(sc, c, a, b, n, float(sc.end_time / n), n_part, e, el / len(lanes), used, diag))
+            rows.append(_row(sc, c, a, b, n, float(sc.end_time / n), n_part, e, el, used, diag))
     return rows
 
 

@@ -12,8 +12,10 @@
 
 # %% [markdown]
 # # Courant sweep: eps_pre against the Courant number, and the run time of each
-# A `vmap` sweep (each lane its own dt = T/n, masked past its own steps) beside the
-# sequential one, which is faster on one CPU. Set `JAXSPH_NOTEBOOK_SIZE=small` for a short run.
+# The Courant numbers are lanes of one program (each lane its own dt = T/n and step count),
+# run in turn, on a thread per core and batched with `vmap` (lanes grouped so that masked steps
+# stay within 25%): the same numbers each way; `strategy="auto"` takes the one predicted fastest.
+# Set `JAXSPH_NOTEBOOK_SIZE=small` for a short run.
 
 # %%
 import os
@@ -36,13 +38,16 @@ sc = js.interference(end_time=0.015 if small else 0.15, snapshots=(), moving=not
 C = [0.02, 0.04, 0.06, 0.08]
 
 # %%
-t0 = time.perf_counter()
-rows_v = sweep(sc, courant=C, strategy="vmap")
-t_v = time.perf_counter() - t0
-rows = sweep(sc, courant=C, strategy="sequential")
-print(f"vmap sweep {t_v:.2f} s (with compile); sequential {sum(r['run_s'] for r in rows):.2f} s")
-for a, b in zip(rows_v, rows):
-    print(f"C {a['courant']:.2f}  steps {a['n_steps']:6d}  eps_pre vmap {a['eps_pre']:.6e}  alone {b['eps_pre']:.6e}")
+rows = sweep(sc, courant=C, strategy="sequential")  # compiles the one program (vmap compiles its batches below)
+by = {}
+for strategy in ("sequential", "parallel", "vmap", "auto"):
+    t0 = time.perf_counter()
+    by[strategy] = sweep(sc, courant=C, strategy=strategy)
+    print(f"{strategy:10s} {time.perf_counter() - t0:6.2f} s  (used: {by[strategy][0]['strategy']})")
+rows = by["sequential"]
+for k, r in enumerate(rows):
+    others = "  ".join(f"{s} {by[s][k]['eps_pre']:.6e}" for s in ("parallel", "vmap"))
+    print(f"C {r['courant']:.2f}  steps {r['n_steps']:6d}  eps_pre {r['eps_pre']:.6e}  {others}")
 
 # %%
 fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))

@@ -30,7 +30,8 @@ def test_batched_lanes_of_different_lengths_end_where_each_would_alone():
     courants = [0.02, 0.03, 0.05]
     params, counts = lane_params(SC, [(c, 0.0, 0.0) for c in courants], jnp.float64)
     single, batched = lane_programs(SC)
-    out, used = map_lanes(single, batched, params, counts, strategy="vmap")
+    out, used, secs = map_lanes(single, batched, params, counts, strategy="vmap")
+    assert len(secs) == 3 and all(t > 0 for t in secs)
     assert used == "vmap"
     for c, (e, bad, md, finite) in zip(courants, out):
         sc = SC.replace(courant=c)

@@ -22,6 +22,7 @@ compiled (a run, or a value and gradient).
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, NamedTuple, Sequence
 
@@ -147,9 +148,10 @@ def _shard(stacked, n: int):
 
 def map_lanes(single: Callable, batched: Callable | None, lanes: Sequence, counts: Sequence[int], *,
               strategy: str = "auto", workers: int | None = None,
-              progress: Callable[[int, int], None] | None = None) -> tuple[list, str]:
+              progress: Callable[[int, int], None] | None = None) -> tuple[list, str, list]:
     """``[single(lane) for lane in lanes]`` by ``strategy``; returns the outputs
-    (host numpy pytrees, in the lanes' order) and the strategy used.
+    (host numpy pytrees, in the lanes' order), the strategy used and each
+    lane's seconds (its own run, on its thread; a batch's time shared by its lanes).
 
     ``batched(stacked, n_steps)``: the lanes' program vmapped (lane axis 0),
     ``n_steps`` the batch's longest count (int32); None: no vmap.
@@ -169,33 +171,37 @@ def map_lanes(single: Callable, batched: Callable | None, lanes: Sequence, count
         raise ValueError("strategy: 'vmap' needs a batched program; this caller has none")
     total, done = len(lanes), 0
     out: list = [None] * total
+    secs: list = [0.0] * total
 
-    def host(x):
-        return jax.tree.map(np.asarray, jax.block_until_ready(x))
+    def host(f, *args):
+        t0 = time.perf_counter()
+        y = jax.tree.map(np.asarray, jax.block_until_ready(f(*args)))
+        return y, time.perf_counter() - t0
 
     if strategy == "sequential" or (strategy == "parallel" and (workers < 2 or total < 2)):
         for i, lane in enumerate(lanes):
-            out[i] = host(single(lane))
+            out[i], secs[i] = host(single, lane)
             done += 1
             if progress:
                 progress(done, total)
-        return out, "sequential" if strategy == "sequential" else "parallel"
+        return out, strategy, secs
     if strategy == "parallel":
         order = sorted(range(total), key=lambda i: -counts[i])
         with ThreadPoolExecutor(max_workers=min(workers, total)) as pool:
-            futs = {pool.submit(lambda j: host(single(lanes[j])), i): i for i in order}
+            futs = {pool.submit(host, single, lanes[i]): i for i in order}
             for f in futs:  # collected in submission order; each finishes on its thread
-                out[futs[f]] = f.result()
+                out[futs[f]], secs[futs[f]] = f.result()
                 done += 1
                 if progress:
                     progress(done, total)
-        return out, "parallel"
+        return out, "parallel", secs
     for b in batches(counts):
         stacked = _shard(_stack([lanes[i] for i in b]), len(b))
-        res = host(batched(stacked, jnp.asarray(counts[b[0]], jnp.int32)))
+        res, t = host(batched, stacked, jnp.asarray(counts[b[0]], jnp.int32))
         for q, i in enumerate(b):
             out[i] = jax.tree.map(lambda a: a[q], res)
+            secs[i] = t / len(b)
         done += len(b)
         if progress:
             progress(done, total)
-    return out, "vmap"
+    return out, "vmap", secs
