@@ -390,11 +390,27 @@ def _grid(s: str):
     return na, nb
 
 
+def _starts(text: str) -> list:
+    """``--starts 'A,B;A,B'``: the starting points (each a finite pair >= 0)."""
+    out = []
+    for part in text.split(";"):
+        vals = part.split(",")
+        try:
+            a, b = (float(v) for v in vals)
+        except ValueError:
+            a = b = None
+        if a is None or len(vals) != 2 or not all(v == v and abs(v) != float("inf") and v >= 0 for v in (a, b)):
+            raise ValueError(f"--starts: got {part!r} in {text!r}; expected ALPHA,BETA pairs of finite numbers >= 0 "
+                             f"separated by ';', e.g. '0,0.5;0.1,1'")
+        out.append((a, b))
+    return out
+
+
 def cmd_calibrate(args) -> int:
     _x64()
     import numpy as np
 
-    from .calibration import _check_free, _check_mode, _optimizer, calibrate, landscape, load_target
+    from .calibration import _check_free, _check_mode, _optimizer, calibrate, calibrate_starts, landscape, load_target
 
     scene = build_scene(args)
     free = _check_free(tuple(f.strip() for f in args.free.split(",") if f.strip()))
@@ -403,6 +419,13 @@ def cmd_calibrate(args) -> int:
         if len(args.start) != 2:
             raise ValueError(f"--start: got {args.start!r}; expected ALPHA,BETA")
         start = args.start
+    starts = _starts(args.starts) if args.starts is not None else None
+    if starts is not None:
+        for opt, given in (("--start", args.start is not None), ("--history", bool(args.history)),
+                           ("--resume", args.resume)):
+            if given:
+                raise ValueError(f"--starts: cannot be combined with {opt} (several starts keep no history file; "
+                                 f"calibrate one start with {opt})")
     _optimizer(args.optimizer, args.lr if args.lr > 0 else 1.0, 1)  # its name, before any file is read
     _check_mode(args.mode)
     if args.resume and not args.history:
@@ -425,13 +448,26 @@ def cmd_calibrate(args) -> int:
         prog.update(rec["iteration"] + 1, args.iterations, "iteration",
                     f"alpha {rec['alpha']:.5f} beta {rec['beta']:.4f} eps_pre {rec['eps_pre']:.6e} ({g})")
 
-    cal = calibrate(scene, free=free, start=start, optimizer=args.optimizer, learning_rate=args.lr,
-                    iterations=args.iterations, mode=args.mode, target=target, history=args.history,
-                    resume=args.resume, callback=show)
+    cals = None
+    if starts is not None:
+        cals = calibrate_starts(scene, starts, free=free, optimizer=args.optimizer, learning_rate=args.lr,
+                                iterations=args.iterations, mode=args.mode, target=target,
+                                callback=lambda k, rec: show(rec) if k == len(starts) - 1 else None)
+        cal = min(cals, key=lambda c: c.eps_pre)
+    else:
+        cal = calibrate(scene, free=free, start=start, optimizer=args.optimizer, learning_rate=args.lr,
+                        iterations=args.iterations, mode=args.mode, target=target, history=args.history,
+                        resume=args.resume, callback=show)
     prog.close()
-    out = dict(alpha=cal.alpha, beta=cal.beta, eps_pre=cal.eps_pre, eps_pre_start=cal.eps_pre_start,
-               iterations=cal.iterations, free=list(cal.free), resumed_from=cal.resumed_from,
-               history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in cal.history])
+
+    def summary(c):
+        return dict(alpha=c.alpha, beta=c.beta, eps_pre=c.eps_pre, eps_pre_start=c.eps_pre_start,
+                    iterations=c.iterations, free=list(c.free), resumed_from=c.resumed_from,
+                    history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in c.history])
+
+    out = summary(cal)
+    if cals is not None:
+        out["starts"] = [dict(start=list(s), **summary(c)) for s, c in zip(starts, cals)]
     if args.plot:
         from .plotting import plot_calibration
 
@@ -445,6 +481,11 @@ def cmd_calibrate(args) -> int:
         print(json.dumps(out))
     else:
         print(f"{scene.name}: calibrated {', '.join(cal.free)} in {cal.iterations} iterations ({args.mode} mode)")
+        if cals is not None:
+            for s0, c in zip(starts, cals):
+                print(f"  from ({s0[0]:g}, {s0[1]:g}): alpha_Pi {c.alpha:.5f}   beta_Pi {c.beta:.4f}   "
+                      f"eps_pre {c.eps_pre:.6e}")
+            print("  best:")
         print(f"  alpha_Pi {cal.alpha:.5f}   beta_Pi {cal.beta:.4f}")
         print(f"  eps_pre  {cal.eps_pre:.6e}  (start {cal.eps_pre_start:.6e}, "
               f"{100 * (1 - cal.eps_pre / cal.eps_pre_start):.2f}% lower)")
@@ -763,6 +804,8 @@ def make_parser():
     _add_scene_options(c)
     c.add_argument("--free", default="alpha,beta", help="parameters to fit: alpha, beta or alpha,beta")
     c.add_argument("--start", type=_floats("--start"), help="starting point ALPHA,BETA (default the scene's)")
+    c.add_argument("--starts", help="several starting points 'A,B;A,B;...', calibrated together as lanes of one "
+                                    "program; reports each and the best (no --history)")
     c.add_argument("--optimizer", default="adam", help="adam (default), sgd, adabelief, rmsprop, lion")
     c.add_argument("--lr", type=_float("--lr"), default=2.0, help="learning rate in scaled units (alpha/0.01, beta/0.5)")
     c.add_argument("--iterations", type=_int("--iterations"), default=40)

@@ -26,6 +26,7 @@ BAD = {
     "run": {**SCENE_BAD, "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
             "--save": [v.format(suffix=".npz") for v in OUT_FILE_BAD]},
     "calibrate": {**SCENE_BAD, "--free": ["gamma", "alpha,alpha", ","], "--start": ["0.1", "a,b", "-1,0"],
+                  "--starts": ["0.1", "0,0.5;a,b", "0,0.5;-1,0", "0,0.5;"],
                   "--optimizer": ["newton"], "--lr": ["-1", "0", "x"], "--iterations": ["0", "x"],
                   "--mode": ["sideways"], "--target": ["/nonexistent.npz", "DIR", "BADNPZ"],
                   "--history": ["DIR", "missing/h.jsonl"], "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
@@ -43,6 +44,8 @@ BAD = {
 }
 FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
+          ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--start", "0,0.5"],
+          ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--history", "h.jsonl"],
           ["sweep", "propagation", "--fixed", "--moving"]]
 POSITIONAL_BAD = [["run", "tsunami"], ["run", "missing.toml"], ["calibrate", "tsunami"], ["sweep", "tsunami"],
                   ["cost", "tsunami"], ["advise", "tsunami", "--rms", "1"], ["advise", "propagation"],

@@ -1,6 +1,8 @@
 """Lanes of one program: the three strategies give one lane's numbers, the
 masked waste of vmapped Courant lanes stays within 25%, the rule picks by
 the step counts, and batched gradients equal one-by-one ones to 1e-12."""
+import json
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -122,3 +124,19 @@ def test_calibration_from_several_starts_follows_each_start_alone():
         assert c.eps_pre < c.eps_pre_start
     with pytest.raises(ValueError, match="start"):
         calibrate_starts(sc, [(0.1, -1.0)])
+
+
+def test_cli_calibrates_several_starts_and_reports_the_best(capsys):
+    from jaxsph.cli import main
+
+    rc = main(["calibrate", "interference", "--end-time", "0.015", "--fixed", "--starts", "0,0.5;0.1,1",
+               "--iterations", "3", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [s["start"] for s in out["starts"]] == [[0.0, 0.5], [0.1, 1.0]]
+    assert out["eps_pre"] == min(s["eps_pre"] for s in out["starts"])
+    sc = js.interference(end_time=0.015, moving=False).replace(viscosity="monaghan")
+    for s in out["starts"]:
+        alone = calibrate(sc, start=tuple(s["start"]), iterations=3)
+        assert s["eps_pre"] == pytest.approx(alone.eps_pre, rel=1e-12)
+        assert s["alpha"] == pytest.approx(alone.alpha, rel=1e-11, abs=1e-15)
