@@ -98,7 +98,7 @@ def test_unknown_strategy_is_refused():
         map_lanes(lambda x: x, None, [1, 2], [1, 1], strategy="vmap")
 
 
-@pytest.mark.parametrize("mode", ["forward", "reverse"])
+@pytest.mark.parametrize("mode", ["forward", pytest.param("reverse", marks=pytest.mark.slow)])
 def test_batched_gradients_equal_one_by_one(mode):
     sc = SC.replace(viscosity="monaghan")
     pts = [(0.02, 0.3), (0.08, 0.6), (0.0, 1.0)]
