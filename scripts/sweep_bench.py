@@ -123,9 +123,10 @@ def bench_gradients(sc, repeats, say):
 
 
 def child_one_core(quick, repeats):
-    """The batched program against lone lanes with this process on one core."""
+    """The batched program against lone lanes with this process on one core
+    (fixed and moving particles, float64)."""
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    return child(quick, repeats, ("sequential", "vmap"))
+    return [child(quick, repeats, ("sequential", "vmap"), case=k) for k in (0, 2)]
 
 
 def child_devices(quick, repeats):
@@ -133,8 +134,8 @@ def child_devices(quick, repeats):
     return child(quick, repeats, STRATS)
 
 
-def child(quick, repeats, strats):
-    label, sc, kw = cases(quick)[0]
+def child(quick, repeats, strats, case=0):
+    label, sc, kw = cases(quick)[case]
     for s in strats + ("auto",):
         _, rows = timed(sc, kw, s)
     auto = rows[0]["strategy"]
@@ -187,10 +188,15 @@ def main(argv=None):
     lines += [f"| {r['case']} | {r['n_particles']} | {r['steps']} | {r['sequential_s']:.2f} | {r['parallel']:.2f} | "
               f"{r['vmap']:.2f} | {100 * r['masked_waste']:.0f}% | {r['fastest']} | {r['auto']} |" for r in rows]
     med = lambda v: sorted(v)[len(v) // 2]  # noqa: E731
-    cost = dict(vmap_one_core=one["cost_vmap"], vmap_cores=med([r["cost_vmap"] for r in rows]),
+    cost = dict(vmap_one_core=one[0]["cost_vmap"], vmap_cores=med([r["cost_vmap"] for r in rows]),
                 vmap_sharded=dev2["cost_vmap"] * min(2, host_cores()),
                 parallel=med([r["cost_parallel"] for r in rows]))
-    lines += ["", f"One core ({one['case']}): vmap / sequential {one['vmap']:.2f}.", "",
+    both = {r["case"]: r for r in rows}
+    lines += ["", "| lanes | lone lanes, one core s | lone lanes, both cores free s | vmap / seq on one core |",
+              "|---|---|---|---|"]
+    lines += [f"| {o['case']} | {o['sequential_s']:.2f} | {both[o['case']]['sequential_s']:.2f} | {o['vmap']:.2f} |"
+              for o in one]
+    lines += ["",
               "| host devices | sequential lanes/s | parallel lanes/s | vmap lanes/s (sharded on 2) | auto |",
               "|---|---|---|---|---|"]
     lines += [f"| {d['devices']} | {d['lanes_per_s']['sequential']:.2f} | {d['lanes_per_s']['parallel']:.2f} | "

@@ -32,7 +32,7 @@ BAD_ARGV = [
     ["calibrate", "pulse", "--target", "/nonexistent.npz"],
     ["sweep", "pulse", "--courant", "0.02,-0.04"],
     ["sweep", "pulse", "--kernel", "box"],
-    ["sweep", "pulse", "--strategy", "parallel"],
+    ["sweep", "pulse", "--strategy", "threads"],
 ]
 
 
