@@ -52,7 +52,7 @@ class LaneCost(NamedTuple):
 
 #: measured on this project's 2-core CPU (docs/performance.md, "Lanes"): medians over the
 #: benchmark's cases (fixed and moving, float64 and float32, 1D and 2D, alpha and Courant lanes)
-LANE_COST = LaneCost(vmap_one_core=0.98, vmap_cores=1.32, vmap_sharded=1.12, parallel=1.05)
+LANE_COST = LaneCost(vmap_one_core=0.98, vmap_cores=1.05, vmap_sharded=1.18, parallel=1.04)
 
 
 def host_cores() -> int:
