@@ -212,14 +212,21 @@ def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", ta
     free = _check_free(free)
     _check_mode(mode)
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
-    if mode == "reverse" and remat_block is None:
-        remat_block = max(1, int(np.sqrt(scene.n_steps)))
     theta = jnp.asarray([alpha, beta], dt)
-    fn = _vg(static_key(scene), free, mode, target, remat_block if mode == "reverse" else None, check)
+    fn = _vg(*_vg_key(scene, free, mode, target, remat_block, check))
     v, g, mons = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
     if check:
         _raise_if_bad(scene, alpha, beta, v, g, mons)
     return v, g
+
+
+def _vg_key(scene, free, mode, target, remat_block, check) -> tuple:
+    """The compile key of :func:`_vg` / :func:`_vg_batched`: reverse mode
+    checkpoints every ``remat_block`` steps (default about ``sqrt(n_steps)``),
+    forward mode never."""
+    if mode == "reverse" and remat_block is None:
+        remat_block = max(1, int(np.sqrt(scene.n_steps)))
+    return static_key(scene), free, mode, target, remat_block if mode == "reverse" else None, check
 
 
 def _raise_if_bad(scene, alpha, beta, v, g, mons):
@@ -244,8 +251,7 @@ def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", t
     free = _check_free(free)
     _check_mode(mode)
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
-    rb = max(1, int(np.sqrt(scene.n_steps))) if mode == "reverse" else None
-    key = (static_key(scene), free, mode, target, rb, check)
+    key = _vg_key(scene, free, mode, target, None, check)
     single, batched = _vg(*key), _vg_batched(*key)
     ix = jnp.array([PARAMS.index(f) for f in free])
     lanes = [(th[ix], th) for th in (jnp.asarray([a, b], dt) for a, b in points)]

@@ -391,18 +391,18 @@ def _grid(s: str):
 
 
 def _starts(text: str) -> list:
-    """``--starts 'A,B;A,B'``: the starting points (each a finite pair >= 0)."""
+    """``--starts 'A,B;A,B'``: the starting points, parsed like ``--start``
+    (their range is checked by :func:`~jaxsph.calibration.calibrate_starts`)."""
     out = []
     for part in text.split(";"):
-        vals = part.split(",")
         try:
-            a, b = (float(v) for v in vals)
-        except ValueError:
-            a = b = None
-        if a is None or len(vals) != 2 or not all(v == v and abs(v) != float("inf") and v >= 0 for v in (a, b)):
-            raise ValueError(f"--starts: got {part!r} in {text!r}; expected ALPHA,BETA pairs of finite numbers >= 0 "
-                             f"separated by ';', e.g. '0,0.5;0.1,1'")
-        out.append((a, b))
+            pair = _floats("--starts")(part)
+        except argparse.ArgumentTypeError:
+            pair = ()
+        if len(pair) != 2:
+            raise ValueError(f"--starts: got {part!r} in {text!r}; expected ALPHA,BETA pairs separated by ';', "
+                             f"e.g. '0,0.5;0.1,1'")
+        out.append(pair)
     return out
 
 
