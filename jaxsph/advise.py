@@ -493,19 +493,23 @@ class Advice(NamedTuple):
     searched: int
     predicted: int
     seconds: float
+    repeats: int = 5  # each verified run time is the median of this many calls of its compiled program
 
     @property
     def met(self) -> bool:
         return self.winner is not None
 
 
-def run_command(base_name: str, base: S.Scene, cand: Candidate) -> str:
+def run_command(base_name: str, base: S.Scene, cand: Candidate, repeats: int = 5) -> str:
     """The ``jaxsph run`` command line that reproduces ``cand`` on the scene
-    (``base_name``: the preset or TOML path the user gave)."""
+    (``base_name``: the preset or TOML path the user gave).  It times
+    ``repeats`` calls after the first, so the ``run_s`` it reports is the same
+    kind of number as the advice's: a median of calls of the compiled program."""
     parts = ["jaxsph", "run", base_name, "--dx", repr(cand.dx), "--h", repr(cand.h), "--kernel", cand.kernel,
              "--integrator", cand.integrator, "--courant", repr(cand.courant), "--moving" if cand.moving else "--fixed"]
     if cand.dtype == "float32":
         parts.append("--float32")
+    parts += ["--repeats", str(repeats)]
     if base_name in S.PRESETS and base.end_time != S.PRESETS[base_name]().end_time:
         parts += ["--end-time", repr(base.end_time)]
     return shlex.join(parts)
@@ -666,7 +670,7 @@ def advise(base: S.Scene, target: float, metric: str = "rms", space: Space = Spa
     pe = dict(error_median=_med(ratios_e), error_min=_min(ratios_e), error_max=_max(ratios_e),
               time_median=_med(ratios_t), time_min=_min(ratios_t), time_max=_max(ratios_t))
     return Advice(base, metric, float(target), meet[0] if meet else None, tuple(meet[1:]), tuple(runs), best, cal,
-                  model, pe, preds, len(cands), len(raw_cache), time.perf_counter() - t_start)
+                  model, pe, preds, len(cands), len(raw_cache), time.perf_counter() - t_start, repeats)
 
 
 def _med(v):
@@ -705,7 +709,7 @@ def _run_dict(adv: Advice, r: Verified, scene_name: str | None = None) -> dict:
     out = dict(**c.settings(), n_particles=n, n_steps=steps, rms=r.rms, eps_pre=r.eps_pre, run_s=r.run_s,
                predicted=pred, predicted_s=r.predicted_s, role=r.role, status=r.status)
     if scene_name is not None:
-        out["command"] = run_command(scene_name, adv.scene, c)
+        out["command"] = run_command(scene_name, adv.scene, c, adv.repeats)
     return out
 
 
@@ -716,7 +720,7 @@ def advice_dict(adv: Advice, scene_name: str) -> dict:
     return dict(
         scene=scene_name, metric=adv.metric, target=adv.target, met=adv.met,
         winner=None if adv.winner is None else _run_dict(adv, adv.winner, scene_name),
-        command=None if top is None else run_command(scene_name, adv.scene, top.candidate),
+        command=None if top is None else run_command(scene_name, adv.scene, top.candidate, adv.repeats),
         runners_up=[_run_dict(adv, r, scene_name) for r in adv.runners_up],
         best=None if adv.best is None else _run_dict(adv, adv.best, scene_name),
         verified=[_run_dict(adv, r) for r in adv.verified],

@@ -50,19 +50,27 @@ class Progress:
         self.stream = sys.stderr if stream is None else stream
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.t0 = time.perf_counter()
+        self.t_work, self.done0 = self.t0, 0
         self.delay, self.every = delay, every
         self.last = -1e9
         self.open_line = False
 
     def update(self, done: int, total: int, what: str = "steps", note: str = ""):
+        """``done`` of ``total``; ``done`` 0 marks the start of the work (its
+        rate and time left are measured from there, so a compilation before
+        it is never counted)."""
         if self.quiet:
             return
         now = time.perf_counter()
+        if done == 0:
+            self.t_work, self.done0 = now, 0
+            return
         el = now - self.t0
         if el < self.delay or (not self.tty and now - self.last < self.every and done < total):
             return
         self.last = now
-        rate = done / el if el > 0 else 0.0
+        work = now - self.t_work
+        rate = (done - self.done0) / work if work > 0 else 0.0
         left = (total - done) / rate if rate > 0 else float("nan")
         line = f"  {what} {done}/{total} ({100 * done / max(total, 1):.0f}%), {rate:,.3g}/s, {left:.0f} s left"
         if note:
@@ -149,9 +157,26 @@ def _strs(name):
 
 
 # ----------------------------------------------------------------- paths
+def _probe_write(option: str, folder: str, path: str):
+    """Create and remove a file in ``folder``: the only check that holds as
+    root, where permission bits say yes to /proc and read-only mounts."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".jaxsph-probe-", dir=folder)
+    except OSError as e:
+        raise ValueError(f"{option}: cannot write in the folder {folder!r} (for {path!r}): "
+                         f"{e.strerror or e}") from None
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass
+
+
 def check_output_file(option: str, path: str, suffix: str | None = None):
     """``path`` can be written as a file: not a directory, its folder exists
-    and is writable (and, with ``suffix``, it ends in it)."""
+    and a file can be created in it (tried), and, with ``suffix``, it ends in it.
+    Outputs are written atomically (a file beside, renamed), so a folder that
+    takes a new file takes the output."""
     if suffix and not path.lower().endswith(suffix):
         raise ValueError(f"{option}: got {path!r}; expected a file name ending in {suffix}")
     if os.path.isdir(path):
@@ -159,21 +184,20 @@ def check_output_file(option: str, path: str, suffix: str | None = None):
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         raise ValueError(f"{option}: the folder {parent!r} of {path!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{option}: the folder {parent!r} of {path!r} is not writable")
-    if os.path.exists(path) and not os.access(path, os.W_OK):
-        raise ValueError(f"{option}: {path!r} exists and is not writable")
+    _probe_write(option, parent, path)
 
 
 def check_output_dir(option: str, path: str):
-    """``path`` is, or can be made, a writable directory."""
+    """``path`` is, or can be made, a directory a file can be created in (tried
+    in it, or in its nearest existing ancestor)."""
     if os.path.exists(path) and not os.path.isdir(path):
         raise ValueError(f"{option}: {path!r} exists and is not a directory")
-    probe = path
+    probe = os.path.abspath(path)
     while not os.path.exists(probe):
-        probe = os.path.dirname(os.path.abspath(probe))
-    if not os.access(probe, os.W_OK):
-        raise ValueError(f"{option}: cannot write in {probe!r} (for {path!r})")
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        raise ValueError(f"{option}: {probe!r} is not a directory (for {path!r})")
+    _probe_write(option, probe, path)
 
 
 def check_input_file(option: str, path: str):
@@ -270,6 +294,8 @@ def cmd_run(args) -> int:
     from .sources import make_sources
 
     scene = build_scene(args)
+    if args.repeats < 0:
+        raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 0 (calls timed after the first)")
     if args.save:
         if args.save.lower().endswith(".vtu"):
             check_output_file("--save", args.save, ".vtu")
@@ -283,7 +309,8 @@ def cmd_run(args) -> int:
     model = make_model(scene)
     params = default_params(scene)
     prog = Progress(args.quiet or args.json)
-    res, tm = simulate_timed(scene, params, progress=lambda d, n: prog.update(d, n), check=False)
+    res, tm = simulate_timed(scene, params, progress=None if prog.quiet else (lambda d, n: prog.update(d, n)),
+                             check=False, repeats=args.repeats)
     prog.close()
     msgs = problems(scene, res)
     if msgs:
@@ -304,6 +331,8 @@ def cmd_run(args) -> int:
         "dt": scene.dt,
         "compile_s": tm.compile_s,
         "run_s": tm.run_s,
+        "first_run_s": tm.first_run_s,
+        "run_repeats": tm.repeats,
         "particle_steps_per_s": n * N / tm.run_s,
         "alpha": scene.alpha if scene.viscosity == "monaghan" else 0.0,
         "beta": scene.beta if scene.viscosity == "monaghan" else 0.0,
@@ -370,13 +399,19 @@ def cmd_run(args) -> int:
                 print(f"               {m['n']:<3d} {m['f_theory']:12.4f}   {m['f_measured']:13.4f}   "
                       f"{m['error']:+.2e}  {m['predicted_error']:+.2e}")
         print(f"  particles    {n}   steps {N}   dt {scene.dt:.4g} s   C {scene.courant:g}")
-        print(f"  compile      {tm.compile_s:.2f} s   run {tm.run_s:.2f} s   "
+        when = (f"median of {tm.repeats} calls after the first, which took {_secs(tm.first_run_s)}" if tm.repeats
+                else "one call")
+        print(f"  compile      {tm.compile_s:.2f} s   run {_secs(tm.run_s)} ({when})   "
               f"{out['particle_steps_per_s']:.3g} particle-steps/s")
         if args.save:
             print(f"  saved        {args.save}")
         if args.plot:
             print(f"  plot         {args.plot}")
     return EXIT_OK
+
+
+def _secs(t: float) -> str:
+    return f"{t * 1e3:.3g} ms" if t < 1 else f"{t:.2f} s"
 
 
 # ----------------------------------------------------------------- calibrate
@@ -451,18 +486,19 @@ def cmd_calibrate(args) -> int:
     cals = None
     if starts is not None:
         cals = calibrate_starts(scene, starts, free=free, optimizer=args.optimizer, learning_rate=args.lr,
-                                iterations=args.iterations, mode=args.mode, target=target,
+                                iterations=args.iterations, mode=args.mode, target=target, force_free=args.force_free,
                                 callback=lambda k, rec: show(rec) if k == len(starts) - 1 else None)
         cal = min(cals, key=lambda c: c.eps_pre)
     else:
         cal = calibrate(scene, free=free, start=start, optimizer=args.optimizer, learning_rate=args.lr,
                         iterations=args.iterations, mode=args.mode, target=target, history=args.history,
-                        resume=args.resume, callback=show)
+                        resume=args.resume, force_free=args.force_free, callback=show)
     prog.close()
 
     def summary(c):
         return dict(alpha=c.alpha, beta=c.beta, eps_pre=c.eps_pre, eps_pre_start=c.eps_pre_start,
-                    iterations=c.iterations, free=list(c.free), resumed_from=c.resumed_from,
+                    iterations=c.iterations, free=list(c.free), calibrated=list(c.calibrated),
+                    identifiability={i.name: i.as_dict() for i in c.identifiability}, resumed_from=c.resumed_from,
                     history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in c.history])
 
     out = summary(cal)
@@ -476,11 +512,15 @@ def cmd_calibrate(args) -> int:
         bmax = max(2.0, 1.2 * max(r["beta"] for r in cal.history))
         A, B = np.linspace(0, amax, na), np.linspace(0, bmax, nb)
         E = landscape(scene, A, B, target) if "beta" in cal.free or nb > 1 else None
-        plot_calibration(cal.history, args.plot, None if E is None else (A, B, E), title=scene.name)
+        plot_calibration(cal.history, args.plot, None if E is None else (A, B, E), title=scene.name,
+                         identifiability=cal.identifiability, start=(cal.alpha, cal.beta))
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{scene.name}: calibrated {', '.join(cal.free)} in {cal.iterations} iterations ({args.mode} mode)")
+        print(f"{scene.name}: calibrated {', '.join(cal.calibrated) if cal.iterations else 'nothing'} in "
+              f"{cal.iterations} iterations ({args.mode} mode)")
+        for i in cal.identifiability:
+            print("  " + _identifiability_line(i, cal))
         if cals is not None:
             for s0, c in zip(starts, cals):
                 print(f"  from ({s0[0]:g}, {s0[1]:g}): alpha_Pi {c.alpha:.5f}   beta_Pi {c.beta:.4f}   "
@@ -494,6 +534,20 @@ def cmd_calibrate(args) -> int:
         if args.plot:
             print(f"  plot     {args.plot}")
     return EXIT_OK
+
+
+def _identifiability_line(i, cal) -> str:
+    from .identify import THRESHOLD, TOLERANCE
+
+    sym = {"alpha": "alpha_Pi", "beta": "beta_Pi"}[i.name]
+    s = "inf (a range end is unstable)" if i.sensitivity == float("inf") else f"{100 * i.sensitivity:.3g}%"
+    if i.held:
+        return (f"{sym:9s} not identifiable on this scene: its range moves eps_pre by {s} (< {100 * THRESHOLD:g}%); "
+                f"held at {getattr(cal, i.name):g} (--force-free frees it)")
+    unc = "" if i.uncertainty is None else (f", +- {i.uncertainty:.3g} (eps_pre within {100 * TOLERANCE:g}% of "
+                                            f"its minimum)")
+    tag = "identifiable" if i.identifiable else "not identifiable, forced free"
+    return f"{sym:9s} {tag}: its range moves eps_pre by {s}{unc}"
 
 
 # ----------------------------------------------------------------- sweep
@@ -797,6 +851,9 @@ def make_parser():
     r.add_argument("--save", metavar="FILE.npz|FILE.vtu",
                    help="write the final fields, snapshots and sensor traces (.npz), or the final particles for "
                         "ParaView (.vtu; needs the paraview extra)")
+    r.add_argument("--repeats", type=_int("--repeats"), default=0,
+                   help="time this many more calls of the compiled run and report their median as run_s "
+                        "(the first call is first_run_s; default 0: run_s is the one call)")
     r.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     _add_common(r)
     r.set_defaults(func=cmd_run)
@@ -811,6 +868,8 @@ def make_parser():
     c.add_argument("--iterations", type=_int("--iterations"), default=40)
     c.add_argument("--mode", default="forward", help="gradient mode: forward (default) or reverse")
     c.add_argument("--target", metavar="FILE.npz", help="fit a reference (jaxsph run --save output) instead of theory")
+    c.add_argument("--force-free", dest="force_free", action="store_true",
+                   help="keep free a parameter the scene cannot identify (default: held at its start)")
     c.add_argument("--history", metavar="FILE.jsonl", help="append every iteration, synced, to this file")
     c.add_argument("--resume", action="store_true", help="continue after the last complete line of --history")
     c.add_argument("--plot", metavar="FILE.png", help="eps_pre and parameters per iteration, path over the landscape")

@@ -115,13 +115,17 @@ def plot_field(scene: Scene, x, p, t, path, every: int = 20, label: str = "SPH",
     plt.close(fig)
 
 
-def plot_calibration(history, path, landscape=None, title=""):
+def plot_calibration(history, path, landscape=None, title="", identifiability=(), start=None):
     """ε_pre and the parameters against iteration, and the path over the
-    ε_pre(α_Π, β_Π) landscape ``(alphas, betas, eps grid (A, B))`` if given."""
-    it = [r["iteration"] for r in history]
-    eps = [r["eps_pre"] for r in history]
-    al = [r["alpha"] for r in history]
-    be = [r["beta"] for r in history]
+    ε_pre(α_Π, β_Π) landscape ``(alphas, betas, eps grid (A, B))`` if given.
+    ``identifiability``: the calibration's per-parameter account, written
+    under the parameter panel (sensitivity; held, or the uncertainty, shown
+    as a band around the calibrated value); ``start``: the point to draw when
+    the history is empty (nothing was left free)."""
+    it = [r["iteration"] for r in history] or [0]
+    eps = [r["eps_pre"] for r in history] or [float("nan")]
+    al = [r["alpha"] for r in history] or [start[0] if start else float("nan")]
+    be = [r["beta"] for r in history] or [start[1] if start else float("nan")]
     n = 3 if landscape is not None else 2
     fig, ax = plt.subplots(1, n, figsize=(4.6 * n, 3.8))
     ax[0].plot(it, eps, "o-", ms=3)
@@ -136,13 +140,28 @@ def plot_calibration(history, path, landscape=None, title=""):
     ax[1].set_ylabel("α_Π")
     ax2.set_ylabel("β_Π", color="C1")
     ax[1].grid(alpha=0.3)
+    k = int(np.nanargmin(eps)) if np.isfinite(eps).any() else 0
+    notes = []
+    for idf in identifiability:
+        sym = {"alpha": "α_Π", "beta": "β_Π"}[idf.name]
+        s_txt = "∞" if not np.isfinite(idf.sensitivity) else f"{100 * idf.sensitivity:.2g}%"
+        if idf.held:
+            notes.append(f"{sym}: S = {s_txt}, not identifiable: held")
+        else:
+            u = "" if idf.uncertainty is None else f", ± {idf.uncertainty:.2g}"
+            notes.append(f"{sym}: S = {s_txt}{u}")
+            if idf.uncertainty is not None:
+                axis, v = (ax[1], al[k]) if idf.name == "alpha" else (ax2, be[k])
+                axis.axhspan(v - idf.uncertainty, v + idf.uncertainty, color="C0" if idf.name == "alpha" else "C1",
+                             alpha=0.15)
+    if notes:
+        ax[1].set_title("; ".join(notes), fontsize=8)
     if landscape is not None:
         A, B, E = landscape
         cs = ax[2].contourf(np.asarray(A), np.asarray(B), np.asarray(E).T, levels=20, cmap="viridis")
         fig.colorbar(cs, ax=ax[2], label="ε_pre")
         ax[2].plot(al, be, "w.-", ms=4, lw=1)
         ax[2].plot(al[0], be[0], "wo", ms=7, mfc="none")
-        k = int(np.argmin(eps))
         ax[2].plot(al[k], be[k], "r*", ms=12)
         ax[2].set_xlabel("α_Π")
         ax[2].set_ylabel("β_Π")

@@ -18,31 +18,35 @@ SCENE_BAD = {
     "--walls": ["rigid", "wall,open", "rigid,open;rigid,open"], "--kernel-correction": ["cspx"],
     "--jitter": ["-0.1", "0.6", "x"],
 }
-OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt"]
+#: "/proc/...": a folder root may write by its permission bits but cannot create a file in
+OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt", "/proc/jaxsph-out{suffix}"]
+OUT_DIR_BAD = ["FILE", "/proc/jaxsph-out", "/proc/jaxsph-out/deeper"]
 #: per subcommand: option -> bad values ("DIR": an existing directory; "FILE": an existing plain
 #: file; "BADNPZ": a file that is not an npz; "{suffix}": the option's own suffix).  FLAGS: options
 #: without a value, whose only bad use is a combination (listed in COMBOS).
 BAD = {
     "run": {**SCENE_BAD, "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
-            "--save": [v.format(suffix=".npz") for v in OUT_FILE_BAD]},
+            "--save": [v.format(suffix=".npz") for v in OUT_FILE_BAD] + ["/proc/jaxsph-out.vtu"],
+            "--repeats": ["-1", "x"]},
     "calibrate": {**SCENE_BAD, "--free": ["gamma", "alpha,alpha", ","], "--start": ["0.1", "a,b", "-1,0"],
                   "--starts": ["0.1", "0,0.5;a,b", "0,0.5;-1,0", "0,0.5;"],
                   "--optimizer": ["newton"], "--lr": ["-1", "0", "x"], "--iterations": ["0", "x"],
                   "--mode": ["sideways"], "--target": ["/nonexistent.npz", "DIR", "BADNPZ"],
-                  "--history": ["DIR", "missing/h.jsonl"], "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
+                  "--history": ["DIR", "missing/h.jsonl", "/proc/h.jsonl"], "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
                   "--landscape-grid": ["9", "axb", "1x1"]},
     "sweep": {"--courant": ["0.02,-0.04", "x"], "--alpha": ["0,-1"], "--beta": ["0,nan"], "--dx": ["0.04,0"],
               "--kernel": ["box"], "--integrator": ["euler"], "--h": ["0", "x"], "--end-time": ["100"],
-              "--strategy": ["threads"], "--out": ["FILE"]},
-    "study": {"--out": ["FILE"]},
-    "cost": {"--repeats": ["0", "x"], "--out": ["FILE"]},
+              "--strategy": ["threads"], "--out": OUT_DIR_BAD},
+    "study": {"--out": OUT_DIR_BAD},
+    "cost": {"--repeats": ["0", "x"], "--out": OUT_DIR_BAD},
     "advise": {"--rms": ["0", "-1", "x"], "--eps-pre": ["x", "1e-3"], "--end-time": ["0", "100"],
                "--kernels": ["box"], "--integrators": ["euler"], "--motion": ["floating"], "--precisions": ["float16"],
                "--dx-factors": ["0", "1,-2", "x", "2000"], "--ratios": ["0.5", "x"], "--courant-fractions": ["1.2", "0"],
                "--verify": ["0", "x"], "--max-verify": ["0"], "--calibration-runs": ["0"], "--repeats": ["0"],
                "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD]},
 }
-FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "-h", "--help"}
+FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "--force-free",
+         "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--start", "0,0.5"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--history", "h.jsonl"],

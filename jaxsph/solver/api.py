@@ -9,12 +9,16 @@ Data flow: :class:`~jaxsph.scene.Scene` and its effects → lattice and pairs
 from __future__ import annotations
 
 import functools
+import statistics
 import time
 import warnings
 from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax import lax
+from jax.experimental import io_callback
 
 from ..scene import RUNAWAY_FACTOR, Scene
 from ..sensors import Sensors
@@ -25,6 +29,7 @@ from ..viscosity import MonaghanViscosity
 from .integrators import make_integrator
 from .model import make_model
 from .rates import make_rates
+from .progress import Reporter, first_report_step
 from .schedule import Stepper, execute, execute_count, make_plan
 from .tuning import Tuning, default_tuning
 from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
@@ -67,15 +72,18 @@ def effect_names(scene: Scene, effects=None) -> tuple:
 
 
 def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
-             progress: Callable[[int, int], None] | None = None, chunk: int | None = None,
-             remat_block: int | None = None, masked: bool = False):
+             progress: Callable[[int], int] | None = None, chunk: int | None = None,
+             first_report: int = 1, remat_block: int | None = None, masked: bool = False):
     """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
 
     effects: the tuple of effect objects (default :func:`default_effects`).
     tuning: the performance devices (default :func:`~.tuning.default_tuning`).
-    progress: ``progress(steps_done, n_steps)``, called from the host every
-      ``chunk`` steps (default ~2% of the run), through ``jax.debug.callback``
-      with unbatched arguments, so vmap and jvp do not repeat it.
+    progress: the host side of progress reports, ``progress(steps_done) ->
+      next step to report at`` (a :class:`.progress.Reporter`); the program
+      checks every ``chunk`` steps (default 1/200 of the run) whether it has
+      reached that step and only then calls the host (``io_callback``), first
+      at step ``first_report``.  None (default): no check, no callback: the
+      quiet program.
     remat_block: for reverse-mode gradients, the steps are scanned in blocks
       of this many under ``jax.checkpoint``: memory grows with
       ``n_steps / remat_block + remat_block`` states instead of ``n_steps``.
@@ -105,7 +113,7 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
     stride = strides.pop() if strides else None
     N = scene.n_steps
     if progress is not None and chunk is None:
-        chunk = max(1, N // 50)
+        chunk = max(1, N // 200)
     plan = make_plan(N, scene.snapshot_steps, stride, chunk if progress is not None else None)
     c0sq = scene.c0**2
 
@@ -114,9 +122,16 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
         x = integ.positions(state)
         return {name: r.record(c0sq * drho, drho, x) for name, r in recs}
 
-    def report(done, state):
-        # the state's first value rides along so the callback waits for the block
-        jax.debug.callback(lambda d, _: progress(int(d), N), done, state.drho[0])
+    def report(done, carry):
+        # carry: (state, the next step to report at); the host is called only
+        # there, with the state's first value riding along so it waits for the block
+        state, due = carry
+
+        def call(_):
+            return io_callback(lambda d, _v: np.int32(progress(int(d))), jax.ShapeDtypeStruct((), jnp.int32),
+                               done, state.drho[0], ordered=False)
+
+        return state, lax.cond(done >= due, call, lambda d: d, due)
 
     def result(state, final, t, snapshots=None, times=None, rec_out=None, rec_times=None) -> Result:
         mon = state.mon
@@ -148,9 +163,13 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
         def step(state, n):
             return integ.step(state, n, params)
 
-        stepper = Stepper(step, record if recs else None, report if progress is not None else None,
-                          tuning.unroll, remat_block)
-        state = integ.init(params)
+        if progress is None:
+            stepper = Stepper(step, record if recs else None, None, tuning.unroll, remat_block)
+            state = integ.init(params)
+        else:  # the stepper carries the next report step beside the state
+            stepper = Stepper(lambda c, n: (step(c[0], n), c[1]), (lambda c: record(c[0])) if recs else None,
+                              report, tuning.unroll, remat_block)
+            state = (integ.init(params), jnp.asarray(first_report, jnp.int32))
         snaps, records = [], []
         for k, seg in enumerate(plan.segments):
             for stretch in seg:
@@ -158,7 +177,9 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
                 if y is not None:
                     records.append(y)
             if k < len(plan.snapshots):
-                snaps.append(integ.observe(state, plan.snapshots[k], params))
+                snaps.append(integ.observe(state if progress is None else state[0], plan.snapshots[k], params))
+        if progress is not None:
+            state = state[0]
         if plan.record_last:
             records.append(jax.tree.map(lambda a: a[None], record(state)))
         final = integ.observe(state, N, params)
@@ -184,27 +205,36 @@ def static_key(scene: Scene) -> Scene:
 
 
 class _Compiled(NamedTuple):
-    """A cached program and the progress slot its host callback reads (one per
-    program: XLA calls host callbacks from its own threads)."""
+    """A cached program and, with progress, the :class:`~.progress.Reporter`
+    its host callback calls (one per program: XLA calls host callbacks from
+    its own threads); ``reporter`` None: the quiet program."""
 
     fn: Callable
-    sink: list
+    reporter: Reporter | None
 
 
 @functools.lru_cache(maxsize=32)
 def _compile(key: Scene, effects: tuple, tuning: Tuning, with_progress: bool) -> _Compiled:
-    sink: list = [None]
+    if with_progress:
+        N = key.n_steps
+        first = first_report_step(key.dim, make_model(key).pairs.n_pairs, N)
+        if first < N:
+            rep = Reporter(N, first)
+            return _Compiled(jax.jit(make_run(key, effects, tuning, progress=rep, first_report=first)), rep)
+    return _quiet(key, effects, tuning)
 
-    def relay(done, total):
-        if sink[0] is not None:
-            sink[0](done, total)
 
-    return _Compiled(jax.jit(make_run(key, effects, tuning, progress=relay if with_progress else None)), sink)
+@functools.lru_cache(maxsize=32)
+def _quiet(key: Scene, effects: tuple, tuning: Tuning) -> _Compiled:
+    return _Compiled(jax.jit(make_run(key, effects, tuning)), None)
 
 
 def compiled(scene: Scene, effects=None, tuning: Tuning | None = None, with_progress: bool = False):
     """The jitted ``run(params)`` of a program, cached on everything that
-    changes it: the static scene, the effects and the tuning."""
+    changes it: the static scene, the effects and the tuning.  With
+    ``with_progress`` the program reports by time (:mod:`.progress`), unless
+    the run is expected to end before its first report: then it is the quiet
+    program, the same object as without progress."""
     effects = default_effects(scene) if effects is None else tuple(effects)
     tuning = default_tuning(scene) if tuning is None else tuning
     return _compile(static_key(scene), effects, tuning, with_progress)
@@ -217,12 +247,24 @@ def _params(scene, params, alpha, beta, dt):
                   absorber=None if p.absorber is None else jnp.asarray(p.absorber, dtype))
 
 
-def _call(c: _Compiled, fn, p, progress):
-    c.sink[0] = progress
-    try:
+def _call(c: _Compiled, fn, p, progress, total: int):
+    """Call the program; ``progress`` hears ``(0, total)`` when it starts, the
+    program's reports, and ``(total, total)`` when it ends."""
+    if progress is None:
         return jax.block_until_ready(fn(p))
+    if c.reporter is None:
+        progress(0, total)
+        out = jax.block_until_ready(fn(p))
+        progress(total, total)
+        return out
+    c.reporter.start(progress)  # the clock starts here: compilation is never counted
+    try:
+        out = jax.block_until_ready(fn(p))
     finally:
-        c.sink[0] = None
+        last = c.reporter.stop()
+    if last < total:
+        progress(total, total)
+    return out
 
 
 def _check(scene, res, check):
@@ -239,38 +281,57 @@ def simulate(scene: Scene, params: Params | None = None, *, alpha=None, beta=Non
 
     ``alpha``, ``beta``, ``dt`` override the scene's defaults (or pass a whole
     :class:`Params`); none of them recompiles.  ``effects``, ``tuning``: as
-    :func:`make_run`.  ``progress(done, total)`` is called from the host during
-    the run.  With ``check`` (default) a run that went unstable or left the
+    :func:`make_run`.  ``progress(done, total)`` is called from the host when
+    the run starts (``done`` 0) and about every
+    :data:`~.progress.REPORT_INTERVAL_S` seconds of it (:mod:`.progress`);
+    without it the program has no callback.  With ``check`` (default) a run that went unstable or left the
     validity of its pairs raises :class:`SimulationError` naming the step and
     the quantity.
     """
     p = _params(scene, params, alpha, beta, dt)
     _warn_courant(scene)
     c = compiled(scene, effects, tuning, progress is not None)
-    res = _call(c, c.fn, p, progress)
+    res = _call(c, c.fn, p, progress, scene.n_steps)
     _check(scene, res, check)
     return res
 
 
 class Timing(NamedTuple):
+    """compile_s: compiling the program; first_run_s: its first call;
+    run_s: the median of ``repeats`` later calls, or the first call when
+    ``repeats`` is 0 (the first call of a program can differ from later ones:
+    its buffers and threads are set up then)."""
+
     compile_s: float
     run_s: float
+    first_run_s: float
+    repeats: int
 
 
 def simulate_timed(scene: Scene, params: Params | None = None, *, effects=None, tuning: Tuning | None = None,
-                   progress=None, check: bool = True):
-    """Like :func:`simulate`, but compiles explicitly and times compile and run
-    apart.  Returns ``(Result, Timing)``."""
+                   progress=None, check: bool = True, repeats: int = 0):
+    """Like :func:`simulate`, but compiles explicitly and times compile and
+    run apart; ``repeats`` more calls of the compiled program give the median
+    :attr:`Timing.run_s` (progress is reported on the first call only).
+    Returns ``(Result, Timing)``."""
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 0:
+        raise ValueError(f"repeats: got {repeats!r}; expected an integer >= 0 (calls timed after the first)")
     p = _params(scene, params, None, None, None)
     _warn_courant(scene)
     c = compiled(scene, effects, tuning, progress is not None)
     t0 = time.perf_counter()
     exe = c.fn.lower(p).compile()
     t1 = time.perf_counter()
-    res = _call(c, exe, p, progress)
+    res = _call(c, exe, p, progress, scene.n_steps)
     t2 = time.perf_counter()
     _check(scene, res, check)
-    return res, Timing(t1 - t0, t2 - t1)
+    more = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(exe(p))
+        more.append(time.perf_counter() - t)
+    run_s = statistics.median(more) if more else t2 - t1
+    return res, Timing(t1 - t0, run_s, t2 - t1, repeats)
 
 
 def problems(scene: Scene, result: Result) -> list[str]:

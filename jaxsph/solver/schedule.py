@@ -3,9 +3,9 @@
 A run is split at the snapshot steps into *segments*.  Inside a segment the
 steps are scanned in *stretches*: a stretch is ``blocks`` blocks of
 ``length`` steps from step ``start``; a block that records first keeps the
-recorders' values of its starting state, and with progress a host callback
-follows every ``report`` blocks.  The plan is made in Python from static
-integers; :func:`execute` turns each stretch into nested ``lax.scan`` whose
+recorders' values of its starting state, and with progress a check follows
+every ``report`` blocks (the stepper's ``report`` decides whether to call the
+host).  The plan is made in Python from static integers; :func:`execute` turns each stretch into nested ``lax.scan`` whose
 only outputs are what the recorders keep (never particles x steps).
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ class Stretch(NamedTuple):
     blocks: int  # number of blocks
     length: int  # steps per block
     record: bool  # each block first records its starting state
-    report: int  # progress callback after every `report` blocks (0: none)
+    report: int  # progress check after every `report` blocks (0: none)
 
 
 class Plan(NamedTuple):
@@ -66,7 +66,7 @@ def _segment(a: int, b: int, stride: int | None, chunk: int | None) -> tuple:
 
 def make_plan(n_steps: int, snapshot_steps, stride: int | None, chunk: int | None) -> Plan:
     """The plan of a run of ``n_steps`` with snapshots at ``snapshot_steps``,
-    records every ``stride`` steps and progress every ~``chunk`` steps."""
+    records every ``stride`` steps and a progress check every ~``chunk`` steps."""
     snaps = tuple(min(max(s, 0), n_steps) for s in snapshot_steps)
     bounds = (0,) + snaps + (n_steps,)
     segs = tuple(_segment(a, b, stride, chunk) for a, b in zip(bounds[:-1], bounds[1:]))
@@ -75,7 +75,7 @@ def make_plan(n_steps: int, snapshot_steps, stride: int | None, chunk: int | Non
 
 class Stepper(NamedTuple):
     """What the executor needs: step(state, n) -> state (n traced);
-    record(state) -> pytree or None; report(done, state) or None;
+    record(state) -> pytree or None; report(done, state) -> state, or None;
     unroll: steps per loop iteration; remat_block: checkpointed blocks of
     this many steps (reverse mode), or None."""
 
@@ -124,14 +124,13 @@ def execute(st: Stepper, state, s: Stretch):
     if groups:
         def group(c, g):
             c, y = lax.scan(block, c, g * m + jnp.arange(m, dtype=jnp.int32), unroll=ub)
-            st.report(s.start + (g + 1) * m * s.length, c)
-            return c, y
+            return st.report(s.start + (g + 1) * m * s.length, c), y
 
         state, y = lax.scan(group, state, jnp.arange(groups, dtype=jnp.int32))
         ys.append(None if y is None else jax.tree.map(lambda a: a.reshape((groups * m,) + a.shape[2:]), y))
     if rest:
         state, y = lax.scan(block, state, groups * m + jnp.arange(rest, dtype=jnp.int32), unroll=ub)
-        st.report(s.start + s.blocks * s.length, state)
+        state = st.report(s.start + s.blocks * s.length, state)
         ys.append(y)
     if not s.record:
         return state, None

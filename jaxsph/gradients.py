@@ -1,0 +1,275 @@
+"""The loss and its gradients: ε_pre of a run as a differentiable function of
+(α_Π, β_Π), its value and gradient compiled once per static scene (forward
+mode by default, reverse mode with ``jax.checkpoint`` over blocks of steps),
+at many points as lanes of one program, and the ε_pre landscape on a grid.
+
+The loss is ε_pre (docs/physics.md §6) of the run's final pressure against the
+analytic solution, or against a reference loaded from a file (a finer run's
+saved field, or recorded sensor traces).  In forward mode ``jacfwd`` pushes
+both tangents through one primal run (memory independent of run length).
+:mod:`jaxsph.calibration` moves the parameters downhill on it;
+:mod:`jaxsph.identify` measures what the scene can tell about each.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .analytic import theory_pressure
+from .metrics import eps_pre, scene_error_mask
+from .scene import Scene
+from .sensors import sensor_sites
+from .solver import SimulationError, Tuning, default_params, default_tuning, diagnose, make_model, make_run, static_key
+
+__all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "loss_lanes",
+           "landscape", "PARAMS", "gradient_tuning"]
+
+PARAMS = ("alpha", "beta")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Target:
+    """A reference to fit instead of the analytic solution.
+
+    kind ``"field"``: pressure ``p`` (N_ref,) at positions ``x`` (N_ref,) at the
+    end time (e.g. a finer run's ``--save`` file); interpolated onto the
+    run's particles in the error region.
+    kind ``"sensors"``: traces ``p`` (records, sensors) at times ``t`` and
+    positions ``x`` (sensors,); the scene must have sensors at those positions.
+    """
+
+    kind: str
+    p: np.ndarray
+    x: np.ndarray
+    t: np.ndarray | None = None
+    source: str = ""
+
+
+def load_target(path) -> Target:
+    """Load a reference from an npz written by ``jaxsph run --save`` (or the same keys):
+    sensor traces (``sensor_t``, ``sensor_p``, ``sensor_x``) if present, else the final field (``p``, ``x``)."""
+    path = str(path)
+    try:
+        d = np.load(path)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"target: cannot read {path!r}: {e}") from None
+    if "sensor_p" in d:
+        return Target("sensors", np.asarray(d["sensor_p"]), np.asarray(d["sensor_x"]), np.asarray(d["sensor_t"]), path)
+    if "p" in d and "x" in d:
+        x = np.asarray(d["x"])
+        return Target("field", np.asarray(d["p"]), x[:, 0] if x.ndim == 2 else x, None, path)
+    raise ValueError(f"target: {path!r} has neither sensor_p/sensor_x/sensor_t nor p/x arrays")
+
+
+def gradient_tuning(scene: Scene, mode: str = "forward") -> Tuning:
+    """The tuning of a differentiated run: one step per loop iteration (two
+    made forward mode with moving particles 13% slower, reverse mode 16%)
+    and, in forward mode, tangents computed inside the storing conditional."""
+    return default_tuning(scene).replace(unroll=1, tangents_in_branch=mode == "forward")
+
+
+def make_loss(scene: Scene, target: Target | None = None, remat_block: int | None = None,
+              tuning: Tuning | None = None, with_monitors: bool = False) -> Callable:
+    """``loss(alpha, beta) -> ε_pre`` (traced, differentiable).
+
+    ``with_monitors``: return ``(ε_pre, (first_bad_step, max_displacement,
+    finite))`` instead, the run's own monitors (:func:`jaxsph.solver.diagnose`
+    reads them), so that a differentiated run that blew up or left its pairs
+    is caught like a forward run.
+
+    ``tuning``: the run's performance devices; default
+    ``gradient_tuning(scene, "reverse")``, right for any differentiation
+    (:func:`value_and_grad` passes the forward-mode one where it applies; pass
+    the forward run's :func:`jaxsph.solver.default_tuning` for a loss only evaluated).
+
+    Theory: ``(1/n) sqrt(Σ((p - p_th)/P)^2)`` over the error region at the end
+    time, theory at the particles' positions.  Field target: the same against
+    the reference interpolated (linearly) at the particles' positions.
+    Sensor target: the same over all records and sensors.
+    """
+    if scene.viscosity != "monaghan":
+        scene = scene.replace(viscosity="monaghan")
+    run = make_run(scene, tuning=gradient_tuning(scene, "reverse") if tuning is None else tuning,
+                   remat_block=remat_block)
+    base = default_params(scene)
+    mask = np.nonzero(scene_error_mask(scene))[0]
+    if target is not None and scene.dim > 1:
+        raise ValueError(f"target: reference fields and sensor traces are compared in 1D scenes only; this scene is "
+                         f"{scene.dim}D: calibrate against the theory (no target)")
+    if target is not None and target.kind == "sensors":
+        if not scene.sensors:
+            raise ValueError("target: a sensor-trace target needs a scene with sensors at the traces' positions")
+        x0 = make_model(scene).lattice.x0
+        xs = x0[sensor_sites(scene, x0), 0]
+        if len(xs) != len(target.x) or np.max(np.abs(xs - target.x)) > scene.dx:
+            raise ValueError(f"target: sensor positions {list(target.x)} do not match the scene's sensors {list(xs)}")
+
+    def loss(alpha, beta):
+        r = run(base._replace(alpha=alpha, beta=beta))
+        e = _eps(r)
+        if not with_monitors:
+            return e
+        return e, (r.first_bad_step, r.max_displacement, jnp.all(jnp.isfinite(r.final.p)))
+
+    def _eps(r):
+        if target is None:
+            pm = r.final.p[mask]
+            return eps_pre(pm, theory_pressure(scene, r.final.x[mask], r.t), scene.error_P)
+        if target.kind == "field":
+            xm = r.final.x[mask, 0]
+            ref = jnp.interp(xm, jnp.asarray(target.x), jnp.asarray(target.p))
+            return eps_pre(r.final.p[mask], ref, scene.error_P)
+        p = r.records["sensors"]  # (R, S)
+        ref = jnp.stack([jnp.interp(r.record_times, jnp.asarray(target.t), jnp.asarray(target.p[:, k]))
+                         for k in range(target.p.shape[1])], axis=1)
+        return eps_pre(p.reshape(-1), ref.reshape(-1), scene.error_P)
+
+    return loss
+
+
+@functools.lru_cache(maxsize=32)
+def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
+    """The compiled :func:`_vg_fn`."""
+    return jax.jit(_vg_fn(key, free, mode, target, remat_block, monitored))
+
+
+@functools.lru_cache(maxsize=32)
+def _vg_batched(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None,
+                monitored: bool = True):
+    """The compiled :func:`_vg_fn` over lanes of starts (both arguments with a leading lane axis)."""
+    return jax.jit(jax.vmap(_vg_fn(key, free, mode, target, remat_block, monitored)))
+
+
+def _vg_fn(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
+    """``vg(theta_free, theta_all) -> (ε_pre, gradient, monitors)``.
+    ``monitored``: the run's monitors (first bad step, largest displacement,
+    finite) come out beside the gradient; without them they are
+    dead code that XLA removes (measured cheaper with moving particles:
+    docs/performance.md), and ``monitors`` is None."""
+    loss = make_loss(key, target, remat_block, gradient_tuning(key, mode), with_monitors=True)
+    idx = [PARAMS.index(f) for f in free]
+
+    def f(theta_free, theta_all):
+        th = theta_all.at[jnp.array(idx)].set(theta_free)
+        e, mons = loss(th[0], th[1])
+        return e, (mons if monitored else None)
+
+    if mode == "forward":
+        def vg(theta_free, theta_all):
+            # one primal run, all tangents pushed through it together (vmap of jvp)
+            basis = jnp.eye(len(idx), dtype=theta_free.dtype)
+            vals, grads, mons = jax.vmap(
+                lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,), has_aux=True))(basis)
+            return vals[0], grads, jax.tree.map(lambda m: m[0], mons)
+    elif mode == "reverse":
+        def vg(theta_free, theta_all):
+            (v, mons), g = jax.value_and_grad(f, has_aux=True)(theta_free, theta_all)
+            return v, g, mons
+    else:
+        raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
+    return vg
+
+
+def _check_mode(mode):
+    if mode not in ("forward", "reverse"):
+        raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
+    return mode
+
+
+def _check_free(free):
+    free = tuple(free)
+    if not free or any(f not in PARAMS for f in free) or len(set(free)) != len(free):
+        raise ValueError(f"free: got {free!r}; choose a non-empty subset of {PARAMS}")
+    return tuple(f for f in PARAMS if f in free)
+
+
+def value_and_grad(scene: Scene, alpha, beta, *, free=PARAMS, mode="forward", target: Target | None = None,
+                   remat_block: int | None = None, check: bool = True):
+    """ε_pre at (alpha, beta) and its gradient with respect to the ``free``
+    parameters (array in ``PARAMS`` order).  Compiled once per static scene.
+    With ``check`` (default) a run that went unstable, left its pairs or gave
+    a non-finite value or gradient raises :class:`~jaxsph.SimulationError`;
+    ``check=False`` compiles the gradient without the run's monitors (cheaper
+    with moving particles) and checks nothing."""
+    free = _check_free(free)
+    _check_mode(mode)
+    dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    theta = jnp.asarray([alpha, beta], dt)
+    fn = _vg(*_vg_key(scene, free, mode, target, remat_block, check))
+    v, g, mons = fn(theta[jnp.array([PARAMS.index(f) for f in free])], theta)
+    if check:
+        _raise_if_bad(scene, alpha, beta, v, g, mons)
+    return v, g
+
+
+def _vg_key(scene, free, mode, target, remat_block, check) -> tuple:
+    """The compile key of :func:`_vg` / :func:`_vg_batched`: reverse mode
+    checkpoints every ``remat_block`` steps (default about ``sqrt(n_steps)``),
+    forward mode never."""
+    if mode == "reverse" and remat_block is None:
+        remat_block = max(1, int(np.sqrt(scene.n_steps)))
+    return static_key(scene), free, mode, target, remat_block if mode == "reverse" else None, check
+
+
+def _raise_if_bad(scene, alpha, beta, v, g, mons):
+    bad, md, finite = mons
+    sc = scene if scene.viscosity == "monaghan" else scene.replace(viscosity="monaghan")
+    msgs = diagnose(sc.replace(alpha=float(alpha), beta=float(beta)), int(bad), float(md), bool(finite))
+    if not msgs and not (np.isfinite(float(v)) and np.all(np.isfinite(np.asarray(g)))):
+        msgs = ["eps_pre or its gradient is not finite"]
+    if msgs:
+        raise SimulationError("; ".join(msgs))
+
+
+def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", target: Target | None = None,
+                         strategy: str = "auto", check: bool = True) -> tuple[list, str]:
+    """:func:`value_and_grad` at each ``(alpha, beta)`` of ``points``, the lanes of
+    one program (:func:`jaxsph.solver.lanes.map_lanes`: sequential, a thread
+    per core, or vmapped); the same numbers as one by one.  Returns
+    ``([(ε_pre, gradient), ...], strategy used)``; with ``check`` a lane that
+    went bad raises :class:`~jaxsph.SimulationError` naming its point."""
+    from .solver.lanes import map_lanes
+
+    free = _check_free(free)
+    _check_mode(mode)
+    dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    key = _vg_key(scene, free, mode, target, None, check)
+    single, batched = _vg(*key), _vg_batched(*key)
+    ix = jnp.array([PARAMS.index(f) for f in free])
+    lanes = [(th[ix], th) for th in (jnp.asarray([a, b], dt) for a, b in points)]
+    out, used, _ = map_lanes(lambda lane: single(*lane), lambda st, _n: batched(*st), lanes,
+                          [scene.n_steps] * len(lanes), strategy=strategy)
+    if check:
+        for (a, b), (v, g, mons) in zip(points, out):
+            try:
+                _raise_if_bad(scene, a, b, v, g, mons)
+            except SimulationError as e:
+                raise SimulationError(f"at alpha={a:g}, beta={b:g}: {e}") from None
+    return [(v, g) for v, g, _ in out], used
+
+
+def loss_lanes(scene: Scene, points, target: Target | None = None, progress=None, strategy: str = "auto") -> list:
+    """ε_pre at each ``(alpha, beta)`` of ``points`` (floats), the lanes of one
+    compiled loss (:func:`jaxsph.solver.lanes.map_lanes`; ``strategy`` as there)."""
+    from .solver.lanes import map_lanes
+
+    loss = make_loss(scene, target, tuning=default_tuning(scene))
+    single = jax.jit(lambda ab: loss(ab[0], ab[1]))
+    batched = jax.jit(jax.vmap(lambda ab: loss(ab[0], ab[1])))
+    dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    pts = [jnp.asarray([a, b], dt) for a, b in points]
+    out, _, _ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,
+                          progress=progress)
+    return [float(v) for v in out]
+
+
+def landscape(scene: Scene, alphas, betas, target: Target | None = None, progress=None, strategy: str = "auto"):
+    """ε_pre on the grid ``alphas x betas``, shape (len(alphas), len(betas)):
+    the grid's points are lanes of one compiled loss (:func:`loss_lanes`)."""
+    out = loss_lanes(scene, [(a, b) for a in alphas for b in betas], target, progress, strategy)
+    return np.asarray(out).reshape(len(alphas), len(betas))
