@@ -42,7 +42,7 @@ from .cost import time_compiled
 from .solver import compiled, default_params
 
 __all__ = ["Candidate", "Space", "Basis", "prediction_basis", "predicted_error", "CostModel", "fit_cost_model",
-           "ErrorCalibration", "Verified", "Advice", "advise", "candidates", "run_command", "advice_dict",
+           "ErrorCalibration", "Verified", "Advice", "advise", "refusal", "candidates", "run_command", "advice_dict",
            "plot_advice", "advised", "METRICS"]
 
 METRICS = ("rms", "eps_pre")
@@ -524,6 +524,22 @@ def _n_error(base, dx):
         return int(scene_error_mask(base.replace(dx=dx, h=max(base.h, dx))).sum())
 
 
+def refusal(base: S.Scene) -> str | None:
+    """Why :func:`advise` cannot advise on ``base`` (None if it can): its
+    prediction is the lattice's dispersion, which knows no absorbing layer,
+    jitter or CSPM, and a scene without a wave has no error to minimise."""
+    for field, bad, why in (("absorber", base.absorber is not None, "its error is the layer's reflection"),
+                            ("jitter", base.jitter > 0, "the dispersion analysis is the lattice's"),
+                            ("kernel_correction", base.kernel_correction != "off", "the analysis has no CSPM")):
+        if bad:
+            return (f"{field}: advise predicts the error of sound on a lattice from its dispersion; {why}: compare "
+                    f"settings on this scene by real runs with jaxsph sweep (e.g. --dx A,B --kernel cubic,quintic "
+                    f"--courant C1,C2)")
+    if base.pulse is None and not base.sources and not base.radial_pulses and base.mode is None:
+        return "scene: has no sources, pulses or mode: there is no error to minimise"
+    return None
+
+
 def advise(base: S.Scene, target: float, metric: str = "rms", space: Space = Space(), verify: int = 3,
            max_verify: int = 10, calibration_runs: int = 3, repeats: int = 5,
            progress: Callable[[str], None] | None = None) -> Advice:
@@ -541,14 +557,9 @@ def advise(base: S.Scene, target: float, metric: str = "rms", space: Space = Spa
         raise ValueError(f"metric: got {metric!r}; valid metrics are {list(METRICS)}")
     if not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
         raise ValueError(f"target: got {target!r}; expected a positive number")
-    for field, bad, why in (("absorber", base.absorber is not None, "its error is the layer's reflection"),
-                            ("jitter", base.jitter > 0, "the dispersion analysis is the lattice's"),
-                            ("kernel_correction", base.kernel_correction != "off", "the analysis has no CSPM")):
-        if bad:
-            raise ValueError(f"{field}: advise predicts the error of sound on a lattice from its dispersion; "
-                             f"{why}: run jaxsph cost on this scene instead")
-    if base.pulse is None and not base.sources and not base.radial_pulses and base.mode is None:
-        raise ValueError("scene: has no sources, pulses or mode: there is no error to minimise")
+    why = refusal(base)
+    if why:
+        raise ValueError(why)
     base = base.replace(snapshots=(), sensors=())
     say = progress or (lambda msg: None)
     cands = candidates(base, space)

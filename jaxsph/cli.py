@@ -215,13 +215,23 @@ def _add_common(p):
     p.add_argument("--debug", action="store_true", help="show an unexpected error's traceback instead of logging it")
 
 
+def _preset_names() -> tuple:
+    from .scene import PRESETS
+
+    return tuple(PRESETS)
+
+
+def _scene_help() -> str:
+    """The scene argument's help, from the one table of presets."""
+    return f"a preset ({', '.join(_preset_names())}) or a TOML file"
+
+
 def _add_scene_options(p, positional=True):
     if positional:
-        p.add_argument("scene", help="a preset (propagation, interference, pulse, pulse2d, pulses2d, pulse3d, mode2d, "
-                       "propagation2d, rigid_end, soft_end, pipe, absorber, room2d) or a TOML file")
+        p.add_argument("scene", help=_scene_help())
     p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
     p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
-    p.add_argument("--viscosity", choices=["off", "monaghan"], help="force artificial viscosity off or on")
+    p.add_argument("--viscosity", choices=["off", "monaghan"], help="off or monaghan: force artificial viscosity off or on")
     p.add_argument("--courant", type=_float("--courant"), help="Courant number C")
     p.add_argument("--dx", type=_float("--dx"), help="particle spacing (m)")
     p.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
@@ -238,7 +248,10 @@ def _add_scene_options(p, positional=True):
     p.add_argument("--sensor-stride", dest="sensor_stride", type=_int("--sensor-stride"),
                    help="record the sensors every N steps (default 1)")
     p.add_argument("--snapshots", type=_floats("--snapshots"), help="snapshot times T1,T2,... (s)")
-    p.add_argument("--walls", type=_walls, help="the faces per axis, LO,HI[;LO,HI]: open, rigid, soft or absorbing")
+    p.add_argument("--walls", type=_walls, help="the faces per axis, LO,HI[;LO,HI]: open, rigid, soft or absorbing "
+                   "(an absorbing face needs --absorber)")
+    p.add_argument("--absorber", type=_floats("--absorber"), metavar="THICKNESS,STRENGTH[,ORDER]",
+                   help="the layer of every absorbing face: thickness (m), strength, profile order 1-4 (default 2)")
     p.add_argument("--kernel-correction", dest="kernel_correction", help="off or cspm (corrected kernel gradients)")
     p.add_argument("--jitter", type=_float("--jitter"), help="start the particles up to this fraction of dx off their sites")
 
@@ -268,6 +281,12 @@ def build_scene(args):
         ch["viscosity"] = args.viscosity
     if getattr(args, "float32", False):
         ch["dtype"] = "float32"
+    if getattr(args, "absorber", None) is not None:
+        v = args.absorber
+        if len(v) not in (2, 3) or (len(v) == 3 and v[2] != int(v[2])):
+            raise ValueError(f"--absorber: got {','.join(f'{x:g}' for x in v)}; expected THICKNESS,STRENGTH or "
+                             f"THICKNESS,STRENGTH,ORDER with a whole ORDER, e.g. 2.4,8 or 2.4,8,2")
+        ch["absorber"] = S.Absorber(v[0], v[1], *([int(v[2])] if len(v) == 3 else []))
     if base is None:  # a preset adapts its own settings to what was changed
         return S.PRESETS[args.scene](**ch)
     return base.replace(**ch) if ch else base
@@ -623,7 +642,8 @@ def cmd_cost(args) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .advise import advised
+    from . import scene as S
+    from .advise import advised, refusal
     from .cost import accuracy_cost, fdtd_front, halving_cost, headline, plot_dispersion, scaling, stability_table
     from .io import atomic_savefig, atomic_write_text
 
@@ -647,10 +667,13 @@ def cmd_cost(args) -> int:
         gridrows += grid
         ref, best = headline(rows)
         hc = halving_cost(rows)
-        prog.say(f"{preset}: jaxsph advise at the study's RMS {ref['rms']:.4g} Pa")
-        adv = advised(preset, ref["rms"], quick=args.quick, repeats=args.repeats, progress=prog.say)
+        why = refusal(S.PRESETS[preset]())
+        adv = None
+        if why is None:
+            prog.say(f"{preset}: jaxsph advise at the study's RMS {ref['rms']:.4g} Pa")
+            adv = advised(preset, ref["rms"], quick=args.quick, repeats=args.repeats, progress=prog.say)
         fig, ax = plt.subplots(figsize=(8, 5.5))
-        if adv.winner is not None:
+        if adv is not None and adv.winner is not None:
             w = adv.winner
             ax.loglog([w.run_s], [w.rms], "*", color="C1", ms=16, zorder=5,
                       label=f"advised (jaxsph advise): {w.candidate.label()}")
@@ -679,7 +702,9 @@ def cmd_cost(args) -> int:
                   f"(RMS {best['rms']:.4g} Pa, {ref['run_s'] / best['run_s']:.2f}x faster).")
         if hc:
             md.append(f"Along the Pareto front, halving the RMS error costs x{hc:.2f} in time.")
-        if adv.winner is not None:
+        if adv is None:
+            md.append(f"Advised: jaxsph advise does not apply to this preset ({why.split(';')[0]}).")
+        elif adv.winner is not None:
             w = adv.winner
             md.append(f"Advised (`jaxsph advise {preset} --rms {ref['rms']:.4g}`, every factor at once): "
                       f"**{w.run_s * 1e3:.3g} ms with {w.candidate.label()}** (RMS {w.rms:.4g} Pa, "
@@ -763,7 +788,7 @@ def _space_from_args(args, dim):
             raise ValueError(f"--motion: got {args.motion!r}; valid values are fixed, moving and both")
         kw["motions"] = {"fixed": (False,), "moving": (True,), "both": (False, True)}[args.motion]
     if args.precisions:
-        kw["dtypes"] = tuple(args.precisions)
+        kw["dtypes"] = ("float64", "float32") if tuple(args.precisions) == ("both",) else tuple(args.precisions)
     if args.dx_factors:
         kw["dx_factors"] = tuple(args.dx_factors)
     if args.ratios:
@@ -878,11 +903,11 @@ def make_parser():
     _add_common(c)
     c.set_defaults(func=cmd_calibrate)
     w = sub.add_parser("sweep", help="eps_pre over Courant numbers, alpha, beta, dx, kernels, integrators")
-    w.add_argument("scene", help="a preset (propagation, interference, pulse, pulse2d, pulses2d, pulse3d, mode2d, propagation2d) or a TOML file")
+    w.add_argument("scene", help=_scene_help())
     for k, conv in (("courant", _floats), ("alpha", _floats), ("beta", _floats), ("dx", _floats),
                     ("kernel", _strs), ("integrator", _strs)):
         w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values")
-    w.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity")}, float32=False)
+    w.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity", "absorber")}, float32=False)
     w.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
     w.add_argument("--end-time", dest="end_time", type=_float("--end-time"))
     g = w.add_mutually_exclusive_group()
@@ -900,22 +925,23 @@ def make_parser():
     _add_common(st)
     st.set_defaults(func=cmd_study)
     co = sub.add_parser("cost", help="what accuracy costs in time (error against run time, Pareto front)")
-    co.add_argument("scene", nargs="?", default="all",
-                    choices=["all", "propagation", "interference", "pulse2d", "pulses2d", "mode2d"])
+    co.add_argument("scene", nargs="?", default="all", choices=["all", *_preset_names()],
+                    help=f"a preset ({', '.join(_preset_names())}), or all (default: propagation and interference)")
     co.add_argument("--quick", action="store_true", help="end time / 10 and fewer variants")
     co.add_argument("--repeats", type=_int("--repeats"), default=3)
     co.add_argument("--out", default="cost", metavar="DIR")
     _add_common(co)
     co.set_defaults(func=cmd_cost)
     ad = sub.add_parser("advise", help="the cheapest settings that reach an accuracy (RMS or eps_pre)")
-    ad.add_argument("scene", help="a preset or a TOML file")
+    ad.add_argument("scene", help=_scene_help())
     ad.add_argument("--rms", type=_float("--rms"), help="the largest RMS pressure error wanted (Pa)")
     ad.add_argument("--eps-pre", dest="eps_pre", type=_float("--eps-pre"), help="the largest eps_pre wanted")
     ad.add_argument("--end-time", dest="end_time", type=_float("--end-time"), help="end time T (s)")
     ad.add_argument("--kernels", type=_strs("--kernels"), help="kernels searched (default cubic,quintic,gaussian)")
     ad.add_argument("--integrators", type=_strs("--integrators"), help="integrators searched (default symplectic,liu)")
     ad.add_argument("--motion", help="fixed, moving or both (default both)")
-    ad.add_argument("--precisions", type=_strs("--precisions"), help="float64, float32 or both (default both)")
+    ad.add_argument("--precisions", type=_strs("--precisions"),
+                    help="float64, float32, float64,float32 or both (default both)")
     ad.add_argument("--dx-factors", dest="dx_factors", type=_floats("--dx-factors"),
                     help="spacings searched, as multiples of the scene's dx (default 0.5,...,16)")
     ad.add_argument("--ratios", type=_floats("--ratios"), help="h/dx values searched")
@@ -928,7 +954,7 @@ def make_parser():
     ad.add_argument("--repeats", type=_int("--repeats"), default=5, help="timed runs per candidate (median)")
     ad.add_argument("--plot", metavar="FILE.png", help="predicted and measured error against run time")
     ad.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
-    ad.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity") if k != "end_time"},
+    ad.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity", "absorber") if k != "end_time"},
                     float32=False)
     _add_common(ad)
     ad.set_defaults(func=cmd_advise)

@@ -1,12 +1,13 @@
 """What progress costs a run: the same run timed quiet and with progress
 (the CLI's Progress writing to a buffer), interleaved, medians.
 
-    python scripts/progress_cost.py [--rounds 5] [--quick]
+    python scripts/progress_cost.py [--rounds 10] [--quick]
 
 Rows: the advised propagation settings (69 steps), the propagation preset at
 end times giving 69 to 16,346 steps, and 2D runs long enough to report.
 "reporting" says whether the progress program calls the host at all (a run
-expected to end before its first report compiles the quiet program).
+expected to end before its first report compiles the quiet program: then
+the two columns time the same program, and their ratio is the noise).
 """
 from __future__ import annotations
 
@@ -15,7 +16,6 @@ import io
 import os
 import statistics
 import sys
-import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
@@ -47,28 +47,32 @@ def measure(scene, rounds: int):
     cq, cp = compiled(scene), compiled(scene, with_progress=True)
     eq, ep = cq.fn.lower(p).compile(), cp.fn.lower(p).compile()
     tq, tp = [], []
-    for _ in range(rounds):
-        for c, e, ts, prog in ((cq, eq, tq, None), (cp, ep, tp, Progress(False, stream=io.StringIO()))):
+    _call(cq, eq, p, None, scene.n_steps)  # the first calls, apart
+    _call(cp, ep, p, None, scene.n_steps)
+    for r in range(rounds):
+        order = ((cq, eq, tq, False), (cp, ep, tp, True))
+        for c, e, ts, loud in (order if r % 2 == 0 else order[::-1]):  # ABBA: neither goes first always
+            prog = Progress(False, stream=io.StringIO()) if loud else None
             fn = None if prog is None else (lambda d, n, pr=prog: pr.update(d, n))
-            t0 = time.perf_counter()
-            _call(c, e, p, fn, scene.n_steps)
-            ts.append(time.perf_counter() - t0)
-    return statistics.median(tq), statistics.median(tp), cp.reporter is not None
+            ts.append(_call(c, e, p, fn, scene.n_steps)[1])  # the call's own seconds, as jaxsph run reports
+    ratios = sorted(b / a for a, b in zip(tq, tp))
+    return statistics.median(tq), statistics.median(tp), statistics.median(ratios), cp.reporter is not None
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=10)
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args(argv)
-    print(f"| run | steps | reporting | quiet (s) | with progress (s) | ratio |")
+    print("| run | steps | reporting | quiet (s) | with progress (s) | ratio (median of rounds) |")
     print("|---|---|---|---|---|---|")
     worst = 0.0
     for label, sc in cases(a.quick):
-        q, w, rep = measure(sc, a.rounds)
-        worst = max(worst, w / q)
-        print(f"| {label} | {sc.n_steps} | {'yes' if rep else 'no'} | {q:.4g} | {w:.4g} | {w / q:.3f} |", flush=True)
-    print(f"\nworst ratio {worst:.3f} ({a.rounds} interleaved rounds, medians; {jax.devices()[0].device_kind})")
+        q, w, ratio, rep = measure(sc, a.rounds)
+        worst = max(worst, ratio)
+        print(f"| {label} | {sc.n_steps} | {'yes' if rep else 'no'} | {q:.4g} | {w:.4g} | {ratio:.3f} |", flush=True)
+    print(f"\nworst ratio {worst:.3f} ({a.rounds} rounds, each pair in alternating order after both first calls; "
+          f"{jax.devices()[0].device_kind})")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ SCENE_BAD = {
     "--integrator": ["euler"], "--source-drive": ["x"], "--dt-scale": ["c"], "--end-time": ["0", "-1", "100"],
     "--sensors": ["1,a", "500"], "--sensor-stride": ["0", "x"], "--snapshots": ["0.5", "x"],
     "--walls": ["rigid", "wall,open", "rigid,open;rigid,open"], "--kernel-correction": ["cspx"],
-    "--jitter": ["-0.1", "0.6", "x"],
+    "--jitter": ["-0.1", "0.6", "x"], "--absorber": ["1", "2.4,8,2.5", "x", "-1,8", "2.4,8,7"],
 }
 #: "/proc/...": a folder root may write by its permission bits but cannot create a file in
 OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt", "/proc/jaxsph-out{suffix}"]
@@ -48,6 +48,7 @@ BAD = {
 FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "--force-free",
          "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
+          ["run", "propagation", "--walls", "open,absorbing"], ["run", "propagation", "--absorber", "2.4,8"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--start", "0,0.5"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--history", "h.jsonl"],
           ["sweep", "propagation", "--fixed", "--moving"]]
@@ -184,3 +185,70 @@ def test_outputs_get_the_umasks_permissions(tmp_path):
         os.umask(old)
     for f in ("f.npz", "f.png"):
         assert (os.stat(tmp_path / f).st_mode & 0o777) == 0o644
+
+
+#: the values each option's help offers (every one must be in its help text and be accepted)
+HELP_CHOICES = {
+    ("run", "--kernel"): ["cubic", "quintic", "gaussian"], ("run", "--integrator"): ["liu", "symplectic"],
+    ("run", "--source-drive"): ["pu", "p"], ("run", "--dt-scale"): ["h", "dx"],
+    ("run", "--viscosity"): ["off", "monaghan"], ("run", "--kernel-correction"): ["off", "cspm"],
+    ("run", "--walls"): ["open", "rigid", "soft", "absorbing"],
+    ("calibrate", "--free"): ["alpha", "beta"], ("calibrate", "--mode"): ["forward", "reverse"],
+    ("calibrate", "--optimizer"): ["adam", "sgd", "adabelief", "rmsprop", "lion"],
+    ("sweep", "--strategy"): ["auto", "sequential", "parallel", "vmap"],
+    ("advise", "--motion"): ["fixed", "moving", "both"],
+    ("advise", "--precisions"): ["float64", "float32", "both"],
+    ("advise", "--kernels"): ["cubic", "quintic", "gaussian"], ("advise", "--integrators"): ["symplectic", "liu"],
+}
+
+
+def _help_of(sub, opt):
+    sp = _subparsers()[sub]
+    return next(a.help for a in sp._actions if opt in a.option_strings).replace("\n", " ")
+
+
+def _accepts(sub, opt, value):
+    """Build what the option feeds (scene, space, optimiser...) without running anything."""
+    from jaxsph import cli
+    from jaxsph.calibration import _check_free, _check_mode, _optimizer
+    from jaxsph.solver.lanes import STRATEGIES
+
+    if sub == "run":
+        extra = {"--walls": [f"{value},{value}", *(["--absorber", "2.4,8"] if value == "absorbing" else [])]}.get(
+            opt, [value])
+        scene = {"open": "pulse", "absorbing": "absorber"}.get(value, "pipe") if opt == "--walls" else "propagation"
+        cli.build_scene(make_parser().parse_args(["run", scene, opt, *extra]))
+    elif (sub, opt) == ("calibrate", "--free"):
+        _check_free((value,))
+    elif (sub, opt) == ("calibrate", "--mode"):
+        _check_mode(value)
+    elif (sub, opt) == ("calibrate", "--optimizer"):
+        _optimizer(value, 1.0, 1)
+    elif sub == "sweep":
+        assert value in STRATEGIES
+    else:
+        args = make_parser().parse_args(["advise", "propagation", "--rms", "1", opt, value])
+        cli._space_from_args(args, 1)
+
+
+def test_every_choice_a_help_offers_is_accepted():
+    for (sub, opt), values in HELP_CHOICES.items():
+        text = _help_of(sub, opt)
+        for v in values:
+            assert v in text, (sub, opt, v, text)
+            _accepts(sub, opt, v)
+
+
+def test_every_subcommand_with_a_scene_lists_every_preset_and_takes_each():
+    from jaxsph import cli
+    from jaxsph.scene import PRESETS
+
+    for name, sp in _subparsers().items():
+        if name == "study":
+            continue  # the study's scenes are its own
+        text = " ".join(sp.format_help().split())
+        missing = [p for p in PRESETS if p not in text]
+        assert not missing, f"{name} --help does not name {missing}"
+    for p in PRESETS:
+        cli.build_scene(make_parser().parse_args(["run", p]))
+        make_parser().parse_args(["cost", p])  # a choice of cost's

@@ -248,23 +248,31 @@ def _params(scene, params, alpha, beta, dt):
 
 
 def _call(c: _Compiled, fn, p, progress, total: int):
-    """Call the program; ``progress`` hears ``(0, total)`` when it starts, the
-    program's reports, and ``(total, total)`` when it ends."""
+    """Call the program: ``(output, seconds of the call)``.  ``progress`` hears
+    ``(0, total)`` when it starts, the program's reports, and ``(total,
+    total)`` when it ends; the host's own announcements are outside the
+    seconds, the program's reports inside them (they are the program)."""
     if progress is None:
-        return jax.block_until_ready(fn(p))
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn(p))
+        return out, time.perf_counter() - t0
     if c.reporter is None:
         progress(0, total)
+        t0 = time.perf_counter()
         out = jax.block_until_ready(fn(p))
+        t = time.perf_counter() - t0
         progress(total, total)
-        return out
+        return out, t
     c.reporter.start(progress)  # the clock starts here: compilation is never counted
     try:
+        t0 = time.perf_counter()
         out = jax.block_until_ready(fn(p))
+        t = time.perf_counter() - t0
     finally:
         last = c.reporter.stop()
     if last < total:
         progress(total, total)
-    return out
+    return out, t
 
 
 def _check(scene, res, check):
@@ -291,7 +299,7 @@ def simulate(scene: Scene, params: Params | None = None, *, alpha=None, beta=Non
     p = _params(scene, params, alpha, beta, dt)
     _warn_courant(scene)
     c = compiled(scene, effects, tuning, progress is not None)
-    res = _call(c, c.fn, p, progress, scene.n_steps)
+    res, _ = _call(c, c.fn, p, progress, scene.n_steps)
     _check(scene, res, check)
     return res
 
@@ -321,17 +329,16 @@ def simulate_timed(scene: Scene, params: Params | None = None, *, effects=None, 
     c = compiled(scene, effects, tuning, progress is not None)
     t0 = time.perf_counter()
     exe = c.fn.lower(p).compile()
-    t1 = time.perf_counter()
-    res = _call(c, exe, p, progress, scene.n_steps)
-    t2 = time.perf_counter()
+    compile_s = time.perf_counter() - t0
+    res, first = _call(c, exe, p, progress, scene.n_steps)
     _check(scene, res, check)
     more = []
     for _ in range(repeats):
         t = time.perf_counter()
         jax.block_until_ready(exe(p))
         more.append(time.perf_counter() - t)
-    run_s = statistics.median(more) if more else t2 - t1
-    return res, Timing(t1 - t0, run_s, t2 - t1, repeats)
+    run_s = statistics.median(more) if more else first
+    return res, Timing(compile_s, run_s, first, repeats)
 
 
 def problems(scene: Scene, result: Result) -> list[str]:
