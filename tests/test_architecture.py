@@ -95,3 +95,17 @@ def test_public_names_are_callable_as_the_readme_writes_them():
         assert hasattr(js, name), name
     for f in ("calibrate", "sweep", "simulate", "value_and_grad", "run_study", "accuracy_cost", "make_run"):
         assert callable(getattr(js, f)), f
+
+
+def test_every_name_the_readme_and_docs_give_is_exported():
+    """``js.NAME`` and the effect classes written ``Name()`` in README and docs exist."""
+    import re
+
+    root = PKG.parent
+    texts = [(root / "README.md").read_text()] + [p.read_text() for p in (root / "docs").glob("*.md")]
+    names = set()
+    for t in texts:
+        names |= set(re.findall(r"\bjs\.([A-Za-z_]\w*)", t))
+        names |= set(re.findall(r"`([A-Z][a-z]\w+)\(", t))  # class names (not J0(kr), a Bessel function)
+    missing = sorted(n for n in names if not hasattr(js, n))
+    assert not missing, missing
