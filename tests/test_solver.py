@@ -242,3 +242,35 @@ def test_dense_source_drive_equals_the_splice(dim):
     assert float(jnp.max(jnp.abs(a.final.p))) > 1.0  # both waves have entered
     for fa, fb in zip(a.final, b.final):
         np.testing.assert_allclose(np.asarray(fa), np.asarray(fb), rtol=1e-12, atol=1e-14 * float(jnp.max(jnp.abs(fa)) + 1e-300))
+
+
+@pytest.mark.slow
+def test_the_verification_pages_other_preset_numbers(prop_runs, interf_run):
+    """docs/verification.md: the viscous propagation row, fixed against moving and float32
+    against float64 on interference (full presets)."""
+    sc = js.propagation(alpha=0.05, beta=0.5)
+    e = evaluate(sc, js.simulate(sc))
+    assert 1.88e-4 * 0.85 < e["eps_pre"] < 1.88e-4 * 1.15 and e["linf"] < 0.055, e  # measured 1.88e-4, 0.050
+    fixed = js.simulate(js.interference(moving=False))
+    d = float(jnp.max(jnp.abs(fixed.final.p - interf_run.final.p))) / 20.0
+    assert 1e-4 < d < 0.012, d  # measured 0.9% of P
+    sc32 = js.interference(dtype="float32")
+    e32 = evaluate(sc32, js.simulate(sc32))["eps_pre"]
+    e64 = evaluate(js.interference(), interf_run)["eps_pre"]
+    assert abs(e32 / e64 - 1) < 5e-5, (e32, e64)  # measured 7e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(js.PRESETS))
+def test_every_preset_under_plain_tuning_equals_the_tuned_run(name):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        base = js.PRESETS[name]()
+        sc = js.PRESETS[name](end_time=base.end_time / 20)
+    a = js.simulate(sc)
+    b = js.simulate(sc, tuning=js.Tuning.plain())
+    scale = float(jnp.max(jnp.abs(a.final.p)))
+    assert scale > 0
+    np.testing.assert_allclose(np.asarray(b.final.p), np.asarray(a.final.p), rtol=0, atol=1e-12 * scale)
