@@ -602,11 +602,14 @@ class Scene:
                 open_lo, open_hi = open_lo and k_lo == "open", open_hi and k_hi == "open"
                 if (open_lo and c - reach < lo) or (open_hi and c + reach > hi):
                     room = min(c - lo if open_lo else math.inf, hi - c if open_hi else math.inf) - 4 * rp.sigma - 2 * support
+                    hold = (round(c - reach - self.dx, 9) if open_lo else lo, round(c + reach + self.dx, 9) if open_hi else hi)
+                    longest = room / self.c0
                     raise _bad("end_time", self.end_time,
                                f"radial pulse {q}'s wave (c0 T + 4 sigma + two kernel supports = {reach:g} m from "
-                               f"its centre) would reach the edge of domain[{a}] = {(lo, hi)}; "
-                               + (f"the largest valid end time is {room / self.c0:g} s" if room > 0 else
-                                  "move the pulse or enlarge the domain"))
+                               f"its centre) would reach the edge of domain[{a}] = {(lo, hi)}; a domain[{a}] of "
+                               f"{hold} holds this run"
+                               + (f", or the largest valid end time here is {longest:.4g} s" if longest > 0.01 * self.end_time
+                                  else ""))
             pulses.append(rp)
         object.__setattr__(self, "radial_pulses", tuple(pulses))
         m = self.mode
@@ -715,6 +718,26 @@ class PresetAdjusted(UserWarning):
     """A preset dropped some of its own settings that no longer fit what the user changed."""
 
 
+def _hold_the_wave(base: dict):
+    """Grow a radial-pulse preset's open box (never shrink it) so that it
+    holds the wave at the settings asked for: each centre ``c0 T + 4σ`` plus
+    two kernel supports and one spacing from every edge, as the scene's
+    validation requires."""
+    dx, h = base["dx"], base["h"]
+    try:
+        support = get_kernel(base.get("kernel", Scene.kernel)).radius(h)
+        reach = max(base.get("c0", Scene.c0) * base["end_time"] + 4 * rp.sigma for rp in base["radial_pulses"])
+        need = _box([rp.center for rp in base["radial_pulses"]], reach + 2 * support + dx, dx, len(base["domain"]))
+    except (TypeError, ValueError, AttributeError, KeyError):
+        return  # a bad value: the scene's own validation names it
+    grown = tuple((min(lo, nlo), max(hi, nhi)) for (lo, hi), (nlo, nhi) in zip(base["domain"], need))
+    if grown != tuple(tuple(d) for d in base["domain"]):
+        warnings.warn(f"domain: the {base['name']} preset's box grows to {grown} to hold the wave "
+                      f"(c0 T + 4 sigma + two kernel supports from the centre at h = {h:g} m)", PresetAdjusted,
+                      stacklevel=4)
+        base["domain"] = grown
+
+
 def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
     """Presets run standard SPH unless alpha or beta is given (then Monaghan,
     the other defaulting to 0)."""
@@ -724,6 +747,9 @@ def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
     if unknown:
         raise ValueError(f"unknown scene field(s) {sorted(unknown)}")
     base.update(overrides)
+    if base.get("radial_pulses") and "domain" not in overrides and not base.get("walls") \
+            and not base.get("periodic"):
+        _hold_the_wave(base)
     if "snapshots" not in overrides and base.get("snapshots"):
         T = base.get("end_time", Scene.end_time)
         keep = tuple(t for t in base["snapshots"] if t <= T * (1 + 1e-12))

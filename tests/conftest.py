@@ -1,3 +1,28 @@
+import os
+import shutil
+import tempfile
+
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+# One persistent compilation cache for the whole test run, shared by the xdist
+# workers and the subprocesses the tests start (they inherit the variable): a
+# program that several tests compile is compiled once.  The controller makes
+# the folder and removes it at the end; JAX keys each entry on the program
+# itself, so a stale entry can never be read for another program.
+_CACHE_ENV = "JAXSPH_TEST_COMPILATION_CACHE"
+if _CACHE_ENV not in os.environ:
+    os.environ[_CACHE_ENV] = tempfile.mkdtemp(prefix="jaxsph-test-cache-")
+    _OWNER = True
+else:
+    _OWNER = False
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.environ[_CACHE_ENV])
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+jax.config.update("jax_compilation_cache_dir", os.environ[_CACHE_ENV])
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+def pytest_unconfigure(config):
+    if _OWNER and not hasattr(config, "workerinput"):
+        shutil.rmtree(os.environ[_CACHE_ENV], ignore_errors=True)

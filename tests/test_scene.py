@@ -150,3 +150,31 @@ def test_a_preset_clips_its_error_region_to_a_shorter_domain():
     assert sc.error_region == (0.0, 50.0)
     with pytest.raises(ValueError, match="error_region"):
         js.propagation(domain=(-10.0, 50.0), end_time=0.1, error_region=(0.0, 90.0))
+
+
+def test_a_radial_preset_grows_its_box_to_hold_the_wave_at_a_larger_h():
+    import warnings
+
+    from jaxsph.scene import PresetAdjusted
+
+    base = js.pulse3d()
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        sc = js.pulse3d(h=0.25)
+    assert any(issubclass(x.category, PresetAdjusted) and "box grows" in str(x.message) for x in w)
+    support = js.get_kernel("cubic").radius(0.25)
+    reach = 340.0 * sc.end_time + 4 * 0.3 + 2 * support
+    assert all(lo <= -reach and hi >= reach for lo, hi in sc.domain)
+    assert sc.domain[0][1] > base.domain[0][1]
+    assert js.pulse3d(h=0.15).domain == base.domain  # never shrinks, unchanged when it already holds the run
+
+
+def test_a_users_own_domain_too_small_is_told_the_domain_that_holds_the_run():
+    rp = js.RadialPulse((0.0, 0.0), 0.3, 50.0)
+    with pytest.raises(ValueError) as e:
+        js.Scene(domain=((-2.2, 2.2), (-2.2, 2.2)), dx=0.1, h=0.25, end_time=0.3 / 340, radial_pulses=(rp,))
+    msg = str(e.value)
+    assert "holds this run" in msg and "e-1" not in msg.split("holds")[0][-40:]
+    lo, hi = (float(v) for v in msg.split("a domain[0] of (")[1].split(")")[0].split(","))
+    assert lo <= -2.5 and hi >= 2.5  # c0 T + 4 sigma + two supports = 0.3 + 1.2 + 1.0 m
+    js.Scene(domain=((lo, hi), (lo, hi)), dx=0.1, h=0.25, end_time=0.3 / 340, radial_pulses=(rp,))  # and it does
