@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from jaxsph import scene as S
-from jaxsph.advise import Candidate, Space, _compile_and_time, _errors, _offsets, _size, advise, candidates, predicted_error, prediction_basis
+from jaxsph.advise import Candidate, Space, advise, candidates, predicted_error, prediction_basis
+from jaxsph.advise.predict import _compile_and_time, _errors, _offsets, _size
 from jaxsph.cli import main
 from jaxsph.metrics import evaluate
 from jaxsph.solver import simulate

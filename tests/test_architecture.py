@@ -70,6 +70,9 @@ def test_nothing_imports_upward():
     for m in graph:
         if m.startswith("jaxsph.solver"):
             layer[m] = 1
+        for pkg in ("jaxsph.cli", "jaxsph.advise"):  # a package's modules stand where the package does
+            if m.startswith(pkg + "."):
+                layer[m] = layer[pkg]
     for m, deps in graph.items():
         if m == "jaxsph":
             continue

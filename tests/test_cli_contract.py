@@ -210,6 +210,7 @@ def _help_of(sub, opt):
 def _accepts(sub, opt, value):
     """Build what the option feeds (scene, space, optimiser...) without running anything."""
     from jaxsph import cli
+    from jaxsph.cli import advise as cli_advise
     from jaxsph.calibration import _check_free, _check_mode, _optimizer
     from jaxsph.solver.lanes import STRATEGIES
 
@@ -228,7 +229,7 @@ def _accepts(sub, opt, value):
         assert value in STRATEGIES
     else:
         args = make_parser().parse_args(["advise", "propagation", "--rms", "1", opt, value])
-        cli._space_from_args(args, 1)
+        cli_advise._space_from_args(args, 1)
 
 
 def test_every_choice_a_help_offers_is_accepted():

@@ -79,7 +79,7 @@ def test_the_first_report_step_follows_the_estimated_rate():
 
 def test_the_time_left_does_not_count_the_compilation(monkeypatch):
     clock = [100.0]
-    monkeypatch.setattr("jaxsph.cli.time.perf_counter", lambda: clock[0])
+    monkeypatch.setattr("jaxsph.cli.common.time.perf_counter", lambda: clock[0])
     out = io.StringIO()
     pr = Progress(False, delay=0.0, every=0.0, stream=out)
     clock[0] += 140.0  # compiling

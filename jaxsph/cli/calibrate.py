@@ -1,0 +1,167 @@
+"""``jaxsph calibrate SCENE``: α_Π and β_Π by gradient, with what the scene can identify."""
+from __future__ import annotations
+
+import argparse
+import json
+
+from .common import (EXIT_OK, Progress, _add_common, _add_scene_options, _float, _floats, _int, _x64,
+                     build_scene, check_input_file, check_output_file)
+
+
+def _grid(s: str):
+    try:
+        na, nb = (int(v) for v in s.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--landscape-grid: got {s!r}; expected AxB with whole numbers, e.g. 9x5") from None
+    if na < 2 or nb < 1 or na * nb > 10_000:
+        raise ValueError(f"--landscape-grid: got {s!r}; expected A >= 2, B >= 1 and A*B <= 10000")
+    return na, nb
+
+
+def _starts(text: str) -> list:
+    """``--starts 'A,B;A,B'``: the starting points, parsed like ``--start``
+    (their range is checked by :func:`~jaxsph.calibration.calibrate_starts`)."""
+    out = []
+    for part in text.split(";"):
+        try:
+            pair = _floats("--starts")(part)
+        except argparse.ArgumentTypeError:
+            pair = ()
+        if len(pair) != 2:
+            raise ValueError(f"--starts: got {part!r} in {text!r}; expected ALPHA,BETA pairs separated by ';', "
+                             f"e.g. '0,0.5;0.1,1'")
+        out.append(pair)
+    return out
+
+
+def cmd_calibrate(args) -> int:
+    _x64()
+    import numpy as np
+
+    from ..calibration import _check_free, _check_mode, _optimizer, calibrate, calibrate_starts, landscape, load_target
+
+    scene = build_scene(args)
+    free = _check_free(tuple(f.strip() for f in args.free.split(",") if f.strip()))
+    start = None
+    if args.start is not None:
+        if len(args.start) != 2:
+            raise ValueError(f"--start: got {args.start!r}; expected ALPHA,BETA")
+        start = args.start
+    starts = _starts(args.starts) if args.starts is not None else None
+    if starts is not None:
+        for opt, given in (("--start", args.start is not None), ("--history", bool(args.history)),
+                           ("--resume", args.resume)):
+            if given:
+                raise ValueError(f"--starts: cannot be combined with {opt} (several starts keep no history file; "
+                                 f"calibrate one start with {opt})")
+    _optimizer(args.optimizer, args.lr if args.lr > 0 else 1.0, 1)  # its name, before any file is read
+    _check_mode(args.mode)
+    if args.resume and not args.history:
+        raise ValueError("--resume: needs --history FILE (the history to continue)")
+    if args.history:
+        check_output_file("--history", args.history)
+    grid = _grid(args.landscape_grid)
+    if args.plot:
+        check_output_file("--plot", args.plot, ".png")
+    target = None
+    if args.target:
+        check_input_file("--target", args.target)
+        target = load_target(args.target)
+    prog = Progress(args.quiet or args.json, delay=0.0)
+    last = {}
+
+    def show(rec):
+        last.update(rec)
+        g = ", ".join(f"d/d{n} {v:.3e}" for n, v in rec["grad"].items())
+        prog.update(rec["iteration"] + 1, args.iterations, "iteration",
+                    f"alpha {rec['alpha']:.5f} beta {rec['beta']:.4f} eps_pre {rec['eps_pre']:.6e} ({g})")
+
+    cals = None
+    if starts is not None:
+        cals = calibrate_starts(scene, starts, free=free, optimizer=args.optimizer, learning_rate=args.lr,
+                                iterations=args.iterations, mode=args.mode, target=target, force_free=args.force_free,
+                                callback=lambda k, rec: show(rec) if k == len(starts) - 1 else None)
+        cal = min(cals, key=lambda c: c.eps_pre)
+    else:
+        cal = calibrate(scene, free=free, start=start, optimizer=args.optimizer, learning_rate=args.lr,
+                        iterations=args.iterations, mode=args.mode, target=target, history=args.history,
+                        resume=args.resume, force_free=args.force_free, callback=show)
+    prog.close()
+
+    def summary(c):
+        return dict(alpha=c.alpha, beta=c.beta, eps_pre=c.eps_pre, eps_pre_start=c.eps_pre_start,
+                    iterations=c.iterations, free=list(c.free), calibrated=list(c.calibrated),
+                    identifiability={i.name: i.as_dict() for i in c.identifiability}, resumed_from=c.resumed_from,
+                    history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in c.history])
+
+    out = summary(cal)
+    if cals is not None:
+        out["starts"] = [dict(start=list(s), **summary(c)) for s, c in zip(starts, cals)]
+    if args.plot:
+        from ..plotting import plot_calibration
+
+        na, nb = grid
+        amax = max(0.1, 1.5 * max(r["alpha"] for r in cal.history))
+        bmax = max(2.0, 1.2 * max(r["beta"] for r in cal.history))
+        A, B = np.linspace(0, amax, na), np.linspace(0, bmax, nb)
+        E = landscape(scene, A, B, target) if "beta" in cal.free or nb > 1 else None
+        plot_calibration(cal.history, args.plot, None if E is None else (A, B, E), title=scene.name,
+                         identifiability=cal.identifiability, start=(cal.alpha, cal.beta))
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"{scene.name}: calibrated {', '.join(cal.calibrated) if cal.iterations else 'nothing'} in "
+              f"{cal.iterations} iterations ({args.mode} mode)")
+        for i in cal.identifiability:
+            print("  " + _identifiability_line(i, cal))
+        if cals is not None:
+            for s0, c in zip(starts, cals):
+                print(f"  from ({s0[0]:g}, {s0[1]:g}): alpha_Pi {c.alpha:.5f}   beta_Pi {c.beta:.4f}   "
+                      f"eps_pre {c.eps_pre:.6e}")
+            print("  best:")
+        print(f"  alpha_Pi {cal.alpha:.5f}   beta_Pi {cal.beta:.4f}")
+        print(f"  eps_pre  {cal.eps_pre:.6e}  (start {cal.eps_pre_start:.6e}, "
+              f"{100 * (1 - cal.eps_pre / cal.eps_pre_start):.2f}% lower)")
+        if args.history:
+            print(f"  history  {args.history}")
+        if args.plot:
+            print(f"  plot     {args.plot}")
+    return EXIT_OK
+
+
+def _identifiability_line(i, cal) -> str:
+    from ..identify import THRESHOLD, TOLERANCE
+
+    sym = {"alpha": "alpha_Pi", "beta": "beta_Pi"}[i.name]
+    s = "inf (a range end is unstable)" if i.sensitivity == float("inf") else f"{100 * i.sensitivity:.3g}%"
+    if i.held:
+        return (f"{sym:9s} not identifiable on this scene: its range moves eps_pre by {s} (< {100 * THRESHOLD:g}%); "
+                f"held at {getattr(cal, i.name):g} (--force-free frees it)")
+    unc = "" if i.uncertainty is None else (f", +- {i.uncertainty:.3g} (eps_pre within {100 * TOLERANCE:g}% of "
+                                            f"its minimum)")
+    tag = "identifiable" if i.identifiable else "not identifiable, forced free"
+    return f"{sym:9s} {tag}: its range moves eps_pre by {s}{unc}"
+
+
+def add_parser(sub):
+    """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
+    c = sub.add_parser("calibrate", help="fit alpha_Pi, beta_Pi by gradient descent on eps_pre")
+    _add_scene_options(c)
+    c.add_argument("--free", default="alpha,beta", help="parameters to fit: alpha, beta or alpha,beta")
+    c.add_argument("--start", type=_floats("--start"), help="starting point ALPHA,BETA (default the scene's)")
+    c.add_argument("--starts", help="several starting points 'A,B;A,B;...', calibrated together as lanes of one "
+                                    "program; reports each and the best (no --history)")
+    c.add_argument("--optimizer", default="adam", help="adam (default), sgd, adabelief, rmsprop, lion")
+    c.add_argument("--lr", type=_float("--lr"), default=2.0, help="learning rate in scaled units (alpha/0.01, beta/0.5)")
+    c.add_argument("--iterations", type=_int("--iterations"), default=40)
+    c.add_argument("--mode", default="forward", help="gradient mode: forward (default) or reverse")
+    c.add_argument("--target", metavar="FILE.npz", help="fit a reference (jaxsph run --save output) instead of theory")
+    c.add_argument("--force-free", dest="force_free", action="store_true",
+                   help="keep free a parameter the scene cannot identify (default: held at its start)")
+    c.add_argument("--history", metavar="FILE.jsonl", help="append every iteration, synced, to this file")
+    c.add_argument("--resume", action="store_true", help="continue after the last complete line of --history")
+    c.add_argument("--plot", metavar="FILE.png", help="eps_pre and parameters per iteration, path over the landscape")
+    c.add_argument("--landscape-grid", dest="landscape_grid", default="9x5", help="landscape grid for --plot, AxB")
+    c.add_argument("--json", action="store_true")
+    _add_common(c)
+    return c

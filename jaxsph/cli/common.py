@@ -1,0 +1,285 @@
+"""What every subcommand shares: the exit codes and the error contract
+(:mod:`jaxsph.cli`), progress on stderr, the option values, the checks of
+output and input paths, and the scene options with the scene they build."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_UNSTABLE = 0, 1, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        print(f"jaxsph: error: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+class Unstable(RuntimeError):
+    """A run (or some of a sweep's lanes, or a calibration's iteration) cannot be trusted: exit 3."""
+
+
+# ----------------------------------------------------------------- progress
+class Progress:
+    """Progress on stderr: one line updated in place on a terminal, else a line
+    at most every ``every`` seconds; nothing before ``delay`` seconds."""
+
+    def __init__(self, quiet: bool, delay: float = 2.0, every: float = 5.0, stream=None):
+        self.quiet = quiet
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.t_work, self.done0 = self.t0, 0
+        self.delay, self.every = delay, every
+        self.last = -1e9
+        self.open_line = False
+
+    def update(self, done: int, total: int, what: str = "steps", note: str = ""):
+        """``done`` of ``total``; ``done`` 0 marks the start of the work (its
+        rate and time left are measured from there, so a compilation before
+        it is never counted)."""
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        if done == 0:
+            self.t_work, self.done0 = now, 0
+            return
+        el = now - self.t0
+        if el < self.delay or (not self.tty and now - self.last < self.every and done < total):
+            return
+        self.last = now
+        work = now - self.t_work
+        rate = (done - self.done0) / work if work > 0 else 0.0
+        left = (total - done) / rate if rate > 0 else float("nan")
+        line = f"  {what} {done}/{total} ({100 * done / max(total, 1):.0f}%), {rate:,.3g}/s, {left:.0f} s left"
+        if note:
+            line += f"; {note}"
+        if self.tty:
+            self.stream.write("\r" + line[:120].ljust(120))
+            self.open_line = done < total
+            if not self.open_line:
+                self.stream.write("\n")
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def say(self, message: str):
+        """A stage's message (same gating as :meth:`update`)."""
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        if now - self.t0 < self.delay or (not self.tty and now - self.last < self.every):
+            return
+        self.last = now
+        if self.open_line:
+            self.stream.write("\n")
+            self.open_line = False
+        self.stream.write(f"  [{now - self.t0:5.0f} s] {message}\n")
+        self.stream.flush()
+
+    def close(self):
+        if self.open_line and not self.quiet:
+            self.stream.write("\n")
+            self.open_line = False
+
+
+# ----------------------------------------------------------------- values
+def _float(name):
+    def conv(s):
+        try:
+            return float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {s!r}") from None
+
+    return conv
+
+
+def _floats(name):
+    def conv(s):
+        try:
+            v = tuple(float(x) for x in s.split(",") if x.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {s!r}") from None
+        if not v:
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {s!r}")
+        return v
+
+    return conv
+
+
+def _walls(s):
+    """``LO,HI[;LO,HI...]``: one pair of face kinds per axis."""
+    pairs = tuple(tuple(k.strip() for k in axis.split(",")) for axis in s.split(";") if axis.strip())
+    if not pairs or any(len(p) != 2 for p in pairs):
+        raise argparse.ArgumentTypeError(f"--walls: expected LO,HI per axis (axes separated by ';'), e.g. rigid,open; got {s!r}")
+    return pairs
+
+
+def _int(name):
+    def conv(s):
+        try:
+            return int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected an integer, got {s!r}") from None
+
+    return conv
+
+
+def _strs(name):
+    def conv(s):
+        v = tuple(x.strip() for x in s.split(",") if x.strip())
+        if not v:
+            raise argparse.ArgumentTypeError(f"{name}: expected a comma-separated list, got {s!r}")
+        return v
+
+    return conv
+
+
+# ----------------------------------------------------------------- paths
+def _probe_write(option: str, folder: str, path: str):
+    """Create and remove a file in ``folder``: the only check that holds as
+    root, where permission bits say yes to /proc and read-only mounts."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".jaxsph-probe-", dir=folder)
+    except OSError as e:
+        raise ValueError(f"{option}: cannot write in the folder {folder!r} (for {path!r}): "
+                         f"{e.strerror or e}") from None
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass
+
+
+def check_output_file(option: str, path: str, suffix: str | None = None):
+    """``path`` can be written as a file: not a directory, its folder exists
+    and a file can be created in it (tried), and, with ``suffix``, it ends in it.
+    Outputs are written atomically (a file beside, renamed), so a folder that
+    takes a new file takes the output."""
+    if suffix and not path.lower().endswith(suffix):
+        raise ValueError(f"{option}: got {path!r}; expected a file name ending in {suffix}")
+    if os.path.isdir(path):
+        raise ValueError(f"{option}: {path!r} is a directory; give a file name")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise ValueError(f"{option}: the folder {parent!r} of {path!r} does not exist")
+    _probe_write(option, parent, path)
+
+
+def check_output_dir(option: str, path: str):
+    """``path`` is, or can be made, a directory a file can be created in (tried
+    in it, or in its nearest existing ancestor)."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(f"{option}: {path!r} exists and is not a directory")
+    probe = os.path.abspath(path)
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        raise ValueError(f"{option}: {probe!r} is not a directory (for {path!r})")
+    _probe_write(option, probe, path)
+
+
+def check_input_file(option: str, path: str):
+    if not os.path.exists(path):
+        raise ValueError(f"{option}: {path!r} does not exist")
+    if not os.path.isfile(path):
+        raise ValueError(f"{option}: {path!r} is not a file")
+    if not os.access(path, os.R_OK):
+        raise ValueError(f"{option}: {path!r} is not readable")
+
+
+# ----------------------------------------------------------------- scenes
+def _add_common(p):
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--debug", action="store_true", help="show an unexpected error's traceback instead of logging it")
+
+
+def _preset_names() -> tuple:
+    from ..scene import PRESETS
+
+    return tuple(PRESETS)
+
+
+def _scene_help() -> str:
+    """The scene argument's help, from the one table of presets."""
+    return f"a preset ({', '.join(_preset_names())}) or a TOML file"
+
+
+def _add_scene_options(p, positional=True):
+    if positional:
+        p.add_argument("scene", help=_scene_help())
+    p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
+    p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
+    p.add_argument("--viscosity", choices=["off", "monaghan"], help="off or monaghan: force artificial viscosity off or on")
+    p.add_argument("--courant", type=_float("--courant"), help="Courant number C")
+    p.add_argument("--dx", type=_float("--dx"), help="particle spacing (m)")
+    p.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
+    p.add_argument("--kernel", help="cubic, quintic or gaussian")
+    p.add_argument("--integrator", help="liu or symplectic")
+    p.add_argument("--source-drive", dest="source_drive", help="pu (set p and u) or p (set p only)")
+    p.add_argument("--dt-scale", dest="dt_scale", help="h (dt = C h/c0) or dx (dt = C dx/c0)")
+    p.add_argument("--end-time", dest="end_time", type=_float("--end-time"), help="end time T (s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--fixed", dest="moving", action="store_false", default=None, help="particles fixed at their sites")
+    g.add_argument("--moving", dest="moving", action="store_true", default=None, help="Lagrangian particles")
+    p.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
+    p.add_argument("--sensors", type=_floats("--sensors"), help="sensor positions X1,X2,... (m): pressure over time")
+    p.add_argument("--sensor-stride", dest="sensor_stride", type=_int("--sensor-stride"),
+                   help="record the sensors every N steps (default 1)")
+    p.add_argument("--snapshots", type=_floats("--snapshots"), help="snapshot times T1,T2,... (s)")
+    p.add_argument("--walls", type=_walls, help="the faces per axis, LO,HI[;LO,HI]: open, rigid, soft or absorbing "
+                   "(an absorbing face needs --absorber)")
+    p.add_argument("--absorber", type=_floats("--absorber"), metavar="THICKNESS,STRENGTH[,ORDER]",
+                   help="the layer of every absorbing face: thickness (m), strength, profile order 1-4 (default 2)")
+    p.add_argument("--kernel-correction", dest="kernel_correction", help="off or cspm (corrected kernel gradients)")
+    p.add_argument("--jitter", type=_float("--jitter"), help="start the particles up to this fraction of dx off their sites")
+
+
+_SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "dt_scale", "end_time", "moving",
+                 "sensors", "sensor_stride", "snapshots", "walls", "kernel_correction", "jitter")
+
+
+def build_scene(args):
+    """The scene named by ``args`` with its overrides (``ValueError`` if invalid)."""
+    from .. import scene as S
+
+    if args.scene in S.PRESETS:
+        base = None
+    elif args.scene.endswith(".toml") or os.path.exists(args.scene):
+        check_input_file("scene", args.scene)
+        base = S.load_scene(args.scene)
+    else:
+        raise ValueError(f"scene: got {args.scene!r}; valid scenes are {sorted(S.PRESETS)} or a TOML file")
+    ch = {k: getattr(args, k) for k in _SCENE_FIELDS if getattr(args, k, None) is not None}
+    ref = S.PRESETS[args.scene]() if base is None else base
+    if getattr(args, "alpha", None) is not None or getattr(args, "beta", None) is not None:
+        ch["viscosity"] = "monaghan"
+        ch["alpha"] = args.alpha if args.alpha is not None else (ref.alpha if ref.viscosity == "monaghan" else 0.0)
+        ch["beta"] = args.beta if args.beta is not None else (ref.beta if ref.viscosity == "monaghan" else 0.0)
+    if getattr(args, "viscosity", None) is not None:
+        ch["viscosity"] = args.viscosity
+    if getattr(args, "float32", False):
+        ch["dtype"] = "float32"
+    if getattr(args, "absorber", None) is not None:
+        v = args.absorber
+        if len(v) not in (2, 3) or (len(v) == 3 and v[2] != int(v[2])):
+            raise ValueError(f"--absorber: got {','.join(f'{x:g}' for x in v)}; expected THICKNESS,STRENGTH or "
+                             f"THICKNESS,STRENGTH,ORDER with a whole ORDER, e.g. 2.4,8 or 2.4,8,2")
+        ch["absorber"] = S.Absorber(v[0], v[1], *([int(v[2])] if len(v) == 3 else []))
+    if base is None:  # a preset adapts its own settings to what was changed
+        return S.PRESETS[args.scene](**ch)
+    return base.replace(**ch) if ch else base
+
+
+def _x64():
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    return jax
+
+
+def _secs(t: float) -> str:
+    return f"{t * 1e3:.3g} ms" if t < 1 else f"{t:.2f} s"

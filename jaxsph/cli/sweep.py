@@ -1,0 +1,74 @@
+"""``jaxsph sweep SCENE``: ε_pre over Courant numbers, α, β, spacings, kernels, integrators."""
+from __future__ import annotations
+
+import json
+import os
+
+from .common import (EXIT_OK, Progress, Unstable, _add_common, _float, _floats, _scene_help, _SCENE_FIELDS,
+                     _strs, _x64, build_scene, check_output_dir)
+
+
+def cmd_sweep(args) -> int:
+    _x64()
+    import csv
+    import io
+
+    from ..io import atomic_write_text
+    from ..solver.lanes import STRATEGIES
+    from ..sweeps import SWEEP_COLUMNS, sweep
+
+    lists = {k: getattr(args, "sw_" + k) for k in ("courant", "alpha", "beta", "dx", "kernel", "integrator")}
+    scene = build_scene(args)
+    if args.strategy not in STRATEGIES:
+        raise ValueError(f"--strategy: got {args.strategy!r}; valid strategies are {', '.join(STRATEGIES)}")
+    if args.out:
+        check_output_dir("--out", args.out)
+    prog = Progress(args.quiet or args.json)
+    rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"), **lists)
+    prog.close()
+    if args.out:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(SWEEP_COLUMNS))
+        w.writeheader()
+        w.writerows(rows)
+        atomic_write_text(os.path.join(args.out, "sweep.csv"), buf.getvalue())
+        atomic_write_text(os.path.join(args.out, "sweep.json"), json.dumps(rows, indent=1))
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        print(f"{scene.name}: {len(rows)} variants")
+        print(f"  {'kernel':8s} {'dx':>6s} {'integrator':10s} {'C':>6s} {'alpha':>7s} {'beta':>6s} {'steps':>6s} "
+              f"{'eps_pre':>11s} {'RMS Pa':>9s}")
+        for r in rows:
+            err = (f"{r['eps_pre']:11.5e} {r['rms']:9.4g}" if r["status"] == "ok" else f"{r['status']:>21s}")
+            print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['integrator']:10s} {r['courant']:6.3g} {r['alpha']:7.4g} "
+                  f"{r['beta']:6.3g} {r['n_steps']:6d} {err}")
+        if args.out:
+            print(f"  written {os.path.join(args.out, 'sweep.csv')} and sweep.json")
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        which = "; ".join(f"C={r['courant']:g} alpha={r['alpha']:g} beta={r['beta']:g} {r['kernel']} dx={r['dx']:g} "
+                          f"{r['integrator']}: {r['problem']}" for r in bad)
+        raise Unstable(f"{len(bad)} of {len(rows)} variants cannot be trusted (their error columns are empty): {which}")
+    return EXIT_OK
+
+
+def add_parser(sub):
+    """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
+    w = sub.add_parser("sweep", help="eps_pre over Courant numbers, alpha, beta, dx, kernels, integrators")
+    w.add_argument("scene", help=_scene_help())
+    for k, conv in (("courant", _floats), ("alpha", _floats), ("beta", _floats), ("dx", _floats),
+                    ("kernel", _strs), ("integrator", _strs)):
+        w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values")
+    w.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity", "absorber")}, float32=False)
+    w.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
+    w.add_argument("--end-time", dest="end_time", type=_float("--end-time"))
+    g = w.add_mutually_exclusive_group()
+    g.add_argument("--fixed", dest="moving", action="store_false", default=None)
+    g.add_argument("--moving", dest="moving", action="store_true", default=None)
+    w.add_argument("--float32", action="store_true")
+    w.add_argument("--strategy", default="auto", help="auto (default: the fastest predicted), sequential, parallel (a thread per core) or vmap")
+    w.add_argument("--out", metavar="DIR", help="write DIR/sweep.csv and DIR/sweep.json")
+    w.add_argument("--json", action="store_true")
+    _add_common(w)
+    return w
