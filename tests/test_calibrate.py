@@ -126,9 +126,14 @@ def test_both_free_no_worse_than_2d_brute_force(name):
     alphas, betas = np.arange(0.0, 0.1001, 0.0025), np.arange(0.0, 2.0001, 0.25)
     E = landscape(sc, alphas, betas)
     cal = calibrate(sc.replace(alpha=0.0, beta=0.5), iterations=30)
-    assert cal.eps_pre <= E.min() * (1 + 1e-6)
     flat = (E.max(axis=1) - E.min(axis=1)) / E.min(axis=1)  # relative spread along beta per alpha
     assert np.median(flat) < 1e-3  # the landscape is nearly flat along beta
+    # so beta is not identifiable: held at its start, alpha calibrated along beta = 0.5, and the
+    # 2D minimum lies less than the identifiability threshold below it
+    assert cal.beta == 0.5 and next(i for i in cal.identifiability if i.name == "beta").held
+    k = int(np.argmin(np.abs(betas - 0.5)))
+    assert cal.eps_pre <= E[:, k].min() * (1 + 1e-6)
+    assert cal.eps_pre <= E.min() * (1 + 1e-3)
 
 
 def test_reference_target_from_a_finer_run(tmp_path):

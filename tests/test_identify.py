@@ -40,15 +40,16 @@ def _interference():
 
 def test_a_flat_parameter_is_held_and_the_other_calibrated():
     sc = _interference()
-    cal = calibrate(sc, start=(0.0, 0.5), iterations=30)
+    cal = calibrate(sc, start=(0.0, 0.5), iterations=20)
     ida = {i.name: i for i in cal.identifiability}
     assert ida["alpha"].identifiable and not ida["alpha"].held
     assert not ida["beta"].identifiable and ida["beta"].held and ida["beta"].sensitivity < identify.THRESHOLD
     assert cal.beta == 0.5 and all(r["beta"] == 0.5 for r in cal.history)
     assert cal.calibrated == ("alpha",) and set(cal.history[0]["grad"]) == {"alpha"}
     # alpha lands on the brute-force minimum along alpha (beta at its start)
-    alphas = np.arange(0.0, 0.1001, 0.0025)
+    alphas = np.arange(0.0, 0.0601, 0.0025)
     E = js.landscape(sc, alphas, [0.5])[:, 0]
+    assert 0 < alphas[int(np.argmin(E))] < 0.06  # an interior minimum
     assert abs(cal.alpha - alphas[int(np.argmin(E))]) <= 0.0025
     # the uncertainty: eps_pre rises by TOLERANCE of its minimum that far from alpha*
     d = ida["alpha"].uncertainty
@@ -60,7 +61,7 @@ def test_a_flat_parameter_is_held_and_the_other_calibrated():
 
 def test_forced_free_a_flat_parameter_cannot_drift():
     sc = _interference()
-    cal = calibrate(sc, start=(0.0, 0.5), iterations=10, force_free=True)
+    cal = calibrate(sc, start=(0.0, 0.5), iterations=6, force_free=True)
     ib = next(i for i in cal.identifiability if i.name == "beta")
     assert not ib.held and not ib.identifiable
     # Adam's unweighted step moves beta by about lr * scale = 1 per iteration, whatever its
@@ -68,7 +69,7 @@ def test_forced_free_a_flat_parameter_cannot_drift():
     w = identify.step_weights({"beta": ib.sensitivity}, ("beta",))[0]
     assert w < 0.1
     drift = abs(cal.history[-1]["next"]["beta"] - 0.5)
-    assert drift < 10 * 2.0 * 0.5 * w + 1e-12, (drift, w)
+    assert drift < 6 * 2.0 * 0.5 * w + 1e-12, (drift, w)
     assert drift > 0  # it is free: it moved
 
 

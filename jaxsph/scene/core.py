@@ -17,7 +17,8 @@ import math
 from dataclasses import dataclass
 
 from ..kernels import KERNELS, get_kernel
-from .fields import (_CHOICES, _TOL, MAX_PAIR_BYTES, MAX_PARTICLES, MAX_REACH, MAX_STEPS, RUNAWAY_FACTOR, WALL_KINDS,
+from .fields import (_CHOICES, _TOL, MAX_PARTICLES, MAX_REACH, MAX_RUN_BYTES, MAX_STEPS, MEMORY_MODEL, RUNAWAY_FACTOR,
+                     WALL_KINDS,
                      Absorber, Pulse, RadialPulse, Source, StandingMode, _bad, _bool, _choice, _interval, _point,
                      _real)
 
@@ -167,11 +168,12 @@ class Scene:
             n_part *= (hi - lo) / self.dx + 1
         if not n_part <= MAX_PARTICLES:
             raise _bad("dx", self.dx, f"gives about {n_part:.3g} particles; at most {MAX_PARTICLES:.0e} are supported")
-        est = self.work_estimate(n_part)
-        if est["pair_bytes"] > MAX_PAIR_BYTES:
-            raise _bad("dx", self.dx, f"gives about {n_part:.3g} particles and {est['pairs']:.3g} pairs, whose arrays "
-                       f"need about {est['pair_bytes'] / 2**30:.3g} GiB; at most {MAX_PAIR_BYTES / 2**30:g} GiB are "
-                       f"supported on this machine: use a larger dx or a smaller domain")
+        est = self.memory_estimate(n_part)
+        if est["bytes"] > MAX_RUN_BYTES:
+            raise _bad("dx", self.dx, f"gives about {n_part:.3g} particles and {est['pairs']:.3g} pairs, whose run "
+                       f"needs about {est['bytes'] / 2**30:.3g} GiB at its peak (an estimate within 1.5x of measured "
+                       f"runs); at most {MAX_RUN_BYTES / 2**30:g} GiB are supported: use a larger dx, a smaller h/dx "
+                       f"or a smaller domain")
         reach = support / self.dx
         if reach > MAX_REACH:
             raise _bad("dx", self.dx, f"h/dx = {self.h / self.dx:.4g} puts {reach:.0f} lattice sites within the "
@@ -360,10 +362,9 @@ class Scene:
 
     # -------------------------------------------------------------- derived
     def work_estimate(self, n_particles: float | None = None) -> dict:
-        """Rough size of the run's pair arrays before any is built:
-        ``pairs`` ~ N x the lattice offsets in half the support's ball, and
-        ``pair_bytes`` ~ 64 d bytes a pair (separations, gradients, stored
-        pair terms and their tangents)."""
+        """Rough size of the run before anything is built: ``offsets`` K, the
+        lattice offsets in half the support's ball (R, πR²/2, 2πR³/3 with R =
+        support/Δx), and ``pairs`` ~ N K."""
         if n_particles is None:
             n_particles = 1.0
             for lo, hi in self.domain:
@@ -371,8 +372,17 @@ class Scene:
         R = get_kernel(self.kernel).radius(self.h) / self.dx
         d = len(self.domain)
         half = R if d == 1 else (math.pi * R * R / 2 if d == 2 else 2 * math.pi * R**3 / 3)
-        pairs = n_particles * max(half, 1.0)
-        return dict(n_particles=n_particles, pairs=pairs, pair_bytes=pairs * 64 * d)
+        K = max(half, 1.0)
+        return dict(n_particles=n_particles, offsets=K, pairs=n_particles * K)
+
+    def memory_estimate(self, n_particles: float | None = None) -> dict:
+        """Peak memory of the run (compile and run), before anything is built:
+        ``bytes = fixed + per_offset_squared K² + per_pair * pairs`` with the
+        dimension's :data:`~jaxsph.scene.fields.MEMORY_MODEL`, measured against
+        real runs (``scripts/memory.py``, docs/performance.md, "Memory")."""
+        w = self.work_estimate(n_particles)
+        fixed, per_pair, per_k2 = MEMORY_MODEL[len(self.domain)]
+        return dict(w, bytes=fixed + per_k2 * w["offsets"] ** 2 + per_pair * w["pairs"])
 
     @property
     def periodic_axes(self) -> tuple[bool, ...]:

@@ -23,9 +23,18 @@ MAX_PARTICLES = 10**8
 MAX_STEPS = 10**9
 #: Most lattice sites within the kernel's support along an axis (the compiled
 #: step has one pair group per lattice offset: its size and compile time grow
-#: with them), and the most memory a scene's pair arrays may need.
+#: with them), and the most memory a run may need at its peak (two thirds of
+#: the 24 GiB machine the project is built on).
 MAX_REACH = 64
-MAX_PAIR_BYTES = 8 * 2**30
+MAX_RUN_BYTES = 16 * 2**30
+#: The peak memory of a run (compile and run) by dimension, as
+#: ``(fixed, per_pair, per_offset_squared)``: ``fixed + per_offset_squared K² +
+#: per_pair * pairs``, K the lattice offsets of the program, fitted to the peak
+#: resident memory of real runs (scripts/memory.py; within 1.5x of each,
+#: docs/performance.md "Memory").  The K² term is the compilation's: in 3D the
+#: unrolled offsets cost 0.1 GiB at K = 56 and 0.55 GiB at K = 134.
+MEMORY_MODEL = MappingProxyType({1: (5 * 2**20, 140.0, 0.0), 2: (20 * 2**20, 42.0, 0.0),
+                                 3: (0.0, 30.0, 0.0313 * 2**20)})
 
 
 def _bad(field_name: str, value: Any, valid: str) -> ValueError:

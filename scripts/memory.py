@@ -1,0 +1,99 @@
+"""Peak memory of real runs against the scene's own estimate
+(``Scene.memory_estimate``), in 1D, 2D and 3D.
+
+    python scripts/memory.py [--quick] [--out memory]
+
+Exits 1 if an estimate is off by more than 1.5x either way.  Each case runs in a fresh process (compile and run, float64, fixed
+particles as the presets are, progress off); its peak resident memory
+(``ru_maxrss``) less that of a process that imported jax and jaxsph and ran
+a tiny scene is the run's own peak.  Writes OUT/memory.md and memory.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+CHILD = r"""
+import json, resource, sys, warnings
+import jax
+jax.config.update("jax_enable_x64", True)
+import jaxsph as js
+warnings.simplefilter("ignore")
+name, kw = sys.argv[1], json.loads(sys.argv[2])
+sc = js.PRESETS[name](**kw)
+model = js.make_model(sc)
+res = js.simulate(sc, check=False)
+jax.block_until_ready(res.final.p)
+print(json.dumps(dict(peak=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+                      n=model.lattice.n, pairs=model.pairs.n_pairs, offsets=len(model.pairs.offsets),
+                      estimate=sc.memory_estimate()["bytes"])))
+"""
+
+
+def cases(quick: bool):
+    yield "baseline", "pulse", dict(end_time=0.001, moving=False)
+    one = (0.005, 0.002) if quick else (0.005, 0.002, 0.001)
+    for dx in one:
+        yield "1D propagation", "propagation", dict(dx=dx, h=3.25 * dx, moving=False, end_time=0.01)
+    for dx in ((0.1, 0.05) if quick else (0.1, 0.05, 0.035)):
+        yield "2D pulse2d", "pulse2d", dict(dx=dx, h=2 * dx, end_time=0.0005)
+    for dx in ((0.1,) if quick else (0.1, 0.07, 0.055)):
+        yield "3D pulse3d, h = 1.5 dx", "pulse3d", dict(dx=dx, h=1.5 * dx, end_time=0.0001)
+    if not quick:
+        yield "3D pulse3d, h = 2 dx", "pulse3d", dict(dx=0.08, h=0.16, end_time=0.0001)
+        yield "3D pulse, 65^3, h = 2 dx", "pulse3d", dict(dx=0.08, h=0.16, end_time=0.0001,
+                                                          domain=((-2.56, 2.56),) * 3)
+
+
+def measure(name, kw):
+    out = subprocess.run([sys.executable, "-c", CHILD, name, json.dumps(kw)], capture_output=True, text=True,
+                         env=dict(os.environ, JAX_PLATFORMS="cpu"), timeout=1800)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-2000:])
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default="memory")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    os.makedirs(a.out, exist_ok=True)
+    rows, base = [], None
+    for label, name, kw in cases(a.quick):
+        m = measure(name, kw)
+        if base is None:
+            base = m["peak"]
+            continue
+        m.update(label=label, kw=kw, measured=m["peak"] - base)
+        rows.append(m)
+        if not a.quiet:
+            print(f"{label} {kw}: {m['n']} particles, {m['pairs']} pairs, measured {m['measured'] / 2**20:.0f} MiB, "
+                  f"estimate {m['estimate'] / 2**20:.0f} MiB ({m['estimate'] / max(m['measured'], 1):.2f}x)",
+                  flush=True)
+    md = ["| case | particles | offsets | pairs | measured peak (MiB) | estimate (MiB) | estimate / measured |",
+          "|---|---|---|---|---|---|---|"]
+    md += [f"| {r['label']}, dx = {r['kw']['dx']:g} | {r['n']} | {r['offsets']} | {r['pairs']} | "
+           f"{r['measured'] / 2**20:.0f} | {r['estimate'] / 2**20:.0f} | {r['estimate'] / max(r['measured'], 1):.2f} |"
+           for r in rows]
+    md.append(f"\nBaseline process (jax, jaxsph, a tiny 1D run): {base / 2**20:.0f} MiB, subtracted.")
+    from jaxsph.io import atomic_write_text
+
+    atomic_write_text(os.path.join(a.out, "memory.md"), "\n".join(md) + "\n")
+    atomic_write_text(os.path.join(a.out, "memory.json"), json.dumps(dict(baseline=base, rows=rows), indent=1))
+    print("\n".join(md))
+    off = [r for r in rows if not 1 / 1.5 <= r["estimate"] / max(r["measured"], 1) <= 1.5]
+    if off:
+        print(f"{len(off)} estimates off by more than 1.5x", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
