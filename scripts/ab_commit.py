@@ -8,7 +8,7 @@ pair interleaved (medians of ``--repeats`` rounds), and their numbers
 The earlier package is extracted with ``git archive`` into a temporary
 folder and imported as ``jaxsph_old`` (its imports are relative).  Old
 commits expose ``solver._compiled`` and ``calibrate._vg``; this tree
-``solver.compiled`` and ``calibration._vg``.  Writes OUT/ab_commit.md and .json.
+``solver.compiled`` and ``gradients._vg``.  Writes OUT/ab_commit.md and .json.
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxsph as new  # noqa: E402
-from jaxsph.calibration import _vg as new_vg  # noqa: E402
+from jaxsph.gradients import _vg as new_vg  # noqa: E402
 from timing import compile_fn, machine, medians, paired_ratio, progress_printer, time_interleaved, write_report  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

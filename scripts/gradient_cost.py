@@ -20,7 +20,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxsph as js  # noqa: E402
-from jaxsph.calibration import _vg, make_loss  # noqa: E402
+from jaxsph.gradients import _vg, make_loss  # noqa: E402
 from jaxsph.solver import default_tuning, static_key  # noqa: E402
 from timing import compile_fn, machine, medians, paired_ratio, time_interleaved, write_report  # noqa: E402
 
