@@ -71,6 +71,8 @@ def main(argv=None):
                                                                   eps=float(E.min())),
             cal_2d=[dict(start=s, alpha=c.alpha, beta=c.beta, eps=c.eps_pre) for s, c in zip(starts, c2s)],
             beta_flatness=flat, alpha_spread_2d=float(np.ptp([c.alpha for c in c2s])),
+            beta_sensitivity=[next(i.sensitivity for i in c.identifiability if i.name == "beta") for c in c2s],
+            beta_held=all(next(i.held for i in c.identifiability if i.name == "beta") for c in c2s),
         )
         plot_calibration(best2.history, f"{a.out}/{name}.png", (alphas, betas, E), title=f"{name}: both free")
     # cross-check: each preset's calibrated alpha on the other
@@ -81,13 +83,16 @@ def main(argv=None):
     lines = [f"{'Fixed' if a.fixed else 'Moving'} particles{', end time / 5' if a.quick else ''}; "
              f"{a.iterations} Adam iterations, forward-mode gradients.", "",
              f"| preset | ε_pre viscosity off | brute-force α_Π (β_Π = 0.5, step {a.alpha_step:g}) | calibrated α_Π | ε_pre at it | "
-             "2D brute-force min (α_Π, β_Π, ε_pre) | calibrated both, 3 starts (α_Π, β_Π, ε_pre) | ε_pre spread along β_Π ∈ [0, 2] |",
-             "|---|---|---|---|---|---|---|---|"]
+             "2D brute-force min (α_Π, β_Π, ε_pre) | both free, 3 starts (α_Π, β_Π, ε_pre) | β_Π sensitivity, held | "
+             "ε_pre spread along β_Π ∈ [0, 2] |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name, r in out.items():
         b = r["brute_2d"]
         cs = "; ".join(f"({c['alpha']:.4f}, {c['beta']:.2f}, {c['eps']:.6e})" for c in r["cal_2d"])
         lines.append(f"| {name} | {r['eps_off']:.6e} | {r['alpha_brute']:.4f} | {r['alpha_cal']:.4f} | {r['eps_cal']:.6e} | "
-                     f"({b['alpha']:.4f}, {b['beta']:.2f}, {b['eps']:.6e}) | {cs} | {100 * r['beta_flatness']:.4f}% |")
+                     f"({b['alpha']:.4f}, {b['beta']:.2f}, {b['eps']:.6e}) | {cs} | "
+                     f"{'-'.join(f'{100 * v:.3g}' for v in (min(r['beta_sensitivity']), max(r['beta_sensitivity'])))}%, "
+                     f"{'held' if r['beta_held'] else 'free'} | {100 * r['beta_flatness']:.4f}% |")
     lines += ["", "Each preset's calibrated α_Π (β_Π = 0.5) on the other preset:", ""]
     for name, r in out.items():
         o = r["on_other"]
