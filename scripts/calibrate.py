@@ -74,7 +74,8 @@ def main(argv=None):
             beta_sensitivity=[next(i.sensitivity for i in c.identifiability if i.name == "beta") for c in c2s],
             beta_held=all(next(i.held for i in c.identifiability if i.name == "beta") for c in c2s),
         )
-        plot_calibration(best2.history, f"{a.out}/{name}.png", (alphas, betas, E), title=f"{name}: both free")
+        plot_calibration(best2.history, f"{a.out}/{name}.png", (alphas, betas, E), title=f"{name}: both free",
+                         identifiability=best2.identifiability)
     # cross-check: each preset's calibrated alpha on the other
     for name, other in (("propagation", "interference"), ("interference", "propagation")):
         sc = scenes[other].replace(viscosity="monaghan", alpha=out[name]["alpha_cal"], beta=0.5)
