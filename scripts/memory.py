@@ -3,7 +3,8 @@
 
     python scripts/memory.py [--quick] [--out memory]
 
-Exits 1 if an estimate is off by more than 1.5x either way.  Each case runs in a fresh process (compile and run, float64, fixed
+Exits 1 if an estimate is off by more than 1.5x either way (for runs that
+peak above 100 MiB: below it the baseline's own spread decides the ratio).  Each case runs in a fresh process (compile and run, float64, fixed
 particles as the presets are, progress off); its peak resident memory
 (``ru_maxrss``) less that of a process that imported jax and jaxsph and ran
 a tiny scene is the run's own peak.  Writes OUT/memory.md and memory.json.
@@ -18,6 +19,7 @@ import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
+NOISE_FLOOR = 100 * 2**20
 CHILD = r"""
 import json, resource, sys, warnings
 import jax
@@ -37,10 +39,10 @@ print(json.dumps(dict(peak=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 
 
 def cases(quick: bool):
     yield "baseline", "pulse", dict(end_time=0.001, moving=False)
-    one = (0.005, 0.002) if quick else (0.005, 0.002, 0.001)
+    one = (0.001, 0.0005) if quick else (0.002, 0.001, 0.0005)
     for dx in one:
         yield "1D propagation", "propagation", dict(dx=dx, h=3.25 * dx, moving=False, end_time=0.01)
-    for dx in ((0.1, 0.05) if quick else (0.1, 0.05, 0.035)):
+    for dx in ((0.05, 0.035) if quick else (0.1, 0.05, 0.035)):
         yield "2D pulse2d", "pulse2d", dict(dx=dx, h=2 * dx, end_time=0.0005)
     for dx in ((0.1,) if quick else (0.1, 0.07, 0.055)):
         yield "3D pulse3d, h = 1.5 dx", "pulse3d", dict(dx=dx, h=1.5 * dx, end_time=0.0001)
@@ -88,7 +90,8 @@ def main(argv=None):
     atomic_write_text(os.path.join(a.out, "memory.md"), "\n".join(md) + "\n")
     atomic_write_text(os.path.join(a.out, "memory.json"), json.dumps(dict(baseline=base, rows=rows), indent=1))
     print("\n".join(md))
-    off = [r for r in rows if not 1 / 1.5 <= r["estimate"] / max(r["measured"], 1) <= 1.5]
+    # below NOISE_FLOOR the baseline's own spread between processes (about 15 MiB) decides the ratio
+    off = [r for r in rows if r["measured"] >= NOISE_FLOOR and not 1 / 1.5 <= r["estimate"] / r["measured"] <= 1.5]
     if off:
         print(f"{len(off)} estimates off by more than 1.5x", file=sys.stderr)
         return 1

@@ -33,7 +33,7 @@ MAX_RUN_BYTES = 16 * 2**30
 #: resident memory of real runs (scripts/memory.py; within 1.5x of each,
 #: docs/performance.md "Memory").  The K² term is the compilation's: in 3D the
 #: unrolled offsets cost 0.1 GiB at K = 56 and 0.55 GiB at K = 134.
-MEMORY_MODEL = MappingProxyType({1: (5 * 2**20, 140.0, 0.0), 2: (20 * 2**20, 42.0, 0.0),
+MEMORY_MODEL = MappingProxyType({1: (8 * 2**20, 100.0, 0.0), 2: (20 * 2**20, 42.0, 0.0),
                                  3: (0.0, 30.0, 0.0313 * 2**20)})
 
 
