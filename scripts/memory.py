@@ -53,8 +53,11 @@ def cases(quick: bool):
 
 
 def measure(name, kw):
+    # a user's run has no persistent compilation cache: writing an entry (as the
+    # test suite's cache would) serialises the executable and adds to the peak
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAX_PERSISTENT_CACHE"))}
     out = subprocess.run([sys.executable, "-c", CHILD, name, json.dumps(kw)], capture_output=True, text=True,
-                         env=dict(os.environ, JAX_PLATFORMS="cpu"), timeout=1800)
+                         env=dict(env, JAX_PLATFORMS="cpu"), timeout=1800)
     if out.returncode != 0:
         raise RuntimeError(out.stderr[-2000:])
     return json.loads(out.stdout.strip().splitlines()[-1])
