@@ -39,7 +39,7 @@ print(json.dumps(dict(peak=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 
 
 def cases(quick: bool):
     yield "baseline", "pulse", dict(end_time=0.001, moving=False)
-    one = (0.001, 0.0005) if quick else (0.002, 0.001, 0.0005)
+    one = (0.0005,) if quick else (0.002, 0.001, 0.0005)  # quick: the cases above NOISE_FLOOR
     for dx in one:
         yield "1D propagation", "propagation", dict(dx=dx, h=3.25 * dx, moving=False, end_time=0.01)
     for dx in ((0.05, 0.035) if quick else (0.1, 0.05, 0.035)):

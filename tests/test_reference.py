@@ -12,11 +12,9 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from reference_numbers import compare, measure  # noqa: E402
 
 
-@pytest.mark.slow
-def test_short_presets_equal_the_reference():
-    ref = json.loads((ROOT / "tests/data/reference_short.json").read_text())
-    bad = compare(measure(full=False), ref)
-    assert not bad, "\n".join(bad)
+# The short presets' check is docs/verification.md's example
+# (`python scripts/reference_numbers.py --check tests/data/reference_short.json`),
+# which tests/test_docs.py runs with the slow tests: the same comparison, once.
 
 
 @pytest.mark.slow
