@@ -31,8 +31,8 @@ import numpy as np
 import optax
 
 from . import identify
-from .gradients import (PARAMS, Target, _check_free, _check_mode, gradient_tuning, landscape, load_target, make_loss,
-                        value_and_grad, value_and_grad_lanes)
+from .gradients import (PARAMS, Target, _check_free, _check_mode, gradient_tuning, landscape, load_target, loss_lanes,
+                        make_loss, value_and_grad, value_and_grad_lanes)
 from .scene import Scene
 from .solver import SimulationError
 
@@ -161,14 +161,15 @@ def _held(free, sens_rows, force_free: bool) -> tuple:
     return tuple(f for f in free if all(row[f] < identify.THRESHOLD for row in sens_rows))
 
 
-def _result(scene, hist, free, start_eps, resumed_from, sens, held, active, scale, mode, target, strategy="auto"):
+def _result(scene, hist, free, start, resumed_from, sens, held, active, scale, mode, target, strategy="auto"):
     """The :class:`Calibration` from a history: the best point seen and, at it,
-    each calibrated parameter's uncertainty."""
+    each calibrated parameter's uncertainty.  ``start``: ``(alpha, beta,
+    eps_pre)`` of the start, the answer when nothing was left free."""
     if hist:
         best = min(hist, key=lambda r: r["eps_pre"])
         a, b, e = best["alpha"], best["beta"], best["eps_pre"]
-    else:  # nothing left free: the start is the answer
-        a, b, e = start_eps
+    else:
+        a, b, e = start
     unc = identify.uncertainties(scene, (a, b), e, active, scale, mode=mode, target=target,
                                  strategy=strategy) if active and hist else {}
     e0 = hist[0]["eps_pre"] if hist else e
@@ -193,7 +194,7 @@ def calibrate_starts(scene: Scene, starts, *, free=PARAMS, optimizer: str = "ada
     if scene.viscosity != "monaghan":
         scene = scene.replace(viscosity="monaghan")
     scale = dict(DEFAULT_SCALE if scale is None else scale)
-    sens = identify.sensitivities(scene, starts, free, target, strategy)
+    sens, e_starts = identify.measure(scene, starts, free, target, strategy)
     held = _held(free, sens, force_free)
     active = tuple(f for f in free if f not in held)
     hists: list[list] = [[] for _ in starts]
@@ -215,16 +216,8 @@ def calibrate_starts(scene: Scene, starts, *, free=PARAMS, optimizer: str = "ada
                 hists[k].append(rec)
                 if callback is not None:
                     callback(k, rec)
-    e_starts = [] if active else [float(v) for v in _start_values(scene, starts, target, strategy)]
-    return [_result(scene, h, free, None if active else (*s, e_starts[k]), None, row, held, active, scale, mode,
-                    target, strategy)
-            for k, (h, s, row) in enumerate(zip(hists, starts, sens))]
-
-
-def _start_values(scene, starts, target, strategy):
-    from .gradients import loss_lanes
-
-    return loss_lanes(scene, starts, target, strategy=strategy)
+    return [_result(scene, h, free, (*s, e), None, row, held, active, scale, mode, target, strategy)
+            for h, s, e, row in zip(hists, starts, e_starts, sens)]
 
 
 def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam", learning_rate: float = 2.0,
@@ -266,15 +259,17 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
             diff = sorted(k for k in mine if mine[k] != old_header.get(k))
             if diff:
                 raise ValueError(f"resume: {str(path)!r} was written by a different calibration (differs in {diff})")
+    e0 = None
     if old_header is not None and "sensitivity" in old_header:
         sens = {f: float(old_header["sensitivity"][f]) for f in free}
     else:
-        sens = identify.sensitivities(scene, [(a0, b0)], free, target)[0]
+        (sens,), (e0,) = identify.measure(scene, [(a0, b0)], free, target)
     held = _held(free, [sens], force_free)
     active = tuple(f for f in free if f not in held)
     header["sensitivity"] = {f: sens[f] for f in free}
     if not active:
-        e0 = _start_values(scene, [(a0, b0)], target, "sequential")[0]
+        if e0 is None:  # resumed: the header kept the sensitivities, not the start's value
+            e0 = float(loss_lanes(scene, [(a0, b0)], target, strategy="sequential")[0])
         return _result(scene, [], free, (a0, b0, e0), None, sens, held, active, scale, mode, target)
     sc_free = np.array([scale[f] for f in active])
     weights = identify.step_weights(sens, active)
@@ -318,4 +313,4 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
     finally:
         if fh is not None:
             fh.close()
-    return _result(scene, hist, free, None, resumed_from, sens, held, active, scale, mode, target)
+    return _result(scene, hist, free, (a0, b0, e0), resumed_from, sens, held, active, scale, mode, target)

@@ -85,16 +85,22 @@ def _points(start, free):
 def sensitivities(scene: Scene, starts, free=PARAMS, target: Target | None = None, strategy: str = "auto") -> list:
     """Per start of ``starts`` (``(alpha, beta)`` pairs), ``{name: S}`` for each
     free parameter (module docstring); all runs are lanes of one program."""
+    return measure(scene, starts, free, target, strategy)[0]
+
+
+def measure(scene: Scene, starts, free=PARAMS, target: Target | None = None, strategy: str = "auto"):
+    """:func:`sensitivities` and, from the same runs, ε_pre at each start:
+    ``(rows, eps_at_starts)``."""
     plans = [_points(s, free) for s in starts]
     pts = [p for ps, _ in plans for p in ps]
     try:
         vals = loss_lanes(scene, pts, target, strategy=strategy)
     except SimulationError:
         vals = [float("nan")] * len(pts)
-    out, k0 = [], 0
+    out, eps, k0 = [], [], 0
     for ps, where in plans:
         v = vals[k0: k0 + len(ps)]
-        e0 = v[0]
+        e0 = float(v[0])
         row = {}
         for f in free:
             vs = [e0] + [v[i] for i in where.get(f, [])]
@@ -103,8 +109,9 @@ def sensitivities(scene: Scene, starts, free=PARAMS, target: Target | None = Non
             else:
                 row[f] = (max(vs) - min(vs)) / e0 if e0 > 0 else float("inf")
         out.append(row)
+        eps.append(e0)
         k0 += len(ps)
-    return out
+    return out, eps
 
 
 def step_weights(sens: dict, free) -> np.ndarray:

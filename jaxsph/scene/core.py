@@ -330,7 +330,7 @@ class Scene:
                 raise _bad(f"radial_pulses[{q}]", rp, "expected RadialPulse objects or tables")
             if len(rp.center) != self.dim:
                 raise _bad(f"radial_pulses[{q}].center", rp.center, f"expected {self.dim} coordinates")
-            reach = self.c0 * self.end_time + 4 * rp.sigma + 2 * support
+            reach = rp.reach(self.c0, self.end_time, support)
             for a, (c, (lo, hi), (k_lo, k_hi)) in enumerate(zip(rp.center, self.domain, self.faces)):
                 if not lo < c < hi:
                     raise _bad(f"radial_pulses[{q}].center", rp.center, f"must lie inside domain[{a}] = {(lo, hi)}")

@@ -173,6 +173,12 @@ class RadialPulse:
         object.__setattr__(self, "sigma", _real("radial_pulses.sigma", self.sigma, positive=True))
         object.__setattr__(self, "amplitude", _real("radial_pulses.amplitude", self.amplitude))
 
+    def reach(self, c0: float, end_time: float, support: float) -> float:
+        """How far from the centre the run needs open room (m): the front at
+        ``c0 T`` plus the Gaussian's ``4 sigma`` tail plus two kernel supports
+        (the particles whose sums reach the last one the wave moves)."""
+        return c0 * end_time + 4 * self.sigma + 2 * support
+
 
 @dataclass(frozen=True)
 class StandingMode:

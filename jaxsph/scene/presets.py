@@ -25,8 +25,8 @@ def _hold_the_wave(base: dict):
     dx, h = base["dx"], base["h"]
     try:
         support = get_kernel(base.get("kernel", Scene.kernel)).radius(h)
-        reach = max(base.get("c0", Scene.c0) * base["end_time"] + 4 * rp.sigma for rp in base["radial_pulses"])
-        need = _box([rp.center for rp in base["radial_pulses"]], reach + 2 * support + dx, dx, len(base["domain"]))
+        reach = max(rp.reach(base.get("c0", Scene.c0), base["end_time"], support) for rp in base["radial_pulses"])
+        need = _box([rp.center for rp in base["radial_pulses"]], reach + dx, dx, len(base["domain"]))
     except (TypeError, ValueError, AttributeError, KeyError):
         return  # a bad value: the scene's own validation names it
     grown = tuple((min(lo, nlo), max(hi, nhi)) for (lo, hi), (nlo, nhi) in zip(base["domain"], need))
