@@ -35,6 +35,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from ..pairs import Pairs
 from ..scene import Scene
@@ -129,15 +130,17 @@ class Stencil:
             return jnp.concatenate([lo, f[:N], hi, f[N:]])
 
     def pick(self, g, fpad):
-        k = self.ks[g]
-        return fpad[: self.L], fpad[k : k + self.L]
+        return fpad[: self.L], _slice(fpad, _shift(self.ks, g), self.L)
 
     def to_first(self, g, q):
         return q[self.K : self.K + self.n]
 
     def to_second(self, g, q):
-        k = self.ks[g]
-        return q[self.K - k : self.K - k + self.n]
+        return _slice(q, self.K - _shift(self.ks, g), self.n)
+
+    def sum_zeros(self, vector, dtype):
+        """Zeros of a particle sum's shape before :meth:`mask_out`: (n,)."""
+        return jnp.zeros((self.n,), dtype)
 
     def mask_out(self, f, dtype):
         return f if self._out_mask is None else f * jnp.asarray(self._out_mask, dtype)
@@ -322,8 +325,7 @@ class Grid:
         if valid is None:
             return None
         ind = jnp.asarray(self._ind, dtype)
-        k = self.ks[valid]
-        return ind[: self.L] * ind[k : k + self.L]
+        return ind[: self.L] * _slice(ind, _shift(self.ks, valid), self.L)
 
     def pad(self, f, vector=False):
         """A field (n,) or (d, n) (``vector``) padded and flattened: (Ltot,) or (d, Ltot)."""
@@ -333,15 +335,17 @@ class Grid:
         return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector)
 
     def pick(self, g, fpad):
-        k = self.ks[g]
-        return fpad[..., : self.L], fpad[..., k : k + self.L]
+        return fpad[..., : self.L], _slice(fpad, _shift(self.ks, g), self.L)
 
     def to_first(self, g, q):
         return q[..., self.first : self.first + self.span]
 
     def to_second(self, g, q):
-        a = self.first - self.ks[g]
-        return q[..., a : a + self.span]
+        return _slice(q, self.first - _shift(self.ks, g), self.span)
+
+    def sum_zeros(self, vector, dtype):
+        """Zeros of a particle sum's shape before :meth:`mask_out`: (span,) or (d, span)."""
+        return jnp.zeros(((self.d,) if vector else ()) + (self.span,), dtype)
 
     def mask_out(self, f, dtype):
         """A sum over the flat range back to the particles, (..., n)."""
@@ -349,6 +353,21 @@ class Grid:
         box = f.reshape(lead + (self.shape[0],) + tuple(self.Q[1:]))
         idx = (Ellipsis, slice(None)) + tuple(slice(0, n) for n in self.shape[1:])
         return box[idx].reshape(lead + (self.n,))
+
+
+def _shift(ks, g):
+    """The flat shift of group ``g``: a Python int where ``g`` is one (the
+    offsets unrolled), else read from the table in the program (a loop)."""
+    if isinstance(g, (int, np.integer)):
+        return ks[g]
+    return jnp.asarray(np.asarray(ks, np.int32))[g]
+
+
+def _slice(f, start, size):
+    """``f[..., start : start + size]``, ``start`` static or traced."""
+    if isinstance(start, (int, np.integer)):
+        return f[..., start : start + size]
+    return lax.dynamic_slice_in_dim(f, start, size, axis=f.ndim - 1)
 
 
 def _images(f, sign, axis):

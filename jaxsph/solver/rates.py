@@ -20,6 +20,7 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from ..pairs import Pairs, jitter_displacement
 from ..scene import Scene
@@ -63,9 +64,44 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
     stencil = isinstance(B, Stencil)
     lattice = stencil or isinstance(B, Grid)
 
+    # the offsets as a loop inside the program (compile time independent of the kernel's reach), or
+    # unrolled in Python (a tuning device: :attr:`Tuning.unrolled_offsets`)
+    looped = lattice and not tuning.unrolled_offsets
     valid = B.valid or [None] * len(B.groups)  # pairs past a free end: gradient masked to 0
 
-    if scene.moving or scene.jitter:
+    if looped:
+        R = np.stack([np.asarray(B.r0[g], np.float64) for g in B.groups])  # (G, 1) in 1D, (G, d, 1)
+        R_t = jnp.asarray(R, dtype)
+        V_t = jnp.asarray(np.stack(B.valid), dtype) if stencil and B.valid is not None else None  # (G, L)
+        G_t = jnp.asarray(np.stack([np.asarray(B.grad(kern, R[g], h, dim)) for g in B.groups]), dtype)
+
+        def at_table(geo, grp):
+            """(r, g, w) of offset ``grp`` (traced): fixed from the tables, displaced from ``geo``."""
+            if geo is None:
+                r, g = R_t[grp], G_t[grp]
+            else:
+                with jax.named_scope("kernel_evaluation"):
+                    xi_i, xi_j = B.pick(grp, geo)
+                    r = R_t[grp] + (xi_i - xi_j)
+                    g = B.grad(kern, r, h, dim)
+            if stencil:
+                return r, (g if V_t is None else g * V_t[grp]), None
+            return r, g, B.weight(None if B.valid is None else grp, dtype)
+
+        if scene.moving:
+            def geometry(xi):
+                return B.pad(B.components(xi), vector=True)
+        elif scene.jitter:
+            jit0 = jitter_displacement(scene)
+            fixed_xi = B.pad(B.components(jnp.asarray(np.concatenate([jit0, np.zeros((B.n - len(jit0), dim))]),
+                                                      dtype)), vector=True)
+
+            def geometry(xi):
+                return fixed_xi
+        else:
+            def geometry(xi):
+                return None
+    elif scene.moving or scene.jitter:
         if stencil:
             valid = [None if v is None else jnp.asarray(v, dtype) for v in valid]
 
@@ -93,14 +129,14 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
                     out.append((r, B.grad(kern, r, h, dim), B.weight(valid[g], dtype)))
             return out
 
-    if scene.moving:
-        geometry = jax.named_scope("kernel_evaluation")(displaced)
-    elif scene.jitter:  # fixed particles off their sites: every pair's geometry computed once
-        jit0 = jitter_displacement(scene)
-        fixed_geom = displaced(jnp.asarray(np.concatenate([jit0, np.zeros((B.n - len(jit0), dim))]), dtype))
+        if scene.moving:
+            geometry = jax.named_scope("kernel_evaluation")(displaced)
+        else:  # fixed particles off their sites: every pair's geometry computed once
+            jit0 = jitter_displacement(scene)
+            fixed_geom = displaced(jnp.asarray(np.concatenate([jit0, np.zeros((B.n - len(jit0), dim))]), dtype))
 
-        def geometry(xi):
-            return fixed_geom
+            def geometry(xi):
+                return fixed_geom
     else:
         fixed = []
         for g in B.groups:
@@ -118,6 +154,24 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             if stencil:
                 return [(r, g, None) for r, g in fixed]
             return [(r, g, B.weight(v, dtype)) for (r, g), v in zip(fixed, valid)]
+
+    def at(geo, grp):
+        """(r, g, w) of offset ``grp``: from the tables in a loop, else from the per-group list."""
+        return at_table(geo, grp) if looped else geo[grp]
+
+    def pairsum(body, init):
+        """``body(grp, acc)`` folded over the pair groups in order from ``init``:
+        unrolled in Python, or one loop in the program over the offsets' tables."""
+        if not looped:
+            acc = init
+            for grp in B.groups:
+                acc = body(grp, acc)
+            return acc
+        return lax.fori_loop(0, len(B.groups), body, init)
+
+    def zero(vector=False):
+        """The start of a particle sum: 0 unrolled, zeros of the sums' shape in a loop."""
+        return B.sum_zeros(vector, dtype) if looped else 0.0
 
     pair_terms_of_effects = [(e.name, e.pair_momentum(scene, dtype, tuning)) for e in effects
                              if getattr(e, "pair_momentum", None) is not None]
@@ -144,13 +198,17 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
         m³ in 3D; M dimensionless, (n,) in 1D, (n, d, d) else; the identity
         where the support is complete on a lattice at a kernel whose first
         moment is exact).  Each pair's term is the same for both particles."""
-        M = [[0.0] * dim for _ in range(dim)]
-        for grp, (r, g, w) in zip(B.groups, geom):
+        def body(grp, M):
+            r, g, w = at(geom, grp)
+            out = [list(row) for row in M]
             for a in range(dim):
                 for b in range(dim):
                     t = jnp.broadcast_to(-V * B.comp(r, a) * B.comp(g, b), (B.frame,))  # fixed: one value per offset
                     t = t if w is None else t * w
-                    M[a][b] = M[a][b] + B.to_first(grp, t) + B.to_second(grp, t)
+                    out[a][b] = M[a][b] + B.to_first(grp, t) + B.to_second(grp, t)
+            return out
+
+        M = pairsum(body, [[zero() for _ in range(dim)] for _ in range(dim)])
         M = [[B.mask_out(M[a][b], dtype) for b in range(dim)] for a in range(dim)]
         spare = jnp.asarray(~real, dtype)  # spares have no pairs: M = 1 there
         if dim == 1:
@@ -166,51 +224,62 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             return corr
         return fixed_correction if not scene.moving else correction(geom)
 
-    # store each pair's momentum term once for both particles where it is dear
-    store_pairs = lattice and (bool(pair_terms_of_effects) or scene.moving) and B.n <= tuning.store_pairs_max
+    # store each pair's momentum term once for both particles where it is dear (unrolled offsets only)
+    store_pairs = (lattice and not looped and (bool(pair_terms_of_effects) or scene.moving)
+                   and B.n <= tuning.store_pairs_max)
 
     def continuity(geom, u, drho=None, params=None, corr=None):
         upad = B.pad(B.components(u), vector=True)
         if corrected and dim > 1:  # Σ_j m u_ij · (L_i g_ij) = Σ_ab L_i^ab Σ_j m (u_ij)_a (g_ij)_b
             L = correction_of(geom, corr)
-            out = 0.0
-            for a in range(dim):
-                for b in range(dim):
-                    T = 0.0
-                    for grp, (r, g, w) in zip(B.groups, geom):
-                        u_i, u_j = B.pick(grp, upad)
+
+            def body(grp, T):
+                r, g, w = at(geom, grp)
+                u_i, u_j = B.pick(grp, upad)
+                out = [list(row) for row in T]
+                for a in range(dim):
+                    for b in range(dim):
                         c = m * B.comp(u_i - u_j, a) * B.comp(g, b)
                         c = c if w is None else c * w
-                        T = T + B.to_first(grp, c) + B.to_second(grp, c)
-                    with jax.named_scope("kernel_correction"):
-                        out = out + L[:, a, b] * B.mask_out(T, dtype)
-        else:
+                        out[a][b] = T[a][b] + B.to_first(grp, c) + B.to_second(grp, c)
+                return out
+
+            T = pairsum(body, [[zero() for _ in range(dim)] for _ in range(dim)])
             out = 0.0
-            for grp, (r, g, w) in zip(B.groups, geom):
+            with jax.named_scope("kernel_correction"):
+                for a in range(dim):
+                    for b in range(dim):
+                        out = out + L[:, a, b] * B.mask_out(T[a][b], dtype)
+        else:
+            def body(grp, acc):
+                r, g, w = at(geom, grp)
                 u_i, u_j = B.pick(grp, upad)
                 c = m * B.dot(u_i - u_j, g)
                 if w is not None:
                     c = c * w
-                out = out + B.to_first(grp, c) + B.to_second(grp, c)
-            out = B.mask_out(out, dtype)
+                return acc + B.to_first(grp, c) + B.to_second(grp, c)
+
+            out = B.mask_out(pairsum(body, zero()), dtype)
             if corrected:
                 with jax.named_scope("kernel_correction"):
                     out = correction_of(geom, corr) * out
         return out + local_rates(drho, None, params)[0] if local else out
 
+    def momentum_pair_term(geom, grp, upad, Ppad, dpad, params):
+        """Of group ``grp``: m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij."""
+        r, g, w = at(geom, grp)
+        u_i, u_j = B.pick(grp, upad)
+        P_i, P_j = B.pick(grp, Ppad)
+        coef = P_i + P_j
+        for name, term in pair_terms_of_effects:
+            with jax.named_scope(name):
+                d_i, d_j = B.pick(grp, dpad)
+                coef = coef + term(B.dot(u_i - u_j, r), B.r2(r), d_i, d_j, params)
+        return B.times(m * coef if w is None else (m * coef) * w, g)
+
     def momentum_pair_terms(geom, upad, Ppad, dpad, params):
-        """Per group: m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij."""
-        terms = []
-        for grp, (r, g, w) in zip(B.groups, geom):
-            u_i, u_j = B.pick(grp, upad)
-            P_i, P_j = B.pick(grp, Ppad)
-            coef = P_i + P_j
-            for name, term in pair_terms_of_effects:
-                with jax.named_scope(name):
-                    d_i, d_j = B.pick(grp, dpad)
-                    coef = coef + term(B.dot(u_i - u_j, r), B.r2(r), d_i, d_j, params)
-            terms.append(B.times(m * coef if w is None else (m * coef) * w, g))
-        return terms
+        """Per group (unrolled offsets): :func:`momentum_pair_term`."""
+        return [momentum_pair_term(geom, grp, upad, Ppad, dpad, params) for grp in B.groups]
 
     def corrected_acceleration(geom, drho, u, params, corr):
         """CSPM momentum: ``du_i/dt = L_i [−(V/ρ_i) Σ_j (p_j − p_i) g_ij − Σ_j m Π_ij g_ij]``:
@@ -219,8 +288,10 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
         upad = B.pad(B.components(u), vector=True)
         dpad = B.pad(drho)
         ppad = c0**2 * dpad
-        S = visc = 0.0
-        for grp, (r, g, w) in zip(B.groups, geom):
+
+        def body(grp, acc):
+            S, visc = acc
+            r, g, w = at(geom, grp)
             p_i, p_j = B.pick(grp, ppad)
             t = V * (p_j - p_i)
             t = B.times(t if w is None else t * w, g)
@@ -234,6 +305,9 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
                         coef = coef + term(B.dot(u_i - u_j, r), B.r2(r), d_i, d_j, params)
                 a = B.times(m * coef if w is None else (m * coef) * w, g)
                 visc = visc + B.to_second(grp, a) - B.to_first(grp, a)
+            return S, visc
+
+        S, visc = pairsum(body, (zero(True), zero(True) if pair_terms_of_effects else 0.0))
         press = B.vector(B.mask_out(S, dtype)) / (rho0 + drho)[:, None]
         out = -press + (B.vector(B.mask_out(visc, dtype)) if pair_terms_of_effects else 0.0)
         with jax.named_scope("kernel_correction"):
@@ -254,12 +328,14 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
         args = (geom, upad, Ppad, dpad, params)
         if store_pairs and keep is not None:
             A = store(tuning, momentum_pair_terms, keep, args, fixed=not scene.moving)
+
+            def body(grp, acc):
+                return acc + B.to_second(grp, A[grp]) - B.to_first(grp, A[grp])
         else:
-            A = momentum_pair_terms(*args)
-        out = 0.0
-        for grp, a in zip(B.groups, A):
-            out = out + B.to_second(grp, a) - B.to_first(grp, a)
-        out = B.vector(B.mask_out(out, dtype))
+            def body(grp, acc):
+                a = momentum_pair_term(geom, grp, upad, Ppad, dpad, params)
+                return acc + B.to_second(grp, a) - B.to_first(grp, a)
+        out = B.vector(B.mask_out(pairsum(body, zero(True)), dtype))
         return out + local_rates(None, u, params)[1] if local else out
 
     def rates(geom, drho, u, params, keep=None):

@@ -25,10 +25,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES"]
+__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS"]
 
 #: fixed 1D lattice runs with fewer particles take one step per loop iteration (measured, default_tuning)
 UNROLL_MIN_PARTICLES = 1000
+
+#: 2D/3D lattice scenes with more offsets in the support run them as a loop in the program: unrolled,
+#: compile exceeds about 6 s (fixed) / 10 s (moving) from 61-68 offsets (python scripts/compile_offsets.py)
+UNROLL_MAX_OFFSETS = 48
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,13 @@ class Tuning:
       its spline piece is (three constants for the cubic), where no knot lies
       within the pair skin of its lattice separation; exact while the pairs
       are valid (:meth:`gradient_polynomial`).
+    unrolled_offsets: the lattice offsets unrolled in Python, one block of the
+      program each (XLA fuses them into one pass over the fields: x2.0-2.3 per
+      step at 14-68 offsets in 2D/3D, x5-6 in 1D), instead of one loop over a
+      table of offsets inside the program; unrolled, compile time grows with
+      the offsets' count (6 s at 61 offsets in 3D, 333 s at 257, where the
+      loop compiles in 0.9 s and also runs 3.4x faster).  The storing of pair
+      terms and the polynomial gradients act on unrolled offsets only.
     """
 
     store_rates: bool = True
@@ -72,6 +83,7 @@ class Tuning:
     newton_reciprocal: bool = True
     dense_drive_max: int = 200_000
     polynomial_gradients: bool = True
+    unrolled_offsets: bool = True
 
     def replace(self, **changes) -> "Tuning":
         return dataclasses.replace(self, **changes)
@@ -81,7 +93,7 @@ class Tuning:
         """No device at all: the program as the equations are written."""
         return cls(store_rates=False, store_pairs_max=0, in_branch=False, tangents_in_branch=False,
                    literal_separations=False, pad_multiple=1, unroll=1, newton_reciprocal=False,
-                   dense_drive_max=0, polynomial_gradients=False)
+                   dense_drive_max=0, polynomial_gradients=False, unrolled_offsets=False)
 
     # ------------------------------------------------------------ helpers
     def gradient_polynomial(self, kernel, r0: float, h: float, reach: float):
@@ -134,8 +146,10 @@ def default_tuning(scene) -> Tuning:
     """The devices that pay on ``scene``'s path (measured: docs/performance.md).
 
     1D lattice path: everything, two steps per loop iteration with fixed
-    particles from :data:`UNROLL_MIN_PARTICLES` of them.  2D/3D lattice path: everything, the pair terms stored at
-    every size, one step per iteration.  General pair path: no storing conditional (its gathers and
+    particles from :data:`UNROLL_MIN_PARTICLES` of them, the offsets unrolled
+    (at most MAX_REACH = 64 in 1D).  2D/3D lattice path: everything, the pair terms stored at
+    every size, one step per iteration, the offsets unrolled up to
+    :data:`UNROLL_MAX_OFFSETS` of them and a loop in the program beyond.  General pair path: no storing conditional (its gathers and
     scatters already write their arrays: storing the rates there measured
     0.96-1.01x) and no padding; Newton's reciprocal and the dense source drive
     act on both paths.
@@ -144,8 +158,12 @@ def default_tuning(scene) -> Tuning:
 
     if uses_stencil(scene) and scene.dim > 1:
         # 2D/3D lattice: storing the pair terms pays at every size measured (x2.1-2.2 at 1e4-1e5
-        # particles, fixed and moving); two steps per iteration do not (0.98-1.07x)
-        return Tuning(unroll=1, store_pairs_max=2**62)
+        # particles, fixed and moving); two steps per iteration do not (0.98-1.07x); past
+        # UNROLL_MAX_OFFSETS the offsets are a loop (compile time independent of the reach)
+        from .model import make_model
+
+        few = len(make_model(scene).pairs.offsets) <= UNROLL_MAX_OFFSETS
+        return Tuning(unroll=1, store_pairs_max=2**62, unrolled_offsets=few)
     if uses_stencil(scene):
         # two steps per iteration pay with fixed particles from about a thousand of them (x1.44 viscous at
         # 2501); below, the doubled body costs more than the iteration it saves (one step per iteration

@@ -1,0 +1,89 @@
+"""The lattice offsets as one loop inside the program (``Tuning(unrolled_offsets=False)``)
+give the unrolled program's numbers, and the program no longer grows with
+the kernel's reach."""
+import re
+import warnings
+
+import jax
+import numpy as np
+import pytest
+
+import jaxsph as js
+from jaxsph.solver.api import _params, compiled
+from jaxsph.solver.tuning import UNROLL_MAX_OFFSETS, default_tuning
+
+LOOP = dict(unrolled_offsets=False)
+UNROLLED = dict(unrolled_offsets=True)
+
+
+def _final(sc, **tuning):
+    t = default_tuning(sc).replace(**tuning)
+    r = js.simulate(sc, tuning=t)
+    return np.asarray(r.final.p), np.asarray(r.final.u)
+
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # the 3D preset's box grows to hold the wave at h = 0.3 m
+    CASES = {
+        "1D moving, viscous, symplectic": js.propagation(end_time=0.004, moving=True, integrator="symplectic",
+                                                         alpha=0.1, beta=0.5),
+        "1D rigid end, CSPM, jitter": js.rigid_end(end_time=0.002, jitter=0.05, kernel_correction="cspm"),
+        "1D absorber": js.PRESETS["absorber"](end_time=0.002),
+        "2D pulse, fixed, viscous": js.pulse2d(dx=0.05, end_time=0.0005, alpha=0.1, beta=0.5),
+        "2D pulse, moving": js.pulse2d(dx=0.05, end_time=0.0005, moving=True),
+        "2D periodic mode, moving, CSPM": js.mode2d(end_time=0.0005, moving=True, kernel_correction="cspm"),
+        "2D room, rigid walls, moving": js.room2d(dx=0.1, end_time=0.0005, moving=True),
+        "3D pulse, moving, viscous": js.pulse3d(dx=0.2, h=0.3, end_time=0.0003, moving=True, alpha=0.1, beta=0.5),
+    }
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_loop_equals_the_unrolled_offsets(name):
+    sc = CASES[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        (p0, u0), (p1, u1) = _final(sc, **UNROLLED), _final(sc, **LOOP)
+    scale = np.abs(p0).max()
+    assert scale > 0 and np.isfinite(p1).all()
+    np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(u1, u0, rtol=0, atol=1e-12 * max(np.abs(u0).max(), 1e-300))
+
+
+def _hlo_lines(sc, **tuning):
+    t = default_tuning(sc).replace(**tuning)
+    c = compiled(sc, None, t, False)
+    return len(c.fn.lower(_params(sc, None, None, None, None)).as_text().splitlines())
+
+
+def test_the_looped_program_does_not_grow_with_the_reach():
+    # 2D pulse at h = 1.5 dx (14 offsets) and 3.25 dx (68): the looped program is the same
+    # size (only its tables' constants differ); the unrolled one grows with the offsets
+    small, large = (js.pulse2d(dx=0.1, h=q * 0.1, end_time=0.0004, alpha=0.1, beta=0.5) for q in (1.5, 3.25))
+    n = [len(js.make_model(s).pairs.offsets) for s in (small, large)]
+    assert n[1] > 4 * n[0]
+    loop = [_hlo_lines(s, **LOOP) for s in (small, large)]
+    unrolled = [_hlo_lines(s, **UNROLLED) for s in (small, large)]
+    assert loop[1] <= 1.05 * loop[0], loop
+    assert unrolled[1] > 2.5 * unrolled[0], unrolled
+    c = compiled(large, None, default_tuning(large).replace(**LOOP), False)
+    assert re.search(r"stablehlo.while", c.fn.lower(_params(large, None, None, None, None)).as_text())
+
+
+def test_default_tuning_loops_past_the_offset_limit():
+    few = js.pulse2d(dx=0.1, h=0.15)
+    many = js.pulse2d(dx=0.1, h=0.325)
+    assert len(js.make_model(few).pairs.offsets) <= UNROLL_MAX_OFFSETS < len(js.make_model(many).pairs.offsets)
+    assert default_tuning(few).unrolled_offsets and not default_tuning(many).unrolled_offsets
+    assert default_tuning(js.propagation()).unrolled_offsets  # 1D: unrolled (x5-6 per step)
+
+
+def test_forward_gradient_through_the_loop_equals_the_unrolled():
+    from jaxsph.gradients import make_loss
+
+    sc = js.pulse2d(dx=0.1, end_time=0.0006, moving=True, viscosity="monaghan", alpha=0.1, beta=0.5)
+    vals = []
+    for t in (UNROLLED, LOOP):
+        loss = make_loss(sc, tuning=default_tuning(sc).replace(**t))
+        vals.append(jax.jvp(lambda a: loss(a, 0.5), (0.1,), (1.0,)))
+    assert vals[0][1] != 0
+    np.testing.assert_allclose(np.array(vals[1]), np.array(vals[0]), rtol=1e-11)
