@@ -17,8 +17,8 @@ import math
 from dataclasses import dataclass
 
 from ..kernels import KERNELS, get_kernel
-from .fields import (_CHOICES, _TOL, MAX_PARTICLES, MAX_REACH, MAX_RUN_BYTES, MAX_STEPS, MEMORY_MODEL, RUNAWAY_FACTOR,
-                     WALL_KINDS,
+from .fields import (_CHOICES, _TOL, MAX_PARTICLES, MAX_REACH, MAX_RUN_BYTES, MAX_STEPS, MAX_UNROLLED_OFFSETS,
+                     MEMORY_MODEL, RUNAWAY_FACTOR, WALL_KINDS,
                      Absorber, Pulse, RadialPulse, Source, StandingMode, _bad, _bool, _choice, _interval, _point,
                      _real)
 
@@ -379,10 +379,12 @@ class Scene:
         """Peak memory of the run (compile and run), before anything is built:
         ``bytes = fixed + per_offset_squared K² + per_pair * pairs`` with the
         dimension's :data:`~jaxsph.scene.fields.MEMORY_MODEL`, measured against
-        real runs (``scripts/memory.py``, docs/performance.md, "Memory")."""
+        real runs (``scripts/memory.py``, docs/performance.md, "Memory"); K the
+        unrolled offsets (at most :data:`~jaxsph.scene.fields.MAX_UNROLLED_OFFSETS`)."""
         w = self.work_estimate(n_particles)
         fixed, per_pair, per_k2 = MEMORY_MODEL[len(self.domain)]
-        return dict(w, bytes=fixed + per_k2 * w["offsets"] ** 2 + per_pair * w["pairs"])
+        K = min(w["offsets"], MAX_UNROLLED_OFFSETS)
+        return dict(w, bytes=fixed + per_k2 * K**2 + per_pair * w["pairs"])
 
     @property
     def periodic_axes(self) -> tuple[bool, ...]:

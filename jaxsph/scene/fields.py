@@ -33,6 +33,9 @@ MAX_RUN_BYTES = 16 * 2**30
 #: resident memory of real runs (scripts/memory.py; within 1.5x of each,
 #: docs/performance.md "Memory").  The K² term is the compilation's: in 3D the
 #: unrolled offsets cost 0.1 GiB at K = 56 and 0.55 GiB at K = 134.
+#: the solver unrolls at most this many lattice offsets in 2D/3D (``jaxsph.solver.tuning``: beyond,
+#: one loop in the program), so the compile's K² memory stops growing there
+MAX_UNROLLED_OFFSETS = 48
 MEMORY_MODEL = MappingProxyType({1: (8 * 2**20, 100.0, 0.0), 2: (20 * 2**20, 42.0, 0.0),
                                  3: (0.0, 30.0, 0.0313 * 2**20)})
 

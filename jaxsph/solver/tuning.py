@@ -25,14 +25,17 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from ..scene.fields import MAX_UNROLLED_OFFSETS
+
 __all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS"]
 
 #: fixed 1D lattice runs with fewer particles take one step per loop iteration (measured, default_tuning)
 UNROLL_MIN_PARTICLES = 1000
 
 #: 2D/3D lattice scenes with more offsets in the support run them as a loop in the program: unrolled,
-#: compile exceeds about 6 s (fixed) / 10 s (moving) from 61-68 offsets (python scripts/compile_offsets.py)
-UNROLL_MAX_OFFSETS = 48
+#: compile exceeds about 6 s (fixed) / 10 s (moving) from 61-68 offsets (python scripts/compile_offsets.py);
+#: the scene's memory estimate knows it too
+UNROLL_MAX_OFFSETS = MAX_UNROLLED_OFFSETS
 
 
 @dataclass(frozen=True)
