@@ -87,3 +87,26 @@ def test_forward_gradient_through_the_loop_equals_the_unrolled():
         vals.append(jax.jvp(lambda a: loss(a, 0.5), (0.1,), (1.0,)))
     assert vals[0][1] != 0
     np.testing.assert_allclose(np.array(vals[1]), np.array(vals[0]), rtol=1e-11)
+
+
+def test_default_tuning_is_plain_off_the_measured_platform():
+    # every device was measured on XLA:CPU; a GPU gets the equations as written, the offsets a loop
+    for sc in (js.propagation(), js.pulse2d(), js.pulse3d()):
+        assert default_tuning(sc, platform="gpu") == js.Tuning.plain()
+        assert default_tuning(sc, platform="cpu") != js.Tuning.plain()
+    assert not js.Tuning.plain().unrolled_offsets
+
+
+def test_gpu_check_reports_the_device_and_every_part(tmp_path):
+    # with no time at all, the report still names the device and says that no part ran
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "gpu_check.py"
+    r = subprocess.run([sys.executable, str(script), "--budget", "0", "--quiet", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "gpu_check.md").read_text()
+    assert "Device: " in md and "(cpu), jax " in md
+    assert md.count("Not run: the budget of 0 s was spent.") == 5

@@ -27,7 +27,7 @@ from jax import lax
 
 from ..scene.fields import MAX_UNROLLED_OFFSETS
 
-__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS"]
+__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS", "MEASURED_PLATFORMS"]
 
 #: fixed 1D lattice runs with fewer particles take one step per loop iteration (measured, default_tuning)
 UNROLL_MIN_PARTICLES = 1000
@@ -145,8 +145,18 @@ class Tuning:
         return inv
 
 
-def default_tuning(scene) -> Tuning:
-    """The devices that pay on ``scene``'s path (measured: docs/performance.md).
+#: platforms whose devices were measured (XLA:CPU); on any other, ``Tuning.plain()``
+MEASURED_PLATFORMS = ("cpu",)
+
+
+def default_tuning(scene, platform: str | None = None) -> Tuning:
+    """The devices that pay on ``scene``'s path (measured: docs/performance.md)
+    on ``platform`` (default: JAX's default backend).
+
+    Every device was measured on XLA:CPU; on another platform (a GPU) the
+    program is :meth:`Tuning.plain`, the equations as written with the offsets
+    as a loop, until a measurement there says otherwise
+    (``scripts/gpu_check.py``).
 
     1D lattice path: everything, two steps per loop iteration with fixed
     particles from :data:`UNROLL_MIN_PARTICLES` of them, the offsets unrolled
@@ -159,6 +169,8 @@ def default_tuning(scene) -> Tuning:
     """
     from .backends import uses_stencil
 
+    if (platform or jax.default_backend()) not in MEASURED_PLATFORMS:
+        return Tuning.plain()
     if uses_stencil(scene) and scene.dim > 1:
         # 2D/3D lattice: storing the pair terms pays at every size measured (x2.1-2.2 at 1e4-1e5
         # particles, fixed and moving); two steps per iteration do not (0.98-1.07x); past
