@@ -19,7 +19,7 @@ from .metrics import (acoustic_energy, eps_pre, errors, evaluate, l2_relative, l
 from .pairs import Lattice, Pairs, make_lattice, make_pairs
 from .absorbing import AbsorbingLayer
 from .scene import (PRESETS, Absorber, Pulse, RadialPulse, Scene, Source, StandingMode, absorber, interference, load_scene,
-                    mode2d, pipe, propagation, propagation2d, pulse, pulse2d, pulse3d, pulses2d, rigid_end, room2d,
+                    mode2d, pipe, propagation, propagation2d, pulse, pulse2d, pulse3d, pulses2d, rigid_end, room2d, room3d,
                     scene_from_dict, soft_end)
 from .sensors import Sensors
 from .solver import (Fields, Params, Result, SimulationError, Tuning, UnstableCourantWarning, default_effects,
@@ -35,7 +35,7 @@ __version__ = "0.1.0"
 __all__ = [
     # scenes
     "Scene", "Source", "Pulse", "RadialPulse", "StandingMode", "PRESETS", "propagation", "interference", "pulse",
-    "pulse2d", "pulses2d", "pulse3d", "mode2d", "propagation2d", "rigid_end", "soft_end", "pipe", "room2d", "absorber",
+    "pulse2d", "pulses2d", "pulse3d", "mode2d", "propagation2d", "rigid_end", "soft_end", "pipe", "room2d", "room3d", "absorber",
     "Absorber", "load_scene", "scene_from_dict",
     "Kernel", "KERNELS", "get_kernel", "Lattice", "Pairs", "make_lattice", "make_pairs",
     # effects

@@ -330,3 +330,26 @@ def test_a_rigid_and_soft_corner_is_its_images_in_3d():
     # soft: equal up to the p/rho^2 nonlinearity, which the free run's odd images do not share
     # (delta rho / rho0 = 4e-4 at 50 Pa: measured 7e-5 Pa on the soft face, 1.4e-6 of P)
     np.testing.assert_allclose(np.asarray(a.final.p), np.asarray(b.final.p)[keep], rtol=0, atol=1e-5 * 50)
+
+
+def _room3d_error(dx):
+    sc = js.room3d(dx=dx, h=2 * dx)
+    return metrics.evaluate(sc, js.simulate(sc))["l2_rel"]
+
+
+def test_room3d_at_its_coarsest_spacing_follows_the_image_sources():
+    """The shoebox room at Δx = 0.2 m (8736 particles, 128 offsets as a loop): the field after
+    the wave met all six walls against the sum of its images (measured 0.515 relative L2)."""
+    sc = js.room3d(dx=0.2, h=0.4)
+    assert len(images(sc, sc.radial_pulses[0])) > 26  # the six walls, their edges and corners reflect
+    assert 0.3 < _room3d_error(0.2) < 0.6
+
+
+@pytest.mark.slow
+def test_room3d_converges_to_the_image_sources_at_second_order():
+    # three spacings a 2-core machine affords (walls on lattice sites: dx = 1/k m); measured
+    # 0.515, 0.376, 0.284 (fitted order 1.77)
+    dxs = [1 / 5, 1 / 6, 1 / 7]
+    e = [_room3d_error(dx) for dx in dxs]
+    order = metrics.fitted_order(dxs, e)
+    assert 1.6 < order < 2.3, (e, order)

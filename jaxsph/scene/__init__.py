@@ -9,7 +9,7 @@ from .core import Scene
 from .fields import RUNAWAY_FACTOR, WALL_KINDS, Absorber, Pulse, RadialPulse, Source, StandingMode
 from .loading import load_scene, scene_from_dict
 from .presets import (PRESETS, PresetAdjusted, absorber, convergence_pulse, interference, mode2d, pipe, propagation,
-                      propagation2d, pulse, pulse2d, pulse3d, pulses2d, rigid_end, room2d, soft_end)
+                      propagation2d, pulse, pulse2d, pulse3d, pulses2d, rigid_end, room2d, room3d, soft_end)
 
 __all__ = [
     "Source",
@@ -33,6 +33,7 @@ __all__ = [
     "pipe",
     "absorber",
     "room2d",
+    "room3d",
     "load_scene",
     "scene_from_dict",
     "PRESETS",

@@ -270,7 +270,21 @@ def room2d(alpha=None, beta=None, **overrides) -> Scene:
     return _with_viscosity(base, alpha, beta, overrides)
 
 
+def room3d(alpha=None, beta=None, **overrides) -> Scene:
+    """A shoebox room, 5 m x 4 m x 3 m, rigid on all six walls, with a 3D
+    Gaussian pulse (50 Pa, σ = 0.8 m, wide enough that Δx = 0.2-0.1 m resolves
+    it) at (1.5, 2, 1.2) m; 5/340 s (the wave meets every wall: the farthest
+    is 3.5 m away; its theory is the sum of the image sources); cubic kernel
+    at h = 2 Δx, Δx = 0.1 m (a wall lies on a lattice site: Δx = 1/k m),
+    C = 0.1, fixed particles."""
+    base = dict(name="room3d", domain=((0.0, 5.0), (0.0, 4.0), (0.0, 3.0)), walls=(("rigid", "rigid"),) * 3,
+                dx=0.1, h=0.2, kernel="cubic", end_time=5.0 / 340.0, courant=0.1,
+                radial_pulses=(RadialPulse((1.5, 2.0, 1.2), 0.8, 50.0),), error_P=50.0, moving=False)
+    return _with_viscosity(base, alpha, beta, overrides)
+
+
 PRESETS = MappingProxyType({"propagation": propagation, "interference": interference, "pulse": pulse,
                             "pulse2d": pulse2d, "pulses2d": pulses2d, "pulse3d": pulse3d, "mode2d": mode2d,
                             "propagation2d": propagation2d, "rigid_end": rigid_end, "soft_end": soft_end,
-                            "pipe": pipe, "absorber": absorber, "room2d": room2d})
+                            "pipe": pipe, "absorber": absorber, "room2d": room2d,
+                            "room3d": room3d})
