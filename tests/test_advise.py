@@ -95,15 +95,18 @@ def test_a_target_out_of_reach_exits_3_naming_the_best_found(capsys):
 @pytest.mark.slow
 def test_the_search_finds_nearly_the_least_work_that_meets_the_target():
     """Brute force over the reduced space: every candidate run for real.  The
-    advice's work (particle-steps times pair offsets, the cost model's own
-    measure, free of timing noise) is within 1.5x of the least work among
-    those that meet the target."""
+    search's verified candidates that meet the target include one whose work
+    (particle-steps times pair offsets, the cost model's own measure, free of
+    timing noise) is within 1.5x of the least work among all that meet it.
+    (Which of them wins is then the measured time's choice, tested in the
+    default suite: on a loaded machine a little more work can time faster.)"""
     target = 0.1
     adv = advise(BASE, target, "rms", SMALL, repeats=2)
     work = lambda c: np.prod(_size(BASE, c)) * _offsets(c, 1)  # noqa: E731
     meeting = [c for c in candidates(BASE, SMALL) if _rms(c.scene(BASE)) <= target]
     assert adv.met and meeting
-    assert work(adv.winner.candidate) <= 1.5 * min(work(c) for c in meeting)
+    found = [v.candidate for v in (adv.winner, *adv.runners_up)]
+    assert min(work(c) for c in found) <= 1.5 * min(work(c) for c in meeting)
 
 
 @pytest.mark.slow

@@ -110,3 +110,17 @@ def test_gpu_check_reports_the_device_and_every_part(tmp_path):
     md = (tmp_path / "gpu_check.md").read_text()
     assert "Device: " in md and "(cpu), jax " in md
     assert md.count("Not run: the budget of 0 s was spent.") == 5
+
+
+def test_the_program_does_not_grow_with_the_particles():
+    # no per-particle constant is folded into the program (the sites and the open faces'
+    # indicator are built in it): 8x the particles, the same lowered program but for its shapes
+    def text(n):
+        half = n * 0.1 / 2
+        sc = js.pulse3d(dx=0.1, h=0.15, domain=((-half, half - 0.1),) * 3, end_time=0.0001)
+        c = compiled(sc, None, default_tuning(sc), False)
+        return c.fn.lower(_params(sc, None, None, None, None)).as_text()
+
+    small, large = text(40), text(80)
+    assert len(large) < 1.05 * len(small), (len(small), len(large))
+    assert len(large) < 2e5  # 80^3 sites x 3 float64 would be 12 MB of literal

@@ -255,7 +255,7 @@ class Grid:
             self.valid = None
             self._ind = None
         else:
-            self._ind = np.abs(self.pad_np(np.ones(shape)))  # 1 at particles and their images
+            self._ind = True  # 1 at particles and their images: :meth:`_ind_of`
             self.valid = list(self.groups)  # per offset: built from the indicator in the traced program
 
     def pad_np(self, f, vector=False):
@@ -324,8 +324,13 @@ class Grid:
         it multiplies the pair's scalar terms, never a stored gradient."""
         if valid is None:
             return None
-        ind = jnp.asarray(self._ind, dtype)
+        ind = self._ind_of(dtype)
         return ind[: self.L] * _slice(ind, _shift(self.ks, valid), self.L)
+
+    def _ind_of(self, dtype):
+        """The padded indicator, built in the traced program from a field of
+        ones (as a folded constant, 10 MB at 1e6 particles in 3D)."""
+        return jnp.abs(self.pad(lax.broadcast(jnp.asarray(1.0, dtype), (self.n,))))
 
     def pad(self, f, vector=False):
         """A field (n,) or (d, n) (``vector``) padded and flattened: (Ltot,) or (d, Ltot)."""

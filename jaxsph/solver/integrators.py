@@ -27,6 +27,8 @@ from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax import lax
 
 from ..analytic import initial_fields
 from ..pairs import jitter_displacement
@@ -73,6 +75,17 @@ class Integrator(NamedTuple):
     density: Callable
 
 
+def _sites(lattice, dx: float, dtype):
+    """The lattice sites ``index * dx`` (N, d) (m), built in the program from
+    iotas over the box: a folded (N, d) constant would make compile time grow
+    with the particles (24 MB of literal at 1e6 in 3D: 7.2 s of compile)."""
+    first = np.asarray(lattice.index[0])
+    shape = tuple(lattice.shape)
+    cols = [((lax.broadcasted_iota(jnp.int32, shape, a) + int(first[a])).astype(dtype) * dx).reshape(-1)
+            for a in range(len(shape))]
+    return jnp.stack(cols, axis=-1)
+
+
 def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning: Tuning = Tuning()) -> Integrator:
     """The scene's integrator over ``rates``; ``drives``: ``(name, f(drho, u, t))``
     of the drive effects, applied in order after every update."""
@@ -84,7 +97,11 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
     n_store = R.n
     jit0 = jitter_displacement(scene, model.lattice)  # (N, d), zeros on the lattice
     # fixed particles sit at site + jitter for good; moving ones start there
-    x0 = jnp.asarray(model.lattice.x0 + (0.0 if moving else jit0), dtype)
+    def x0():
+        """The particles' fixed positions (fixed) or sites (moving), (N, d), traced."""
+        if moving or not scene.jitter:
+            return _sites(model.lattice, scene.dx, dtype)
+        return jnp.asarray(model.lattice.x0 + jit0, dtype)
 
     def real(a):
         """The particles' entries of a stored field."""
@@ -114,7 +131,7 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
             return xi + dt * u_h
 
     def start(params):
-        p0, u0 = initial_fields(scene, x0 + (jnp.asarray(jit0, dtype) if moving else 0.0))
+        p0, u0 = initial_fields(scene, x0() + (jnp.asarray(jit0, dtype) if moving and scene.jitter else 0.0))
         u = stored(u0.astype(dtype))
         drho, u = drive(stored(p0 / scene.c0**2), u, 0.0 * params.dt)
         xi = stored(jnp.asarray(jit0, dtype)) if moving else None
@@ -126,7 +143,7 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
         return jnp.where(n == 0, 0.5, 1.0).astype(dtype) * dt
 
     def positions(s):
-        return x0 + real(s.xi) if moving else x0
+        return x0() + real(s.xi) if moving else x0()
 
     def density(s):
         return real(s.drho)
