@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from ..kernels import KERNELS, get_kernel
 from .fields import (_CHOICES, _TOL, MAX_PARTICLES, MAX_REACH, MAX_RUN_BYTES, MAX_STEPS, MAX_UNROLLED_OFFSETS,
-                     MEMORY_MODEL, RUNAWAY_FACTOR, WALL_KINDS,
+                     MEMORY_MODEL, MEMORY_MODEL_LOOP, RUNAWAY_FACTOR, WALL_KINDS,
                      Absorber, Pulse, RadialPulse, Source, StandingMode, _bad, _bool, _choice, _interval, _point,
                      _real)
 
@@ -379,11 +379,13 @@ class Scene:
         """Peak memory of the run (compile and run), before anything is built:
         ``bytes = fixed + per_offset_squared K² + per_pair * pairs`` with the
         dimension's :data:`~jaxsph.scene.fields.MEMORY_MODEL`, measured against
-        real runs (``scripts/memory.py``, docs/performance.md, "Memory"); K the
-        unrolled offsets (at most :data:`~jaxsph.scene.fields.MAX_UNROLLED_OFFSETS`)."""
+        real runs (``scripts/memory.py``, docs/performance.md, "Memory"); a 3D
+        scene past :data:`~jaxsph.scene.fields.MAX_UNROLLED_OFFSETS` offsets runs
+        them as a loop, with :data:`~jaxsph.scene.fields.MEMORY_MODEL_LOOP`'s."""
         w = self.work_estimate(n_particles)
-        fixed, per_pair, per_k2 = MEMORY_MODEL[len(self.domain)]
-        K = min(w["offsets"], MAX_UNROLLED_OFFSETS)
+        d, K = len(self.domain), w["offsets"]
+        looped = d in MEMORY_MODEL_LOOP and K > MAX_UNROLLED_OFFSETS
+        fixed, per_pair, per_k2 = (MEMORY_MODEL_LOOP if looped else MEMORY_MODEL)[d]
         return dict(w, bytes=fixed + per_k2 * K**2 + per_pair * w["pairs"])
 
     @property

@@ -34,10 +34,14 @@ MAX_RUN_BYTES = 16 * 2**30
 #: docs/performance.md "Memory").  The K² term is the compilation's: in 3D the
 #: unrolled offsets cost 0.1 GiB at K = 56 and 0.55 GiB at K = 134.
 #: the solver unrolls at most this many lattice offsets in 2D/3D (``jaxsph.solver.tuning``: beyond,
-#: one loop in the program), so the compile's K² memory stops growing there
+#: one loop in the program, whose memory is :data:`MEMORY_MODEL_LOOP`'s)
 MAX_UNROLLED_OFFSETS = 48
 MEMORY_MODEL = MappingProxyType({1: (8 * 2**20, 100.0, 0.0), 2: (20 * 2**20, 42.0, 0.0),
                                  3: (0.0, 30.0, 0.0313 * 2**20)})
+#: (fixed bytes, bytes per pair, bytes per offset²) of 3D programs whose offsets are a loop: fitted to
+#: six fresh-process peaks, 91k-1M particles at 61 and 128 offsets, within 1% (scripts/memory.py,
+#: scripts/million3d.py); 2D past 48 offsets keeps MEMORY_MODEL's (not measured there)
+MEMORY_MODEL_LOOP = MappingProxyType({3: (82 * 2**20, 9.0, 0.0179 * 2**20)})
 
 
 def _bad(field_name: str, value: Any, valid: str) -> ValueError:
