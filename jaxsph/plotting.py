@@ -11,7 +11,7 @@ from .analytic import theory_pressure  # noqa: E402
 from .io import atomic_savefig  # noqa: E402
 from .scene import Scene  # noqa: E402
 
-__all__ = ["plot_field", "plot_field_nd"]
+__all__ = ["plot_field", "plot_field_nd", "plot_map"]
 
 
 def _profile(scene: Scene, x, p, t):
@@ -166,6 +166,44 @@ def plot_calibration(history, path, landscape=None, title="", identifiability=()
         ax[2].set_xlabel("α_Π")
         ax[2].set_ylabel("β_Π")
         ax[2].set_title("path over the ε_pre landscape")
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def plot_map(rows, path, law=None, title=""):
+    """The viscosity map (:mod:`jaxsph.viscosity_map`): calibrated α_Π (with
+    its uncertainty) and the gain ``1 - ε(α*)/ε(0)`` against particles per
+    wavelength, one column of panels per kernel, one series per scene and
+    h/Δx; the law's α as a line where ``law`` is given."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    kernels = sorted({r["kernel"] for r in ok}) or ["-"]
+    fig, axes = plt.subplots(2, len(kernels), figsize=(5.0 * len(kernels), 6.5), squeeze=False, sharex="col")
+    for j, k in enumerate(kernels):
+        rk = [r for r in ok if r["kernel"] == k]
+        series = sorted({(r["scene"], round(r["h_ratio"], 6), r["courant"]) for r in rk})
+        for s in series:
+            rs = sorted((r for r in rk if (r["scene"], round(r["h_ratio"], 6), r["courant"]) == s),
+                        key=lambda r: r["ppw"])
+            ppw = [r["ppw"] for r in rs]
+            lab = f"{s[0]}, h={s[1]:g}dx, C={s[2]:g}"
+            unc = [r["alpha_uncertainty"] or 0.0 for r in rs]
+            ln = axes[0, j].errorbar(ppw, [r["alpha_star"] for r in rs], yerr=unc, marker="o", ms=4, capsize=2,
+                                     label=lab)
+            axes[1, j].plot(ppw, [100 * r["gain"] for r in rs], "o-", ms=4, color=ln[0].get_color())
+            if law is not None:
+                axes[0, j].plot(ppw, [law.predict(r)[0] for r in rs], "--", color=ln[0].get_color(), lw=1)
+        axes[0, j].set_title(f"kernel {k}")
+        axes[0, j].set_ylabel("calibrated alpha_Pi" + (" (dashed: the law)" if law is not None else ""))
+        axes[1, j].set_ylabel("gain 1 - eps(alpha*)/eps(0) (%)")
+        axes[1, j].set_xlabel("particles per wavelength")
+        axes[1, j].axhline(0, color="k", lw=0.5)
+        for ax in axes[:, j]:
+            ax.set_xscale("log")
+            ax.grid(alpha=0.3, which="both")
+        axes[0, j].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)
     plt.close(fig)

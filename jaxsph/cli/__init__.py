@@ -1,4 +1,4 @@
-"""Command line: ``jaxsph {run,calibrate,sweep,study,cost,advise} ...``.
+"""Command line: ``jaxsph {run,calibrate,sweep,study,cost,advise,map} ...``.
 
 One contract for every subcommand:
 
@@ -22,12 +22,14 @@ import sys
 import tempfile
 import traceback
 
-from . import advise as _advise, calibrate as _calibrate, cost as _cost, run as _run, study as _study, sweep as _sweep
+from . import (advise as _advise, calibrate as _calibrate, cost as _cost, map as _map, run as _run, study as _study,
+               sweep as _sweep)
 from .advise import cmd_advise
 from .calibrate import cmd_calibrate
 from .common import (EXIT_INTERNAL, EXIT_OK, EXIT_UNSTABLE, EXIT_USAGE, Progress, Unstable, _Parser, build_scene,
                      check_input_file, check_output_dir, check_output_file)
 from .cost import cmd_cost
+from .map import cmd_map
 from .run import cmd_run
 from .study import cmd_study
 from .sweep import cmd_sweep
@@ -42,7 +44,7 @@ def make_parser():
     p = _Parser(prog="jaxsph", description="Differentiable SPH for sound waves")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     for mod, fn in ((_run, cmd_run), (_calibrate, cmd_calibrate), (_sweep, cmd_sweep), (_study, cmd_study),
-                    (_cost, cmd_cost), (_advise, cmd_advise)):
+                    (_cost, cmd_cost), (_advise, cmd_advise), (_map, cmd_map)):
         mod.add_parser(sub).set_defaults(func=fn)
     return p
 

@@ -1,0 +1,148 @@
+"""``jaxsph map SCENE``: the calibrated α_Π over a grid of settings, and the law fitted to it."""
+from __future__ import annotations
+
+import json
+import os
+
+from .common import (EXIT_OK, Progress, _add_common, _float, _floats, _scene_help, _strs, _x64, check_output_dir)
+
+_BOOLS = {"true": True, "moving": True, "false": False, "fixed": False}
+
+
+def _bools(s):
+    import argparse
+
+    try:
+        return tuple(_BOOLS[x.strip().lower()] for x in s.split(",") if x.strip())
+    except KeyError:
+        raise argparse.ArgumentTypeError(f"--moving: expected moving and/or fixed (comma-separated), got {s!r}") from None
+
+
+def _base(args):
+    from ..scene import PRESETS, load_scene
+    from .common import check_input_file
+
+    over = {"end_time": args.end_time} if args.end_time is not None else {}
+    if args.float32:
+        over["dtype"] = "float32"
+    if args.scene in PRESETS:
+        return (args.scene, over) if over else args.scene
+    if args.scene.endswith(".toml") or os.path.exists(args.scene):
+        check_input_file("scene", args.scene)
+        sc = load_scene(args.scene)
+        return sc.replace(**over) if over else sc
+    raise ValueError(f"scene: got {args.scene!r}; valid scenes are {sorted(PRESETS)} or a TOML file")
+
+
+def _client(address: str):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ValueError("--cluster: needs dask.distributed: pip install -e '.[cluster]'") from None
+    try:
+        return Client(address, timeout=20)
+    except (OSError, TimeoutError) as e:
+        raise ValueError(f"--cluster: cannot reach a Dask scheduler at {address!r}: {e}") from None
+
+
+def cmd_map(args) -> int:
+    _x64()
+    import csv
+    import io
+
+    from ..io import atomic_write_text
+    from ..viscosity_map import MAP_COLUMNS, MapGrid, fit_law, point_scene, viscosity_map
+
+    grid = MapGrid.of(dx=args.m_dx, h_ratio=args.h_ratio, kernel=args.m_kernel, courant=args.m_courant,
+                      integrator=args.m_integrator, moving=args.m_moving, jitter=args.m_jitter, omega=args.omega)
+    base = _base(args)
+    if not (args.beta >= 0):
+        raise ValueError(f"--beta: got {args.beta!r}; expected a number >= 0")
+    for s in grid.points():
+        point_scene(base, s, args.beta)  # every point valid before anything runs
+    if args.resume and not args.out:
+        raise ValueError("--resume: continues the map in --out DIR; give --out")
+    if args.out:
+        check_output_dir("--out", args.out)
+    if args.cluster and not args.cluster.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise ValueError(f"--cluster: got {args.cluster!r}; expected a scheduler address like tcp://HOST:8786")
+    client = _client(args.cluster) if args.cluster else None
+    prog = Progress(args.quiet or args.json)
+    journal = os.path.join(args.out, "points.jsonl") if args.out else None
+    try:
+        rows = viscosity_map(base, grid, beta=args.beta, journal=journal, resume=args.resume, client=client,
+                             progress=lambda d, n: prog.update(d, n, "points"))
+    finally:
+        if client is not None:
+            client.close()
+    prog.close()
+    ok = [r for r in rows if r["status"] == "ok"]
+    law = None
+    try:
+        law = fit_law(rows) if ok else None
+    except ValueError as e:
+        law_error = str(e)
+    else:
+        law_error = None
+    if args.out:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(MAP_COLUMNS))
+        w.writeheader()
+        w.writerows(rows)
+        atomic_write_text(os.path.join(args.out, "map.csv"), buf.getvalue())
+        if law is not None:
+            atomic_write_text(os.path.join(args.out, "law.json"), json.dumps(law.to_dict(), indent=1))
+        from ..plotting import plot_map
+
+        plot_map(rows, os.path.join(args.out, "map.png"), law=law, title=f"viscosity map: {rows[0]['scene']}")
+    if args.json:
+        print(json.dumps(dict(rows=rows, law=None if law is None else law.to_dict(), law_error=law_error)))
+        return EXIT_OK
+    print(f"{rows[0]['scene']}: {len(rows)} points, beta_Pi = {args.beta:g} held")
+    print(f"  {'kernel':8s} {'dx':>6s} {'h/dx':>5s} {'C':>6s} {'ppw':>7s} {'alpha*':>8s} {'+-':>7s} "
+          f"{'eps(alpha*)':>11s} {'eps(0)':>11s} {'gain':>6s} {'S_beta':>8s}")
+    for r in rows:
+        if r["status"] != "ok":
+            print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g}  "
+                  f"{r['status']}")
+            continue
+        u = r["alpha_uncertainty"]
+        print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g} "
+              f"{r['alpha_star']:8.4f} {(u if u is not None else float('nan')):7.4f} {r['eps_star']:11.5e} "
+              f"{r['eps_zero']:11.5e} {100 * r['gain']:5.2f}% {r['beta_sensitivity'] or float('nan'):8.2g}")
+    if law_error:
+        print(f"  no law: {law_error}")
+    elif law is not None:
+        for kind, f in law.fits.items():
+            if f["alpha_coef"] is None:
+                print(f"  law ({kind}): alpha = 0 ({f['note']})")
+            else:
+                print(f"  law ({kind}): {len(f['alpha_coef'])} coefficients over {f['n']} points, alpha residual "
+                      f"RMS {f['alpha_rms']:.4f}, gain residual RMS {100 * f['gain_rms']:.2f}%")
+    if args.out:
+        print(f"  written {os.path.join(args.out, 'map.csv')}, map.png" + (", law.json" if law else "")
+              + " (points.jsonl: the journal --resume reads)")
+    return EXIT_OK
+
+
+def add_parser(sub):
+    """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
+    m = sub.add_parser("map", help="the calibrated alpha_Pi over a grid of settings, and the law fitted to it")
+    m.add_argument("scene", help=_scene_help())
+    m.add_argument("--dx", dest="m_dx", type=_floats("--dx"), help="comma-separated spacings (m)")
+    m.add_argument("--h-ratio", dest="h_ratio", type=_floats("--h-ratio"), help="comma-separated h/dx values")
+    m.add_argument("--kernel", dest="m_kernel", type=_strs("--kernel"), help="comma-separated kernels")
+    m.add_argument("--courant", dest="m_courant", type=_floats("--courant"), help="comma-separated Courant numbers")
+    m.add_argument("--integrator", dest="m_integrator", type=_strs("--integrator"), help="liu and/or symplectic")
+    m.add_argument("--moving", dest="m_moving", type=_bools, help="moving and/or fixed (comma-separated)")
+    m.add_argument("--jitter", dest="m_jitter", type=_floats("--jitter"), help="comma-separated jitters (fractions of dx)")
+    m.add_argument("--omega", type=_floats("--omega"), help="comma-separated source angular frequencies (rad/s)")
+    m.add_argument("--beta", type=_float("--beta"), default=0.5, help="beta_Pi, held (default 0.5)")
+    m.add_argument("--end-time", dest="end_time", type=_float("--end-time"), help="end time T (s) of every point")
+    m.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
+    m.add_argument("--out", metavar="DIR", help="write DIR/map.csv, DIR/map.png, DIR/law.json (and the journal)")
+    m.add_argument("--resume", action="store_true", help="continue the map in --out DIR, keeping its finished points")
+    m.add_argument("--cluster", metavar="tcp://HOST:PORT", help="run the points on this Dask scheduler's workers")
+    m.add_argument("--json", action="store_true")
+    _add_common(m)
+    return m

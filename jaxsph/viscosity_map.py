@@ -1,0 +1,431 @@
+"""The viscosity map: the calibrated α_Π over a grid of settings, and the law fitted to it.
+
+At every point of a :class:`MapGrid` (spacing, h/Δx, kernel, Courant number,
+integrator, fixed or moving particles, jitter, source frequency) the scene is
+rebuilt at those settings (a preset adapts its box, as on the command line)
+and α_Π is calibrated by gradient with β_Π held:
+
+1. the sensitivities of α_Π and β_Π at (0, β_Π) (:func:`jaxsph.identify.measure`,
+   one program of lanes): ε_pre at α_Π = 0 comes from the same runs;
+2. **projected Newton** on α_Π: each iteration evaluates the exact ε_pre and
+   dε/dα (forward mode) at α and α + δ as two lanes of one program
+   (δ = 1e-4, 1% of α's scale), the curvature c is their difference over δ,
+   and ``α ← max(0, α - g/c)`` (a step of at most 0.1; where c <= 0, 0.05
+   downhill).  It stops when a step is below 1e-4 or α sits on the bound
+   0 with dε/dα > 0; the last iteration's g and c give α*'s uncertainty by
+   the rule of :mod:`jaxsph.identify` (the distance over which ε_pre rises
+   by 0.1%).
+
+A point's row: the settings, particles per wavelength, α*, ε_pre at α* and
+at α = 0, the gain ``1 - ε(α*)/ε(0)``, α*'s uncertainty, β's sensitivity.
+Points are independent: :func:`viscosity_map` runs them one after another,
+or on a Dask cluster (``client``), appending each finished row to a journal
+(flushed and fsynced) from which ``resume`` continues.
+
+The **law** (:class:`Law`) is a least-squares fit of α* and of the gain,
+per kind of scene (``driven``: sources feed the wave through a kink at the
+strip's edge; ``smooth``: an initial pulse or mode), linear in
+log10(particles per wavelength), h/Δx and log10(C) and the categorical
+settings the map varied; the predicted α is clipped at 0.  A kind whose
+calibrated α* are all 0 gets the law α = 0.  The package ships the law
+fitted on the full map (``scripts/viscosity_map.py``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+import os
+from importlib import resources
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import identify
+from .gradients import value_and_grad_lanes
+from .scene import PRESETS, Scene
+
+__all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavelength", "scene_kind",
+           "calibrate_alpha", "map_point", "viscosity_map", "MAP_COLUMNS", "Law", "fit_law", "shipped_law",
+           "law_alpha", "NEWTON_STEP", "NEWTON_TOL"]
+
+#: the settings a map can vary, with the scene field each sets
+AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega")
+_NUMERIC = {"dx", "h_ratio", "courant", "jitter", "omega"}
+
+#: Newton's finite-difference step for the curvature (1% of α's scale) and its stopping step
+NEWTON_STEP = 1e-4
+NEWTON_TOL = 1e-4
+_MAX_STEP, _FALLBACK_STEP, _MAX_ITER = 0.1, 0.05, 12
+
+MAP_COLUMNS = ("scene", "kind", *AXES, "ppw", "n_particles", "n_steps", "beta", "alpha_star", "eps_star", "eps_zero",
+               "gain", "alpha_uncertainty", "alpha_sensitivity", "beta_sensitivity", "beta_identifiable",
+               "iterations", "status")
+
+
+@dataclasses.dataclass(frozen=True)
+class MapGrid:
+    """The settings of a map: for each axis of :data:`AXES` it names, the
+    values it takes (the others keep the scene's).  ``points()`` is their
+    product, in a fixed order."""
+
+    axes: tuple  # ((name, (values...)), ...)
+
+    @classmethod
+    def of(cls, **axes) -> "MapGrid":
+        out = []
+        for name, vals in axes.items():
+            if vals is None:
+                continue
+            if name not in AXES:
+                raise ValueError(f"grid: unknown axis {name!r}; valid axes are {', '.join(AXES)}")
+            vals = tuple(vals) if isinstance(vals, (list, tuple)) else (vals,)
+            if not vals:
+                raise ValueError(f"grid: axis {name!r} has no values")
+            if name in _NUMERIC:
+                for v in vals:
+                    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
+                            or (v == 0 and name != "jitter"):
+                        raise ValueError(f"grid: {name} = {v!r}; expected a finite number > 0"
+                                         + (" (>= 0 for jitter)" if name == "jitter" else ""))
+                vals = tuple(float(v) for v in vals)
+            if name == "moving" and not all(isinstance(v, bool) for v in vals):
+                raise ValueError(f"grid: moving = {vals!r}; expected true and/or false")
+            out.append((name, vals))
+        return cls(tuple(out))
+
+    def points(self) -> list[dict]:
+        names = [n for n, _ in self.axes]
+        return [dict(zip(names, combo)) for combo in itertools.product(*(v for _, v in self.axes))]
+
+    def to_dict(self) -> dict:
+        return {n: list(v) for n, v in self.axes}
+
+
+def _base(base) -> tuple[str | None, dict, Scene]:
+    """``(preset name or None, the preset's overrides, the base scene)`` of a
+    preset name, ``(name, overrides)`` or a :class:`Scene`."""
+    if isinstance(base, Scene):
+        return None, {}, base
+    name, over = (base, {}) if isinstance(base, str) else (base[0], dict(base[1]))
+    if name not in PRESETS:
+        raise ValueError(f"scene: got {name!r}; valid presets are {sorted(PRESETS)}")
+    return name, over, PRESETS[name](**over)
+
+
+def point_scene(base, setting: dict, beta: float) -> Scene:
+    """The scene at one point of a map: ``base`` (a preset name, ``(name,
+    overrides)`` or a Scene) with the point's settings, Monaghan viscosity at
+    α_Π = 0 and the given β_Π.  ``h_ratio`` sets h = h_ratio Δx (at the
+    point's Δx); ``omega`` sets the first source's angular frequency (rad/s),
+    the others scaled with it."""
+    name, over, ref = _base(base)
+    kw = {k: setting[k] for k in ("dx", "kernel", "courant", "integrator", "moving", "jitter") if k in setting}
+    dx = kw.get("dx", ref.dx)
+    if "h_ratio" in setting:
+        kw["h"] = setting["h_ratio"] * dx
+    elif "dx" in setting:
+        kw["h"] = ref.h / ref.dx * dx  # keep the scene's h/Δx
+    if "omega" in setting:
+        if not ref.sources:
+            raise ValueError(f"grid: omega varies a source's frequency, and the scene {ref.name!r} has no sources")
+        f = setting["omega"] / ref.sources[0].omega
+        kw["sources"] = tuple(dataclasses.replace(s, omega=s.omega * f) for s in ref.sources)
+    if ref.snapshots or ref.sensors:
+        kw.update(snapshots=(), sensors=())
+    if name is not None:
+        return PRESETS[name](alpha=0.0, beta=beta, **{**over, **kw})
+    return ref.replace(viscosity="monaghan", alpha=0.0, beta=beta, **kw)
+
+
+def wavelength(scene: Scene) -> float:
+    """The wave's length scale (m): ``2π c0/ω`` of the first source; for an
+    initial Gaussian ``2π σ`` (the wavelength at which its spectrum has
+    fallen to e^-1/2); for a compact pulse of half-width w, the same with
+    the Gaussian of equal curvature, σ = w/√12; for a standing mode, its own."""
+    if scene.sources:
+        return 2 * math.pi * scene.c0 / scene.sources[0].omega
+    if scene.radial_pulses:
+        return 2 * math.pi * min(rp.sigma for rp in scene.radial_pulses)
+    if scene.pulse is not None:
+        return 2 * math.pi * scene.pulse.half_width / math.sqrt(12.0)
+    if scene.mode is not None:
+        L = [hi - lo for lo, hi in scene.domain]
+        k = 2 * math.pi * math.sqrt(sum((m / l) ** 2 for m, l in zip(scene.mode.numbers, L)))
+        return 2 * math.pi / k
+    raise ValueError(f"scene {scene.name!r} has no source, pulse or mode: no wavelength")
+
+
+def particles_per_wavelength(scene: Scene) -> float:
+    """:func:`wavelength` over Δx."""
+    return wavelength(scene) / scene.dx
+
+
+def scene_kind(scene: Scene) -> str:
+    """``"driven"`` (sources) or ``"smooth"`` (an initial pulse or mode): the law's two families."""
+    return "driven" if scene.sources else "smooth"
+
+
+def _uncertainty(g: float, c: float, eps: float) -> float | None:
+    """α*'s uncertainty from the gradient and curvature (:mod:`jaxsph.identify`'s rule)."""
+    rise = identify.TOLERANCE * eps
+    if c > 0:
+        d = (-abs(g) + math.sqrt(g * g + 2 * c * rise)) / c
+    else:
+        d = rise / abs(g) if g != 0 else float("inf")
+    return float(d) if math.isfinite(d) else None
+
+
+def calibrate_alpha(scene: Scene, *, start: float = 0.0, strategy: str = "auto", max_iter: int = _MAX_ITER) -> dict:
+    """α_Π minimising ε_pre with β_Π held at the scene's, by projected Newton
+    on the exact gradient (module docstring).  Returns ``dict(alpha, eps,
+    grad, curvature, uncertainty, iterations, history)``."""
+    beta = scene.beta
+    a = max(0.0, float(start))
+    hist = []
+    for it in range(max_iter):
+        (v0, g0), (_, g1) = value_and_grad_lanes(scene, [(a, beta), (a + NEWTON_STEP, beta)], free=("alpha",),
+                                                 strategy=strategy)[0]
+        v0, g0, g1 = float(v0), float(np.asarray(g0)[0]), float(np.asarray(g1)[0])
+        c = (g1 - g0) / NEWTON_STEP
+        hist.append(dict(alpha=a, eps_pre=v0, grad=g0, curvature=c))
+        if a == 0.0 and g0 >= 0:
+            break  # on the bound, uphill into the interior
+        step = -g0 / c if c > 0 else -math.copysign(_FALLBACK_STEP, g0)
+        step = max(-_MAX_STEP, min(_MAX_STEP, step))
+        new = max(0.0, a + step)
+        if abs(new - a) < NEWTON_TOL:
+            break
+        a = new
+    best = min(hist, key=lambda r: r["eps_pre"])
+    return dict(alpha=best["alpha"], eps=best["eps_pre"], grad=best["grad"], curvature=best["curvature"],
+                uncertainty=_uncertainty(best["grad"], best["curvature"], best["eps_pre"]),
+                iterations=len(hist), history=hist)
+
+
+def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") -> dict:
+    """One row of the map (module docstring; :data:`MAP_COLUMNS`): a pure
+    function of its arguments, so that it can run on a cluster's worker."""
+    from .solver import SimulationError, make_model
+
+    sc = point_scene(base, setting, beta)
+    row = {k: None for k in MAP_COLUMNS}
+    row.update(scene=sc.name, kind=scene_kind(sc), dx=sc.dx, h_ratio=sc.h / sc.dx, kernel=sc.kernel,
+               courant=sc.courant, integrator=sc.integrator, moving=sc.moving, jitter=sc.jitter,
+               omega=sc.sources[0].omega if sc.sources else None, ppw=particles_per_wavelength(sc),
+               n_particles=int(make_model(sc).lattice.n), n_steps=sc.n_steps, beta=beta)
+    try:
+        (sens,), (e0,) = identify.measure(sc, [(0.0, beta)], ("alpha", "beta"), strategy=strategy)
+        cal = calibrate_alpha(sc, strategy=strategy)
+    except SimulationError as e:
+        row.update(status=f"unstable: {e}")
+        return row
+    row.update(alpha_star=cal["alpha"], eps_star=cal["eps"], eps_zero=float(e0), gain=1.0 - cal["eps"] / float(e0),
+               alpha_uncertainty=cal["uncertainty"], alpha_sensitivity=_finite(sens["alpha"]),
+               beta_sensitivity=_finite(sens["beta"]), beta_identifiable=bool(sens["beta"] >= identify.THRESHOLD),
+               iterations=cal["iterations"], status="ok")
+    return row
+
+
+def _finite(v):
+    return float(v) if math.isfinite(v) else None
+
+
+def _key(setting: dict) -> str:
+    return json.dumps({k: setting[k] for k in sorted(setting)}, sort_keys=True)
+
+
+def _journal_header(base, grid: MapGrid, beta: float) -> dict:
+    name, over, ref = _base(base)
+    return dict(scene=name if name is not None else ref.to_dict(), overrides=over, grid=grid.to_dict(), beta=beta)
+
+
+def read_journal(path) -> tuple[dict | None, list[dict]]:
+    """The header and the finished rows of a map's journal (a torn last line,
+    from an interruption, is dropped)."""
+    path = Path(path)
+    if not path.exists():
+        return None, []
+    header, rows = None, []
+    lines = path.read_text().split("\n")
+    for k, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            if k >= len(lines) - 2:
+                break
+            raise ValueError(f"journal: line {k + 1} of {str(path)!r} is corrupt (not the last line)") from None
+        if "header" in rec:
+            header = rec["header"]
+        else:
+            rows.append(rec)
+    return header, rows
+
+
+def _append(fh, rec):
+    fh.write(json.dumps(rec) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resume: bool = False,
+                  client=None, strategy: str = "auto",
+                  progress: Callable[[int, int], None] | None = None) -> list[dict]:
+    """The map's rows, one per point of ``grid`` (in the grid's order).
+
+    base: a preset name, ``(name, overrides)`` or a Scene.  Every point's
+    scene is built (and so validated) before anything is computed.
+    journal: a JSON-lines file each finished row is appended to (flushed,
+    fsynced); ``resume`` keeps the rows already there (the header must match)
+    and computes only the rest.  client: a ``dask.distributed.Client``: the
+    points run as its tasks (a task whose worker dies is run again by the
+    scheduler on another; each row is journalled as it arrives).
+    ``progress(done, total)`` after each point."""
+    points = grid.points()
+    for s in points:  # validate every point before anything is compiled
+        point_scene(base, s, beta)
+    header = _journal_header(base, grid, beta)
+    done: dict[str, dict] = {}
+    path = Path(journal) if journal is not None else None
+    if path is not None and resume:
+        old, rows = read_journal(path)
+        if old is not None and json.loads(json.dumps(header)) != old:
+            diff = sorted(k for k in header if json.loads(json.dumps(header[k])) != old.get(k))
+            raise ValueError(f"resume: {str(path)!r} was written by a different map (differs in {diff})")
+        done = {r["key"]: r["row"] for r in rows}
+    fh = None
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fresh = not (resume and path.exists())
+        fh = open(path, "w" if fresh else "a")
+        if fresh:
+            _append(fh, {"header": header})
+    todo = [s for s in points if _key(s) not in done]
+    total, n_done = len(points), len(points) - len(todo)
+    if progress is not None:
+        progress(n_done, total)
+    try:
+        if client is None:
+            for s in todo:
+                row = map_point(base, s, beta, strategy)
+                done[_key(s)] = row
+                if fh is not None:
+                    _append(fh, {"key": _key(s), "row": row})
+                n_done += 1
+                if progress is not None:
+                    progress(n_done, total)
+        else:
+            from distributed import as_completed
+
+            futs = {client.submit(map_point, base, s, beta, strategy, pure=False): s for s in todo}
+            for fut in as_completed(list(futs)):
+                s = futs[fut]
+                row = fut.result()
+                done[_key(s)] = row
+                if fh is not None:
+                    _append(fh, {"key": _key(s), "row": row})
+                n_done += 1
+                if progress is not None:
+                    progress(n_done, total)
+    finally:
+        if fh is not None:
+            fh.close()
+    return [done[_key(s)] for s in points]
+
+
+# ---------------------------------------------------------------- the law
+_LOG_FEATURES = ("ppw", "courant")
+
+
+def _features(row: dict, spec: dict) -> list[float]:
+    """The law's regressors of one row: 1, log10 ppw, h/Δx, log10 C, and a
+    0/1 column per non-reference level of each categorical setting the fit varied."""
+    out = [1.0]
+    for f in spec["numeric"]:
+        v = float(row[f])
+        out.append(math.log10(v) if f in _LOG_FEATURES else v)
+    for f, levels in spec["categorical"].items():
+        out.extend(1.0 if row[f] == lev else 0.0 for lev in levels[1:])
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Law:
+    """α*(settings) and the expected gain, per scene kind (module docstring).
+    ``fits[kind] = dict(spec, alpha_coef, gain_coef, alpha_rms, gain_rms, n)``."""
+
+    fits: dict
+
+    def _fit(self, kind: str) -> dict:
+        if kind not in self.fits:
+            raise ValueError(f"law: it was fitted on {sorted(self.fits)} scenes, not on {kind!r} ones")
+        return self.fits[kind]
+
+    def predict(self, row: dict) -> tuple[float, float]:
+        """``(α, expected gain)`` at a row's settings (``kind``, ``ppw``, ``h_ratio``, ``courant``, ...)."""
+        fit = self._fit(row["kind"])
+        if fit["alpha_coef"] is None:
+            return 0.0, 0.0
+        x = np.asarray(_features(row, fit["spec"]))
+        a = max(0.0, float(x @ np.asarray(fit["alpha_coef"])))
+        g = float(x @ np.asarray(fit["gain_coef"])) if a > 0 else 0.0
+        return a, g
+
+    def to_dict(self) -> dict:
+        return {"fits": self.fits}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Law":
+        return cls(dict(d["fits"]))
+
+
+def settings_row(scene: Scene) -> dict:
+    """A scene's settings as the law reads them."""
+    return dict(kind=scene_kind(scene), ppw=particles_per_wavelength(scene), h_ratio=scene.h / scene.dx,
+                courant=scene.courant, kernel=scene.kernel, integrator=scene.integrator, moving=scene.moving)
+
+
+def fit_law(rows: list[dict]) -> Law:
+    """The least-squares law of the ``ok`` rows, per kind (module docstring):
+    a numeric setting enters where the rows take more than one value of it,
+    a categorical one (kernel, integrator, moving) where they take more than
+    one level.  ``alpha_rms``/``gain_rms``: the fit's residuals."""
+    fits = {}
+    ok = [r for r in rows if r["status"] == "ok"]
+    for kind in sorted({r["kind"] for r in ok}):
+        rs = [r for r in ok if r["kind"] == kind]
+        ys = np.array([r["alpha_star"] for r in rs])
+        if np.all(ys == 0):
+            fits[kind] = dict(spec=None, alpha_coef=None, gain_coef=None, alpha_rms=0.0, gain_rms=0.0, n=len(rs),
+                              note="every calibrated alpha is 0: viscosity only adds error")
+            continue
+        numeric = [f for f in ("ppw", "h_ratio", "courant") if len({round(r[f], 9) for r in rs}) > 1]
+        categorical = {f: sorted({r[f] for r in rs}, key=str) for f in ("kernel", "integrator", "moving")
+                       if len({r[f] for r in rs}) > 1}
+        spec = dict(numeric=numeric, categorical=categorical)
+        X = np.array([_features(r, spec) for r in rs])
+        if X.shape[1] > len(rs):
+            raise ValueError(f"law: {len(rs)} {kind} points cannot fit {X.shape[1]} coefficients; map more settings")
+        ca = np.linalg.lstsq(X, ys, rcond=None)[0]
+        gs = np.array([r["gain"] for r in rs])
+        cg = np.linalg.lstsq(X, gs, rcond=None)[0]
+        ra = np.maximum(0.0, X @ ca) - ys
+        fits[kind] = dict(spec=spec, alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
+                          alpha_rms=float(np.sqrt(np.mean(ra**2))), gain_rms=float(np.sqrt(np.mean((X @ cg - gs)**2))),
+                          n=len(rs))
+    return Law(fits)
+
+
+def shipped_law() -> Law:
+    """The law the package ships (fitted on the full map by ``scripts/viscosity_map.py``)."""
+    text = resources.files("jaxsph").joinpath("data/law.json").read_text()
+    return Law.from_dict(json.loads(text))
+
+
+def law_alpha(scene: Scene, law: Law | None = None) -> tuple[float, float]:
+    """``(α_Π, expected gain)`` the law gives for ``scene``'s settings."""
+    return (shipped_law() if law is None else law).predict(settings_row(scene))
