@@ -11,8 +11,8 @@ and α_Π is calibrated by gradient with β_Π held:
    dε/dα (forward mode) at α and α + δ as two lanes of one program
    (δ = 1e-4, 1% of α's scale), the curvature c is their difference over δ,
    and ``α ← max(0, α - g/c)`` (a step of at most 0.1; where c <= 0, 0.05
-   downhill).  It stops when a step is below 1e-4 or α sits on the bound
-   0 with dε/dα > 0; the last iteration's g and c give α*'s uncertainty by
+   downhill; α at most :data:`ALPHA_MAX`).  It stops when a step is below
+   1e-4 or α sits on a bound with the gradient pointing outward; the last iteration's g and c give α*'s uncertainty by
    the rule of :mod:`jaxsph.identify` (the distance over which ε_pre rises
    by 0.1%).
 
@@ -49,7 +49,7 @@ from .scene import PRESETS, Scene
 
 __all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavelength", "scene_kind",
            "calibrate_alpha", "map_point", "viscosity_map", "MAP_COLUMNS", "Law", "fit_law", "shipped_law",
-           "law_alpha", "NEWTON_STEP", "NEWTON_TOL"]
+           "law_alpha", "settings_row", "check_law_at", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX"]
 
 #: the settings a map can vary, with the scene field each sets
 AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega")
@@ -59,8 +59,10 @@ _NUMERIC = {"dx", "h_ratio", "courant", "jitter", "omega"}
 NEWTON_STEP = 1e-4
 NEWTON_TOL = 1e-4
 _MAX_STEP, _FALLBACK_STEP, _MAX_ITER = 0.1, 0.05, 12
+#: the largest α_Π the Newton search takes (a point whose minimum lies beyond says so in its status)
+ALPHA_MAX = 2.0
 
-MAP_COLUMNS = ("scene", "kind", *AXES, "ppw", "n_particles", "n_steps", "beta", "alpha_star", "eps_star", "eps_zero",
+MAP_COLUMNS = ("scene", "kind", "dim", *AXES, "ppw", "n_particles", "n_steps", "beta", "alpha_star", "eps_star", "eps_zero",
                "gain", "alpha_uncertainty", "alpha_sensitivity", "beta_sensitivity", "beta_identifiable",
                "iterations", "status")
 
@@ -112,7 +114,7 @@ def _base(base) -> tuple[str | None, dict, Scene]:
     name, over = (base, {}) if isinstance(base, str) else (base[0], dict(base[1]))
     if name not in PRESETS:
         raise ValueError(f"scene: got {name!r}; valid presets are {sorted(PRESETS)}")
-    return name, over, PRESETS[name](**over)
+    return name, over, PRESETS[name](**{"snapshots": (), **over})  # a map records no snapshots
 
 
 def point_scene(base, setting: dict, beta: float) -> Scene:
@@ -191,11 +193,11 @@ def calibrate_alpha(scene: Scene, *, start: float = 0.0, strategy: str = "auto",
         v0, g0, g1 = float(v0), float(np.asarray(g0)[0]), float(np.asarray(g1)[0])
         c = (g1 - g0) / NEWTON_STEP
         hist.append(dict(alpha=a, eps_pre=v0, grad=g0, curvature=c))
-        if a == 0.0 and g0 >= 0:
-            break  # on the bound, uphill into the interior
+        if (a == 0.0 and g0 >= 0) or (a == ALPHA_MAX and g0 <= 0):
+            break  # on a bound, uphill into the interior
         step = -g0 / c if c > 0 else -math.copysign(_FALLBACK_STEP, g0)
         step = max(-_MAX_STEP, min(_MAX_STEP, step))
-        new = max(0.0, a + step)
+        new = min(ALPHA_MAX, max(0.0, a + step))
         if abs(new - a) < NEWTON_TOL:
             break
         a = new
@@ -212,7 +214,7 @@ def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") ->
 
     sc = point_scene(base, setting, beta)
     row = {k: None for k in MAP_COLUMNS}
-    row.update(scene=sc.name, kind=scene_kind(sc), dx=sc.dx, h_ratio=sc.h / sc.dx, kernel=sc.kernel,
+    row.update(scene=sc.name, kind=scene_kind(sc), dim=sc.dim, dx=sc.dx, h_ratio=sc.h / sc.dx, kernel=sc.kernel,
                courant=sc.courant, integrator=sc.integrator, moving=sc.moving, jitter=sc.jitter,
                omega=sc.sources[0].omega if sc.sources else None, ppw=particles_per_wavelength(sc),
                n_particles=int(make_model(sc).lattice.n), n_steps=sc.n_steps, beta=beta)
@@ -225,7 +227,8 @@ def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") ->
     row.update(alpha_star=cal["alpha"], eps_star=cal["eps"], eps_zero=float(e0), gain=1.0 - cal["eps"] / float(e0),
                alpha_uncertainty=cal["uncertainty"], alpha_sensitivity=_finite(sens["alpha"]),
                beta_sensitivity=_finite(sens["beta"]), beta_identifiable=bool(sens["beta"] >= identify.THRESHOLD),
-               iterations=cal["iterations"], status="ok")
+               iterations=cal["iterations"],
+               status="ok" if cal["alpha"] < ALPHA_MAX else f"alpha at the search's bound {ALPHA_MAX:g}")
     return row
 
 
@@ -339,6 +342,7 @@ def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resum
 
 # ---------------------------------------------------------------- the law
 _LOG_FEATURES = ("ppw", "courant")
+_CATEGORICAL = ("kernel", "integrator", "moving", "dim")
 
 
 def _features(row: dict, spec: dict) -> list[float]:
@@ -365,6 +369,10 @@ class Law:
             raise ValueError(f"law: it was fitted on {sorted(self.fits)} scenes, not on {kind!r} ones")
         return self.fits[kind]
 
+    def beta(self, kind: str) -> float:
+        """The β_Π the law's map held for ``kind`` (the law's α goes with it)."""
+        return float(self._fit(kind).get("beta", 0.5))
+
     def predict(self, row: dict) -> tuple[float, float]:
         """``(α, expected gain)`` at a row's settings (``kind``, ``ppw``, ``h_ratio``, ``courant``, ...)."""
         fit = self._fit(row["kind"])
@@ -374,6 +382,23 @@ class Law:
         a = max(0.0, float(x @ np.asarray(fit["alpha_coef"])))
         g = float(x @ np.asarray(fit["gain_coef"])) if a > 0 else 0.0
         return a, g
+
+    def extrapolation(self, row: dict) -> list[str]:
+        """Where ``row`` lies outside what the law was fitted on: a numeric
+        setting beyond its range, a categorical one at a level the fit never saw."""
+        fit = self._fit(row["kind"])
+        spec = fit.get("spec") or fit.get("domain") or {}
+        out = []
+        for f, (lo, hi) in spec.get("ranges", {}).items():
+            if not lo * (1 - 1e-9) <= row[f] <= hi * (1 + 1e-9):
+                out.append(f"{f} = {row[f]:.4g} outside the fitted {lo:.4g}-{hi:.4g}")
+        for f, v in spec.get("held", {}).items():
+            if row[f] != v:
+                out.append(f"{f} = {row[f]} (fitted at {v} only)")
+        for f, levels in spec.get("categorical", {}).items():
+            if row[f] not in levels:
+                out.append(f"{f} = {row[f]} (fitted on {', '.join(map(str, levels))})")
+        return out
 
     def to_dict(self) -> dict:
         return {"fits": self.fits}
@@ -386,7 +411,8 @@ class Law:
 def settings_row(scene: Scene) -> dict:
     """A scene's settings as the law reads them."""
     return dict(kind=scene_kind(scene), ppw=particles_per_wavelength(scene), h_ratio=scene.h / scene.dx,
-                courant=scene.courant, kernel=scene.kernel, integrator=scene.integrator, moving=scene.moving)
+                courant=scene.courant, kernel=scene.kernel, integrator=scene.integrator, moving=scene.moving,
+                dim=scene.dim)
 
 
 def fit_law(rows: list[dict]) -> Law:
@@ -401,12 +427,16 @@ def fit_law(rows: list[dict]) -> Law:
         ys = np.array([r["alpha_star"] for r in rs])
         if np.all(ys == 0):
             fits[kind] = dict(spec=None, alpha_coef=None, gain_coef=None, alpha_rms=0.0, gain_rms=0.0, n=len(rs),
-                              note="every calibrated alpha is 0: viscosity only adds error")
+                              note="every calibrated alpha is 0: viscosity only adds error", beta=rs[0]["beta"],
+                              domain=dict(ranges={f: [min(r[f] for r in rs), max(r[f] for r in rs)]
+                                                  for f in ("ppw", "h_ratio", "courant")}))
             continue
         numeric = [f for f in ("ppw", "h_ratio", "courant") if len({round(r[f], 9) for r in rs}) > 1]
-        categorical = {f: sorted({r[f] for r in rs}, key=str) for f in ("kernel", "integrator", "moving")
+        categorical = {f: sorted({r[f] for r in rs}, key=str) for f in _CATEGORICAL
                        if len({r[f] for r in rs}) > 1}
-        spec = dict(numeric=numeric, categorical=categorical)
+        held = {f: rs[0][f] for f in _CATEGORICAL if f not in categorical}
+        ranges = {f: [min(r[f] for r in rs), max(r[f] for r in rs)] for f in ("ppw", "h_ratio", "courant")}
+        spec = dict(numeric=numeric, categorical=categorical, held=held, ranges=ranges)
         X = np.array([_features(r, spec) for r in rs])
         if X.shape[1] > len(rs):
             raise ValueError(f"law: {len(rs)} {kind} points cannot fit {X.shape[1]} coefficients; map more settings")
@@ -414,7 +444,7 @@ def fit_law(rows: list[dict]) -> Law:
         gs = np.array([r["gain"] for r in rs])
         cg = np.linalg.lstsq(X, gs, rcond=None)[0]
         ra = np.maximum(0.0, X @ ca) - ys
-        fits[kind] = dict(spec=spec, alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
+        fits[kind] = dict(spec=spec, beta=rs[0]["beta"], alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
                           alpha_rms=float(np.sqrt(np.mean(ra**2))), gain_rms=float(np.sqrt(np.mean((X @ cg - gs)**2))),
                           n=len(rs))
     return Law(fits)
@@ -426,6 +456,24 @@ def shipped_law() -> Law:
     return Law.from_dict(json.loads(text))
 
 
-def law_alpha(scene: Scene, law: Law | None = None) -> tuple[float, float]:
-    """``(α_Π, expected gain)`` the law gives for ``scene``'s settings."""
-    return (shipped_law() if law is None else law).predict(settings_row(scene))
+def law_alpha(scene: Scene, law: Law | None = None) -> tuple[float, float, list[str]]:
+    """``(α_Π, expected gain, extrapolation)`` the law gives for ``scene``'s
+    settings; ``extrapolation`` lists where they lie outside the law's fit."""
+    law = shipped_law() if law is None else law
+    row = settings_row(scene)
+    return (*law.predict(row), law.extrapolation(row))
+
+
+def check_law_at(base, row: dict, law: Law, strategy: str = "auto") -> dict:
+    """A held-out test of ``law`` at a map row (one the law was not fitted
+    on): ε_pre at the law's α against ε_pre at the calibrated α*.  Returns
+    ``dict(alpha_law, eps_law, excess)``, ``excess = ε(α_law)/ε(α*) - 1``."""
+    from .gradients import loss_lanes
+
+    setting = {k: row[k] for k in AXES if row.get(k) is not None and k != "omega"}
+    if row.get("omega") is not None:
+        setting["omega"] = row["omega"]
+    sc = point_scene(base, setting, row["beta"])
+    a, _ = law.predict(row)
+    e = loss_lanes(sc, [(a, row["beta"])], strategy="sequential")[0]
+    return dict(alpha_law=a, eps_law=e, excess=e / row["eps_star"] - 1.0)

@@ -43,7 +43,11 @@ BAD = {
                "--kernels": ["box"], "--integrators": ["euler"], "--motion": ["floating"], "--precisions": ["float16"],
                "--dx-factors": ["0", "1,-2", "x", "2000"], "--ratios": ["0.5", "x"], "--courant-fractions": ["1.2", "0"],
                "--verify": ["0", "x"], "--max-verify": ["0"], "--calibration-runs": ["0"], "--repeats": ["0"],
-               "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD]},
+               "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD], "--alpha": ["0.1", "x"]},
+    "map": {"--dx": ["0.04,0", "x"], "--h-ratio": ["0.5", "x"], "--kernel": ["box"], "--courant": ["-0.1", "x"],
+            "--integrator": ["euler"], "--moving": ["sideways"], "--jitter": ["-0.1", "0.9"], "--omega": ["0", "x"],
+            "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
+            "--cluster": ["localhost:8786", "x"]},
 }
 FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "--force-free",
          "-h", "--help"}
@@ -51,12 +55,13 @@ COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagat
           ["run", "propagation", "--walls", "open,absorbing"], ["run", "propagation", "--absorber", "2.4,8"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--start", "0,0.5"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--history", "h.jsonl"],
-          ["sweep", "propagation", "--fixed", "--moving"]]
+          ["sweep", "propagation", "--fixed", "--moving"], ["map", "propagation", "--resume"],
+          ["map", "pulse", "--omega", "50"]]
 POSITIONAL_BAD = [["run", "tsunami"], ["run", "missing.toml"], ["calibrate", "tsunami"], ["sweep", "tsunami"],
                   ["cost", "tsunami"], ["advise", "tsunami", "--rms", "1"], ["advise", "propagation"],
-                  ["advise", "absorber", "--rms", "1"], ["fly"], ["run"]]
+                  ["advise", "absorber", "--rms", "1"], ["map", "tsunami"], ["fly"], ["run"]]
 SCENE_ARG = {"run": ["propagation"], "calibrate": ["propagation"], "sweep": ["propagation"], "study": [], "cost": [],
-             "advise": ["propagation", "--rms", "0.5"]}
+             "advise": ["propagation", "--rms", "0.5"], "map": ["propagation"]}
 
 
 def _subparsers():
@@ -192,7 +197,7 @@ HELP_CHOICES = {
     ("run", "--kernel"): ["cubic", "quintic", "gaussian"], ("run", "--integrator"): ["liu", "symplectic"],
     ("run", "--source-drive"): ["pu", "p"], ("run", "--dt-scale"): ["h", "dx"],
     ("run", "--viscosity"): ["off", "monaghan"], ("run", "--kernel-correction"): ["off", "cspm"],
-    ("run", "--walls"): ["open", "rigid", "soft", "absorbing"],
+    ("run", "--walls"): ["open", "rigid", "soft", "absorbing"], ("run", "--alpha"): ["law"],
     ("calibrate", "--free"): ["alpha", "beta"], ("calibrate", "--mode"): ["forward", "reverse"],
     ("calibrate", "--optimizer"): ["adam", "sgd", "adabelief", "rmsprop", "lion"],
     ("sweep", "--strategy"): ["auto", "sequential", "parallel", "vmap"],

@@ -1,6 +1,7 @@
 """``jaxsph advise SCENE --rms X``: the cheapest settings for an accuracy."""
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
@@ -53,7 +54,7 @@ def cmd_advise(args) -> int:
             raise ValueError(f"{opt}: got {v}; expected an integer >= {lo}")
     if args.plot:
         check_output_file("--plot", args.plot, ".png")
-    scene = build_scene(args)
+    scene = build_scene(argparse.Namespace(**{**vars(args), "alpha": None}))  # the law's alpha is applied after
     space = _space_from_args(args, scene.dim)
     prog = Progress(args.quiet or args.json, delay=0.0, every=5.0)
     adv = advise(scene, target, metric, space, verify=args.verify, max_verify=args.max_verify,
@@ -62,10 +63,8 @@ def cmd_advise(args) -> int:
     out = advice_dict(adv, args.scene)
     if args.plot:
         plot_advice(adv, args.plot)
-    if args.json:
-        print(json.dumps(out))
-    else:
-        unit = " Pa" if metric == "rms" else ""
+    unit = " Pa" if metric == "rms" else ""
+    if not args.json:
         top = adv.winner or adv.best
         if adv.met:
             w = out["winner"]
@@ -91,12 +90,38 @@ def cmd_advise(args) -> int:
               f"({sum(r.role == 'calibration' for r in adv.verified)} to calibrate), {adv.seconds:.0f} s")
         if args.plot:
             print(f"  plot         {args.plot}")
+    if args.alpha == "law" and top is not None:
+        law = _law_at_winner(adv, top, args)
+        out["law"] = law
+        if not args.json:
+            print(f"  law          alpha_Pi {law['alpha']:.4g} (beta_Pi {law['beta']:g}) at these settings: {metric} "
+                  f"{law[metric]:.4g}{unit} against {law[metric + '_without']:.4g}{unit} without viscosity "
+                  f"({100 * law['buys']:+.2f}%; the law expected {100 * law['expected_gain']:+.2f}% in eps_pre)")
+    if args.json:
+        print(json.dumps(out))
     if not adv.met:
         best = "nothing ran stably" if adv.best is None else f"the best found has {metric} {adv.best.value(metric):.4g}"
         print(f"jaxsph: no candidate reaches {metric} <= {target:g}; {best} ({adv.best.candidate.label() if adv.best else ''})",
               file=sys.stderr)
         return EXIT_UNSTABLE
     return EXIT_OK
+
+
+def _law_at_winner(adv, top, args) -> dict:
+    """What the viscosity law's α_Π buys at the advised settings: the winner's
+    scene run with it and without viscosity (one run each), both errors."""
+    from ..metrics import evaluate
+    from ..solver import simulate
+    from .common import law_for
+
+    sc = top.candidate.scene(adv.scene)
+    a, b, info = law_for(sc.replace(viscosity="monaghan"), args.quiet or args.json)
+    with_law = evaluate(sc.replace(viscosity="monaghan", alpha=a, beta=b), simulate(sc.replace(
+        viscosity="monaghan", alpha=a, beta=b)))
+    off = sc.replace(viscosity="off")
+    without = evaluate(off, simulate(off))
+    m = adv.metric
+    return dict(info, **{m: with_law[m], m + "_without": without[m], "buys": 1.0 - with_law[m] / without[m]})
 
 
 def add_parser(sub):
@@ -123,7 +148,9 @@ def add_parser(sub):
     ad.add_argument("--repeats", type=_int("--repeats"), default=5, help="timed runs per candidate (median)")
     ad.add_argument("--plot", metavar="FILE.png", help="predicted and measured error against run time")
     ad.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
-    ad.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity", "absorber") if k != "end_time"},
+    ad.add_argument("--alpha", choices=["law"], help="law: also report what the viscosity law's alpha_Pi buys at the "
+                    "advised settings (two more runs)")
+    ad.set_defaults(**{k: None for k in _SCENE_FIELDS + ("beta", "viscosity", "absorber") if k != "end_time"},
                     float32=False)
     _add_common(ad)
     return ad

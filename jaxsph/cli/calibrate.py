@@ -95,6 +95,8 @@ def cmd_calibrate(args) -> int:
                     history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in c.history])
 
     out = summary(cal)
+    if getattr(args, "law", None):
+        out["law"] = args.law  # the start came from the viscosity law
     if cals is not None:
         out["starts"] = [dict(start=list(s), **summary(c)) for s, c in zip(starts, cals)]
     if args.plot:

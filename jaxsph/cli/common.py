@@ -110,6 +110,43 @@ def _floats(name):
     return conv
 
 
+def _alpha(s):
+    """``--alpha``: a number, or ``law`` (the shipped viscosity law's α for the scene's settings)."""
+    if s.strip().lower() == "law":
+        return "law"
+    return _float("--alpha")(s)
+
+
+def _alphas(s):
+    """A sweep's ``--alpha``: comma-separated numbers and/or ``law``."""
+    out = tuple(x.strip().lower() if x.strip().lower() == "law" else x for x in s.split(",") if x.strip())
+    try:
+        out = tuple(x if x == "law" else float(x) for x in out)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--alpha: expected comma-separated numbers and/or law, got {s!r}") from None
+    if not out:
+        raise argparse.ArgumentTypeError(f"--alpha: expected comma-separated numbers and/or law, got {s!r}")
+    return out
+
+
+def law_for(scene, quiet: bool, what: str = "alpha_Pi"):
+    """The shipped law's α_Π (and β_Π) for ``scene``'s settings, said on stderr
+    (unless ``quiet``): ``(alpha, beta, info)``; ``info`` goes in JSON outputs."""
+    from ..viscosity_map import law_alpha, scene_kind, shipped_law
+
+    law = shipped_law()
+    a, gain, notes = law_alpha(scene, law)
+    b = law.beta(scene_kind(scene))
+    info = dict(alpha=a, beta=b, expected_gain=gain, kind=scene_kind(scene), extrapolation=notes)
+    if not quiet:
+        msg = (f"jaxsph: {what} = {a:.4g} from the viscosity law ({scene_kind(scene)} scenes, beta_Pi {b:g}; "
+               f"expected gain {100 * gain:.1f}% over alpha_Pi = 0)")
+        if notes:
+            msg += "; outside its fit: " + "; ".join(notes)
+        print(msg, file=sys.stderr)
+    return a, b, info
+
+
 def _walls(s):
     """``LO,HI[;LO,HI...]``: one pair of face kinds per axis."""
     pairs = tuple(tuple(k.strip() for k in axis.split(",")) for axis in s.split(";") if axis.strip())
@@ -211,7 +248,8 @@ def _scene_help() -> str:
 def _add_scene_options(p, positional=True):
     if positional:
         p.add_argument("scene", help=_scene_help())
-    p.add_argument("--alpha", type=_float("--alpha"), help="Monaghan alpha_Pi (turns viscosity on)")
+    p.add_argument("--alpha", type=_alpha, help="Monaghan alpha_Pi (turns viscosity on), or law: the viscosity law's "
+                   "alpha for the scene's settings")
     p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
     p.add_argument("--viscosity", choices=["off", "monaghan"], help="off or monaghan: force artificial viscosity off or on")
     p.add_argument("--courant", type=_float("--courant"), help="Courant number C")
@@ -243,7 +281,9 @@ _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "
 
 
 def build_scene(args):
-    """The scene named by ``args`` with its overrides (``ValueError`` if invalid)."""
+    """The scene named by ``args`` with its overrides (``ValueError`` if invalid).
+    ``--alpha law``: α_Π (and β_Π unless given) from the shipped viscosity
+    law at the scene's settings, said on stderr; ``args.law`` keeps what it said."""
     from .. import scene as S
 
     if args.scene in S.PRESETS:
@@ -255,6 +295,10 @@ def build_scene(args):
         raise ValueError(f"scene: got {args.scene!r}; valid scenes are {sorted(S.PRESETS)} or a TOML file")
     ch = {k: getattr(args, k) for k in _SCENE_FIELDS if getattr(args, k, None) is not None}
     ref = S.PRESETS[args.scene]() if base is None else base
+    asked = args
+    law = getattr(args, "alpha", None) == "law"
+    if law:
+        args = argparse.Namespace(**{**vars(args), "alpha": 0.0})
     if getattr(args, "alpha", None) is not None or getattr(args, "beta", None) is not None:
         ch["viscosity"] = "monaghan"
         ch["alpha"] = args.alpha if args.alpha is not None else (ref.alpha if ref.viscosity == "monaghan" else 0.0)
@@ -270,8 +314,16 @@ def build_scene(args):
                              f"THICKNESS,STRENGTH,ORDER with a whole ORDER, e.g. 2.4,8 or 2.4,8,2")
         ch["absorber"] = S.Absorber(v[0], v[1], *([int(v[2])] if len(v) == 3 else []))
     if base is None:  # a preset adapts its own settings to what was changed
-        return S.PRESETS[args.scene](**ch)
-    return base.replace(**ch) if ch else base
+        sc = S.PRESETS[args.scene](**ch)
+    else:
+        sc = base.replace(**ch) if ch else base
+    if law:
+        a, b, info = law_for(sc, getattr(args, "quiet", False) or getattr(args, "json", False))
+        if getattr(args, "beta", None) is not None:
+            info["beta"] = b = args.beta
+        sc = sc.replace(alpha=a, beta=b)
+        asked.law = info  # what the law said, for the subcommand's JSON
+    return sc
 
 
 def _x64():

@@ -72,6 +72,7 @@ def cmd_run(args) -> int:
         "moving": scene.moving,
         "end_time": scene.end_time,
         "effects": list(effect_names(scene)),
+        **({"law": args.law} if getattr(args, "law", None) else {}),
         "provenance": {
             "jaxsph": __version__,
             "jax": jax.__version__,

@@ -4,8 +4,8 @@ from __future__ import annotations
 import json
 import os
 
-from .common import (EXIT_OK, Progress, Unstable, _add_common, _float, _floats, _scene_help, _SCENE_FIELDS,
-                     _strs, _x64, build_scene, check_output_dir)
+from .common import (EXIT_OK, Progress, Unstable, _add_common, _alphas, _float, _floats, _scene_help,
+                     _SCENE_FIELDS, _strs, _x64, build_scene, check_output_dir)
 
 
 def cmd_sweep(args) -> int:
@@ -24,7 +24,10 @@ def cmd_sweep(args) -> int:
     if args.out:
         check_output_dir("--out", args.out)
     prog = Progress(args.quiet or args.json)
-    rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"), **lists)
+    if lists["alpha"] is not None and "law" in lists["alpha"]:
+        rows = _sweep_with_law(scene, lists, args, prog)
+    else:
+        rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"), **lists)
     prog.close()
     if args.out:
         buf = io.StringIO()
@@ -53,13 +56,40 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def _sweep_with_law(scene, lists, args, prog):
+    """A sweep whose ``--alpha`` names ``law``: each spacing, kernel and
+    integrator gets the law's α at its own settings (said on stderr), beside
+    the numbers given; one sweep per group, the rows in the usual order."""
+    import itertools
+
+    from ..sweeps import sweep
+    from .common import law_for
+
+    groups = list(itertools.product(lists["dx"] or (scene.dx,), lists["kernel"] or (scene.kernel,),
+                                    lists["integrator"] or (scene.integrator,)))
+    numbers = tuple(a for a in lists["alpha"] if a != "law")
+    plans = []
+    for d, k, i in groups:
+        g = scene.replace(dx=d, kernel=k, integrator=i, viscosity="monaghan")
+        a, b, _ = law_for(g, args.quiet or args.json, what=f"alpha_Pi at dx={d:g} {k} {i}")
+        beta = lists["beta"] or (scene.beta if scene.viscosity == "monaghan" else b,)
+        plans.append((g, tuple(dict.fromkeys(numbers + (a,))), beta))
+    rows, total = [], sum(len(al) * len(be) * len(lists["courant"] or (1,)) for _, al, be in plans)
+    for g, al, be in plans:
+        base = len(rows)
+        rows += sweep(g, courant=lists["courant"], alpha=al, beta=be, strategy=args.strategy,
+                      progress=lambda d, n, base=base: prog.update(base + d, total, "variants"))
+    return rows
+
+
 def add_parser(sub):
     """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
     w = sub.add_parser("sweep", help="eps_pre over Courant numbers, alpha, beta, dx, kernels, integrators")
     w.add_argument("scene", help=_scene_help())
-    for k, conv in (("courant", _floats), ("alpha", _floats), ("beta", _floats), ("dx", _floats),
+    for k, conv in (("courant", _floats), ("alpha", lambda _n: _alphas), ("beta", _floats), ("dx", _floats),
                     ("kernel", _strs), ("integrator", _strs)):
-        w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values")
+        w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values"
+                       + (" (law: the viscosity law's alpha at each spacing, kernel, integrator)" if k == "alpha" else ""))
     w.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity", "absorber")}, float32=False)
     w.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
     w.add_argument("--end-time", dest="end_time", type=_float("--end-time"))

@@ -1,0 +1,196 @@
+"""The viscosity map: each point's α* is the minimum of ε_pre (against a brute
+scan), its row's numbers are the runs' own, an interrupted map resumes losing
+no finished point, the law recovers a known law and is the one the package
+ships, and ``--alpha law`` uses it on every subcommand."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+import jaxsph as js
+from jaxsph import viscosity_map as vm
+from jaxsph.cli import main
+from jaxsph.gradients import loss_lanes, value_and_grad
+
+#: a small driven point: 209 particles, 271 steps
+BASE = ("propagation", {"end_time": 0.05, "domain": ((-10.0, 40.0),), "error_region": (0.0, 40.0)})
+SETTING = dict(dx=0.24, h_ratio=3.25)
+
+
+@pytest.fixture(scope="module")
+def row():
+    return vm.map_point(BASE, SETTING, beta=0.5)
+
+
+def test_newton_finds_the_minimum_of_a_brute_scan(row):
+    sc = vm.point_scene(BASE, SETTING, 0.5)
+    a = row["alpha_star"]
+    assert row["status"] == "ok" and 0.01 < a < 0.5, row
+    # the exact gradient vanishes there (relative to its size at alpha = 0)
+    _, g = value_and_grad(sc, a, 0.5, free=("alpha",))
+    _, g0 = value_and_grad(sc, 0.0, 0.5, free=("alpha",))
+    assert abs(float(g[0])) < 1e-3 * abs(float(g0[0]))
+    # a scan around it: every neighbour is no lower, and a parabola through the scan has its vertex at a
+    h = 0.02
+    scan = np.array([a - 2 * h, a - h, a, a + h, a + 2 * h])
+    e = np.array(loss_lanes(sc, [(x, 0.5) for x in scan], strategy="sequential"))
+    assert e[2] <= e.min() * (1 + 1e-12)
+    c2, c1, _ = np.polyfit(scan - a, e, 2)
+    assert abs(-c1 / (2 * c2)) < 0.1 * row["alpha_uncertainty"] + 1e-4
+    # the uncertainty is where eps rises by 0.1%: the parabola says the same within 10%
+    assert row["alpha_uncertainty"] == pytest.approx(math.sqrt(1e-3 * e[2] / c2), rel=0.1)
+
+
+def test_the_row_is_the_runs_own_numbers(row):
+    sc = vm.point_scene(BASE, SETTING, 0.5)
+    e0, es = loss_lanes(sc, [(0.0, 0.5), (row["alpha_star"], 0.5)], strategy="sequential")
+    assert row["eps_zero"] == pytest.approx(e0, rel=1e-10)
+    assert row["eps_star"] == pytest.approx(es, rel=1e-10)
+    assert row["gain"] == pytest.approx(1 - es / e0, rel=1e-9) and row["gain"] > 0.01
+    assert row["ppw"] == pytest.approx(2 * math.pi * 340.0 / 50.0 / 0.24)
+    assert row["n_steps"] == sc.n_steps and row["kind"] == "driven"
+    # beta's sensitivity is the relative change of eps over beta's range 0-10 (two of the same runs)
+    eb = loss_lanes(sc, [(0.0, 0.0), (0.0, 10.0)], strategy="sequential")
+    assert row["beta_sensitivity"] == pytest.approx((max(eb + [e0]) - min(eb + [e0])) / e0, rel=1e-8)
+
+
+def test_a_smooth_pulse_resolved_finely_gains_nothing():
+    r = vm.map_point(("pulse", {"end_time": 0.01}), dict(dx=0.08, h_ratio=3.25), beta=0.5)
+    assert r["kind"] == "smooth" and r["status"] == "ok"
+    assert r["alpha_star"] == 0.0 and r["gain"] == 0.0  # dε/dα > 0 at 0: the optimum is the bound
+
+
+def test_an_interrupted_map_resumes_and_loses_no_finished_point(tmp_path, monkeypatch):
+    grid = vm.MapGrid.of(dx=(0.24, 0.32), h_ratio=(3.25,))
+    journal = tmp_path / "points.jsonl"
+    calls = []
+    real = vm.map_point
+
+    def counting(base, setting, beta, strategy="auto"):
+        calls.append(setting["dx"])
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # the map is stopped during its second point
+        return real(base, setting, beta, strategy)
+
+    monkeypatch.setattr(vm, "map_point", counting)
+    with pytest.raises(KeyboardInterrupt):
+        vm.viscosity_map(BASE, grid, journal=journal)
+    with open(journal, "a") as f:
+        f.write('{"key": "torn')  # and its last line was torn
+    _, done = vm.read_journal(journal)
+    assert [r["row"]["dx"] for r in done] == [0.24]
+    calls.clear()
+    monkeypatch.setattr(vm, "map_point", real)
+    resumed = vm.viscosity_map(BASE, grid, journal=journal, resume=True,
+                               progress=lambda d, n: calls.append((d, n)))
+    assert calls[0] == (1, 2) and calls[-1] == (2, 2)  # only the second point ran
+    fresh = vm.viscosity_map(BASE, grid)
+    assert [r["alpha_star"] for r in resumed] == pytest.approx([r["alpha_star"] for r in fresh], rel=1e-12)
+    with pytest.raises(ValueError, match="different map"):
+        vm.viscosity_map(BASE, vm.MapGrid.of(dx=(0.24,)), journal=journal, resume=True)
+
+
+def test_bad_grids_are_refused_before_anything_runs():
+    with pytest.raises(ValueError, match="unknown axis"):
+        vm.MapGrid.of(spacing=(0.1,))
+    with pytest.raises(ValueError, match="h_ratio"):
+        vm.MapGrid.of(h_ratio=(0.0,))
+    with pytest.raises(ValueError, match="no sources"):
+        vm.viscosity_map("pulse", vm.MapGrid.of(omega=(50.0,)))
+
+
+def _rows(law_fn, kind="driven"):
+    out = []
+    for ppw in (50.0, 100.0, 200.0, 400.0):
+        for hr in (2.5, 3.0, 3.5):
+            for k in ("cubic", "quintic"):
+                a, g = law_fn(ppw, hr, k)
+                out.append(dict(kind=kind, ppw=ppw, h_ratio=hr, courant=0.04, kernel=k, integrator="liu",
+                                moving=True, dim=1, beta=0.5, alpha_star=a, gain=g, status="ok"))
+    return out
+
+
+def test_the_fit_recovers_a_known_law_and_says_where_it_extrapolates():
+    true = lambda p, hr, k: (0.2 - 0.05 * math.log10(p) + 0.01 * hr + (0.02 if k == "quintic" else 0.0),  # noqa: E731
+                             0.01 * hr)
+    rows = _rows(true) + _rows(lambda p, hr, k: (0.0, 0.0), kind="smooth")
+    law = vm.fit_law(rows)
+    f = law.fits["driven"]
+    assert f["spec"]["numeric"] == ["ppw", "h_ratio"] and list(f["spec"]["categorical"]) == ["kernel"]
+    assert f["alpha_coef"] == pytest.approx([0.2, -0.05, 0.01, 0.02], abs=1e-12)
+    assert f["alpha_rms"] < 1e-12
+    q = dict(kind="driven", ppw=150.0, h_ratio=2.8, courant=0.04, kernel="quintic", integrator="liu", moving=True,
+             dim=1)
+    assert law.predict(q)[0] == pytest.approx(true(150.0, 2.8, "quintic")[0], abs=1e-12)
+    assert law.extrapolation(q) == []
+    far = dict(q, ppw=1000.0, integrator="symplectic", kernel="gaussian")
+    notes = " ".join(law.extrapolation(far))
+    assert "ppw" in notes and "integrator" in notes and "kernel" in notes
+    assert law.predict(dict(q, kind="smooth")) == (0.0, 0.0)  # every smooth alpha* was 0
+    assert vm.Law.from_dict(json.loads(json.dumps(law.to_dict()))).predict(q) == law.predict(q)
+
+
+def test_the_shipped_law_is_the_fit_of_the_shipped_map_and_a_rerun_agrees():
+    from importlib import resources
+
+    shipped = json.loads(resources.files("jaxsph").joinpath("data/viscosity_map.json").read_text())
+    law = vm.shipped_law()
+    refit = vm.fit_law(shipped["rows"])
+    for kind, f in law.fits.items():
+        g = refit.fits[kind]
+        if f["alpha_coef"] is None:
+            assert g["alpha_coef"] is None
+        else:
+            assert g["alpha_coef"] == pytest.approx(f["alpha_coef"], rel=1e-12, abs=1e-15)
+    # the cheapest shipped point, rerun here, gives its row
+    ok = [r for r in shipped["rows"] if r["status"] == "ok"]
+    r0 = min(ok, key=lambda r: r["n_particles"] * r["n_steps"])
+    setting = {k: r0[k] for k in vm.AXES if r0.get(k) is not None}
+    again = vm.map_point(r0["scene"], setting, beta=r0["beta"])
+    assert again["alpha_star"] == pytest.approx(r0["alpha_star"], rel=1e-6, abs=1e-9)
+    assert again["eps_star"] == pytest.approx(r0["eps_star"], rel=1e-9)
+    # and the held-out points meet the law's promise: eps at the law's alpha within 1% of eps at alpha*
+    assert shipped["held_out"] and all(h["excess"] < 0.01 for h in shipped["held_out"] if h["status"] == "ok")
+
+
+def test_alpha_law_on_run_calibrate_and_sweep(tmp_path, capsys):
+    argv = ["propagation", "--end-time", "0.05", "--dx", "0.16", "--h", "0.52"]
+    sc = js.propagation(alpha=0.0, beta=0.5, end_time=0.05, dx=0.16, h=0.52)
+    a_law, gain, _ = vm.law_alpha(sc)
+    assert a_law > 0
+    assert main(["run", *argv, "--alpha", "law", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["alpha"] == pytest.approx(a_law, rel=1e-12) and out["law"]["expected_gain"] == pytest.approx(gain)
+    assert main(["run", *argv, "--alpha", "law"]) == 0
+    err = capsys.readouterr().err
+    assert f"alpha_Pi = {a_law:.4g} from the viscosity law" in err
+    assert main(["calibrate", *argv, "--alpha", "law", "--free", "alpha", "--iterations", "1", "--json"]) == 0
+    cal = json.loads(capsys.readouterr().out)
+    assert cal["history"][0]["alpha"] == pytest.approx(a_law, rel=1e-12)  # the law's alpha is the start
+    assert main(["sweep", "propagation", "--end-time", "0.05", "--dx", "0.16,0.24", "--h", "0.52",
+                 "--alpha", "0,law", "--beta", "0.5", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    for dx in (0.16, 0.24):
+        want = vm.law_alpha(js.propagation(alpha=0.0, beta=0.5, end_time=0.05, dx=dx, h=0.52))[0]
+        assert sorted(r["alpha"] for r in rows if r["dx"] == dx) == pytest.approx(sorted([0.0, want]), abs=1e-15)
+
+
+def test_the_map_command_writes_its_files(tmp_path, capsys):
+    out = tmp_path / "m"
+    assert main(["map", "pulse", "--end-time", "0.01", "--dx", "0.08,0.16", "--out", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "law (smooth)" in text
+    for f in ("map.csv", "map.png", "law.json", "points.jsonl"):
+        assert (out / f).stat().st_size > 0
+    law = vm.Law.from_dict(json.loads((out / "law.json").read_text()))
+    assert set(law.fits) == {"smooth"}
+    # resumed with nothing left to do: the same rows, no point rerun
+    assert main(["map", "pulse", "--end-time", "0.01", "--dx", "0.08,0.16", "--out", str(out), "--resume",
+                 "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)["rows"]
+    import csv
+
+    with open(out / "map.csv") as f:
+        first = list(csv.DictReader(f))
+    assert [float(r["alpha_star"]) for r in first] == pytest.approx([r["alpha_star"] for r in again], rel=1e-12)
