@@ -38,7 +38,8 @@ from .solver import SimulationError
 
 __all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "calibrate",
            "calibrate_starts", "landscape", "Calibration",
-           "PARAMS", "DEFAULT_SCALE", "gradient_tuning", "CalibrationUnstable"]
+           "PARAMS", "DEFAULT_SCALE", "gradient_tuning", "CalibrationUnstable", "calibrate_robust",
+           "RobustCalibration", "OBJECTIVES"]
 
 DEFAULT_SCALE = MappingProxyType({"alpha": 0.01, "beta": 0.5})
 
@@ -314,3 +315,100 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
         if fh is not None:
             fh.close()
     return _result(scene, hist, free, (a0, b0, e0), resumed_from, sens, held, active, scale, mode, target)
+
+
+class RobustCalibration(NamedTuple):
+    """Result of :func:`calibrate_robust`: the best point seen for the
+    objective over all scenes, each scene's ε_pre there and at the start,
+    the history, and the identifiability (a parameter is held when no scene
+    can identify it)."""
+
+    alpha: float
+    beta: float
+    objective: str
+    value: float  # the objective at (alpha, beta)
+    value_start: float
+    eps_pre: tuple  # each scene's ε_pre at (alpha, beta)
+    eps_pre_start: tuple
+    iterations: int
+    history: list
+    free: tuple
+    identifiability: tuple
+
+    @property
+    def calibrated(self) -> tuple:
+        return tuple(i.name for i in self.identifiability if not i.held) or self.free
+
+
+OBJECTIVES = ("mean", "worst")
+
+
+def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None, optimizer: str = "adam",
+                     learning_rate: float = 2.0, iterations: int = 40, mode: str = "forward", scale=None,
+                     force_free: bool = False, callback: Callable | None = None) -> RobustCalibration:
+    """One (α_Π, β_Π) for several scenes at once (several presets, or one
+    scene over a band of source frequencies): minimise the ``"mean"`` or the
+    ``"worst"`` (largest) of their ε_pre by gradient through every run.
+
+    Every iteration evaluates each scene's ε_pre and exact gradient
+    (:func:`value_and_grad`, each scene its own compiled program, run on a
+    thread per core); the objective's gradient is the mean of theirs, or, for
+    the worst, that of the scene with the largest ε_pre (a subgradient: the
+    cosine-decayed step settles on the crossing where two scenes tie).  The
+    rest is :func:`calibrate`'s: scaled coordinates, step weights from the
+    sensitivities (the largest over the scenes), projection onto >= 0.
+    start: ``(alpha, beta)``, default the first scene's.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .solver.lanes import host_cores
+
+    scenes = [s if s.viscosity == "monaghan" else s.replace(viscosity="monaghan") for s in scenes]
+    if len(scenes) < 2:
+        raise ValueError(f"scenes: got {len(scenes)}; a robust calibration needs at least two")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective: got {objective!r}; valid objectives are {', '.join(OBJECTIVES)}")
+    a0, b0 = (scenes[0].alpha, scenes[0].beta) if start is None else (float(start[0]), float(start[1]))
+    free = _check_calibration(free, mode, iterations, learning_rate, [(a0, b0)])
+    scale = dict(DEFAULT_SCALE if scale is None else scale)
+    measured = [identify.measure(sc, [(a0, b0)], free) for sc in scenes]
+    sens = {f: max(m[0][0][f] for m in measured) for f in free}
+    held = _held(free, [sens], force_free)
+    active = tuple(f for f in free if f not in held)
+    e_start = tuple(float(m[1][0]) for m in measured)
+    combine = (lambda v: float(np.mean(v))) if objective == "mean" else (lambda v: float(np.max(v)))
+    hist: list = []
+    pool = ThreadPoolExecutor(max_workers=max(1, min(len(scenes), host_cores())))
+    try:
+        if active:
+            sc_free = np.array([scale[f] for f in active])
+            idx = [PARAMS.index(f) for f in active]
+            opt = _optimizer(optimizer, learning_rate, iterations)
+            theta = np.array([a0, b0], np.float64)
+            state = opt.init(jnp.asarray(theta[idx] / sc_free))
+            weights = identify.step_weights(sens, active)
+            for it in range(iterations):
+                th = tuple(theta)
+                try:
+                    vgs = list(pool.map(lambda sc: value_and_grad(sc, th[0], th[1], free=active, mode=mode), scenes))
+                except SimulationError as e:
+                    raise CalibrationUnstable(f"calibration: a run of iteration {it} (alpha={th[0]:g}, "
+                                              f"beta={th[1]:g}) cannot be trusted: {e}") from None
+                vals = [float(v) for v, _ in vgs]
+                grads = np.array([np.asarray(g, np.float64) for _, g in vgs])
+                g = grads.mean(axis=0) if objective == "mean" else grads[int(np.argmax(vals))]
+                theta, state, rec = _update(opt, state, theta, combine(vals), g, active, sc_free, it, weights)
+                rec["eps_pre_scenes"] = vals
+                hist.append(rec)
+                if callback is not None:
+                    callback(rec)
+    finally:
+        pool.shutdown()
+    if hist:
+        best = min(hist, key=lambda r: r["eps_pre"])
+        a, b, v, per = best["alpha"], best["beta"], best["eps_pre"], tuple(best["eps_pre_scenes"])
+    else:
+        a, b, per = a0, b0, e_start
+        v = combine(per)
+    ident = identify.report(free, sens, held)
+    return RobustCalibration(a, b, objective, v, combine(e_start), per, e_start, len(hist), hist, free, ident)

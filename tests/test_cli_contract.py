@@ -33,7 +33,8 @@ BAD = {
                   "--optimizer": ["newton"], "--lr": ["-1", "0", "x"], "--iterations": ["0", "x"],
                   "--mode": ["sideways"], "--target": ["/nonexistent.npz", "DIR", "BADNPZ"],
                   "--history": ["DIR", "missing/h.jsonl", "/proc/h.jsonl"], "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
-                  "--landscape-grid": ["9", "axb", "1x1"]},
+                  "--landscape-grid": ["9", "axb", "1x1"], "--also": ["tsunami", "missing.toml"],
+                  "--omegas": ["0,50", "x", "50"], "--robust": ["median"]},
     "sweep": {"--courant": ["0.02,-0.04", "x"], "--alpha": ["0,-1"], "--beta": ["0,nan"], "--dx": ["0.04,0"],
               "--kernel": ["box"], "--integrator": ["euler"], "--h": ["0", "x"], "--end-time": ["100"],
               "--strategy": ["threads"], "--out": OUT_DIR_BAD},
@@ -56,7 +57,10 @@ COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagat
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--start", "0,0.5"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--history", "h.jsonl"],
           ["sweep", "propagation", "--fixed", "--moving"], ["map", "propagation", "--resume"],
-          ["map", "pulse", "--omega", "50"]]
+          ["map", "pulse", "--omega", "50"],
+          ["calibrate", "propagation", "--also", "interference", "--starts", "0,0.5;0.1,1"],
+          ["calibrate", "propagation", "--also", "interference", "--history", "h.jsonl"],
+          ["calibrate", "pulse", "--omegas", "40,50"]]
 POSITIONAL_BAD = [["run", "tsunami"], ["run", "missing.toml"], ["calibrate", "tsunami"], ["sweep", "tsunami"],
                   ["cost", "tsunami"], ["advise", "tsunami", "--rms", "1"], ["advise", "propagation"],
                   ["advise", "absorber", "--rms", "1"], ["map", "tsunami"], ["fly"], ["run"]]
@@ -199,6 +203,7 @@ HELP_CHOICES = {
     ("run", "--viscosity"): ["off", "monaghan"], ("run", "--kernel-correction"): ["off", "cspm"],
     ("run", "--walls"): ["open", "rigid", "soft", "absorbing"], ("run", "--alpha"): ["law"],
     ("calibrate", "--free"): ["alpha", "beta"], ("calibrate", "--mode"): ["forward", "reverse"],
+    ("calibrate", "--robust"): ["mean", "worst"],
     ("calibrate", "--optimizer"): ["adam", "sgd", "adabelief", "rmsprop", "lion"],
     ("sweep", "--strategy"): ["auto", "sequential", "parallel", "vmap"],
     ("advise", "--motion"): ["fixed", "moving", "both"],
@@ -228,6 +233,9 @@ def _accepts(sub, opt, value):
         _check_free((value,))
     elif (sub, opt) == ("calibrate", "--mode"):
         _check_mode(value)
+    elif (sub, opt) == ("calibrate", "--robust"):
+        from jaxsph.calibration import OBJECTIVES
+        assert value in OBJECTIVES
     elif (sub, opt) == ("calibrate", "--optimizer"):
         _optimizer(value, 1.0, 1)
     elif sub == "sweep":

@@ -194,3 +194,42 @@ def test_the_map_command_writes_its_files(tmp_path, capsys):
     with open(out / "map.csv") as f:
         first = list(csv.DictReader(f))
     assert [float(r["alpha_star"]) for r in first] == pytest.approx([r["alpha_star"] for r in again], rel=1e-12)
+
+
+def _band():
+    import dataclasses
+
+    sc = vm.point_scene(BASE, SETTING, 0.5)
+    return [sc.replace(sources=tuple(dataclasses.replace(s, omega=w) for s in sc.sources)) for w in (40.0, 70.0)]
+
+
+def test_a_robust_alpha_minimises_the_mean_and_the_worst_of_a_band():
+    from jaxsph.calibration import calibrate_robust
+
+    band = _band()
+    singles = [vm.calibrate_alpha(sc)["alpha"] for sc in band]
+    assert abs(singles[0] - singles[1]) > 0.005  # the band's members want different alphas
+    mean = calibrate_robust(band, objective="mean", free=("alpha",), start=(0.0, 0.5), iterations=30)
+    lo, hi = sorted(singles)
+    assert lo < mean.alpha < hi
+    gs = [float(value_and_grad(sc, mean.alpha, 0.5, free=("alpha",))[1][0]) for sc in band]
+    g0 = [float(value_and_grad(sc, 0.0, 0.5, free=("alpha",))[1][0]) for sc in band]
+    assert abs(np.mean(gs)) < 0.02 * abs(np.mean(g0))  # the mean's gradient vanishes there
+    # each scene's eps at the robust alpha is that scene's own run
+    per = [loss_lanes(sc, [(mean.alpha, 0.5)], strategy="sequential")[0] for sc in band]
+    assert list(mean.eps_pre) == pytest.approx(per, rel=1e-10)
+    assert mean.value == pytest.approx(np.mean(per), rel=1e-10) and mean.value < mean.value_start
+    worst = calibrate_robust(band, objective="worst", free=("alpha",), start=(0.0, 0.5), iterations=30)
+    # no alpha on a fine scan has a lower worst eps (to the scan's resolution)
+    scan = np.linspace(0.0, 0.2, 21)
+    e = np.array([loss_lanes(sc, [(a, 0.5) for a in scan], strategy="sequential") for sc in band])
+    assert worst.value <= e.max(axis=0).min() * (1 + 1e-4)
+    assert worst.value == pytest.approx(max(worst.eps_pre), rel=1e-12)
+
+
+def test_robust_calibration_from_the_command_line(capsys):
+    assert main(["calibrate", "propagation", "--end-time", "0.05", "--dx", "0.24", "--h", "0.78", "--beta", "0.5",
+                 "--free", "alpha", "--omegas", "40,70", "--robust", "worst", "--iterations", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["objective"] == "worst" and len(out["scenes"]) == 2 and out["iterations"] == 3
+    assert out["value"] == pytest.approx(max(s["eps_pre"] for s in out["scenes"]), rel=1e-12)

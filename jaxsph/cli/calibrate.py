@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from .common import (EXIT_OK, Progress, _add_common, _add_scene_options, _float, _floats, _int, _x64,
+from .common import (EXIT_OK, Progress, _add_common, _add_scene_options, _float, _floats, _int, _strs, _x64,
                      build_scene, check_input_file, check_output_file)
 
 
@@ -54,6 +54,7 @@ def cmd_calibrate(args) -> int:
             if given:
                 raise ValueError(f"--starts: cannot be combined with {opt} (several starts keep no history file; "
                                  f"calibrate one start with {opt})")
+    robust = _robust_scenes(scene, args)
     _optimizer(args.optimizer, args.lr if args.lr > 0 else 1.0, 1)  # its name, before any file is read
     _check_mode(args.mode)
     if args.resume and not args.history:
@@ -76,6 +77,8 @@ def cmd_calibrate(args) -> int:
         prog.update(rec["iteration"] + 1, args.iterations, "iteration",
                     f"alpha {rec['alpha']:.5f} beta {rec['beta']:.4f} eps_pre {rec['eps_pre']:.6e} ({g})")
 
+    if robust is not None:
+        return _robust(robust, free, start, args, prog, show)
     cals = None
     if starts is not None:
         cals = calibrate_starts(scene, starts, free=free, optimizer=args.optimizer, learning_rate=args.lr,
@@ -131,6 +134,76 @@ def cmd_calibrate(args) -> int:
     return EXIT_OK
 
 
+def _robust_scenes(scene, args):
+    """The scenes of a robust calibration (``--also``, ``--omegas``), or None."""
+    import dataclasses
+
+    if not args.also and not args.omegas:
+        if args.robust is not None:
+            raise ValueError("--robust: calibrates one alpha for several scenes; give --also SCENES or --omegas")
+        return None
+    for opt, given in (("--starts", args.starts is not None), ("--history", bool(args.history)),
+                       ("--resume", args.resume), ("--target", bool(args.target)), ("--plot", bool(args.plot))):
+        if given:
+            raise ValueError(f"--also/--omegas: cannot be combined with {opt} (a robust calibration of several "
+                             f"scenes keeps none)")
+    from ..calibration import OBJECTIVES
+    from .common import build_scene
+
+    if (args.robust or "mean") not in OBJECTIVES:
+        raise ValueError(f"--robust: got {args.robust!r}; valid objectives are {', '.join(OBJECTIVES)}")
+    scenes = [scene] + [build_scene(argparse.Namespace(**{**vars(args), "scene": name})) for name in (args.also or ())]
+    if args.omegas:
+        for w in args.omegas:
+            if not w > 0:
+                raise ValueError(f"--omegas: got {w:g}; expected angular frequencies > 0 (rad/s)")
+        band = []
+        for sc in scenes:
+            if not sc.sources:
+                raise ValueError(f"--omegas: the scene {sc.name!r} has no sources whose frequency could vary")
+            f0 = sc.sources[0].omega
+            band += [sc.replace(sources=tuple(dataclasses.replace(s, omega=s.omega * w / f0) for s in sc.sources))
+                     for w in args.omegas]
+        scenes = band
+    if len(scenes) < 2:
+        raise ValueError("--also/--omegas: a robust calibration needs at least two scenes or frequencies")
+    return scenes
+
+
+def _robust(scenes, free, start, args, prog, show) -> int:
+    from ..calibration import calibrate_robust
+
+    cal = calibrate_robust(scenes, objective=args.robust or "mean", free=free, start=start, optimizer=args.optimizer,
+                           learning_rate=args.lr, iterations=args.iterations, mode=args.mode,
+                           force_free=args.force_free, callback=show)
+    prog.close()
+
+    def label(sc):
+        return sc.name + (f" (omega {sc.sources[0].omega:g} rad/s)" if args.omegas else "")
+
+    out = dict(alpha=cal.alpha, beta=cal.beta, objective=cal.objective, value=cal.value, value_start=cal.value_start,
+               scenes=[dict(scene=label(sc), eps_pre=e, eps_pre_start=e0)
+                       for sc, e, e0 in zip(scenes, cal.eps_pre, cal.eps_pre_start)],
+               iterations=cal.iterations, free=list(cal.free), calibrated=list(cal.calibrated),
+               identifiability={i.name: i.as_dict() for i in cal.identifiability},
+               history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad", "eps_pre_scenes")}
+                        for r in cal.history])
+    if getattr(args, "law", None):
+        out["law"] = args.law
+    if args.json:
+        print(json.dumps(out))
+        return EXIT_OK
+    print(f"{len(scenes)} scenes: calibrated {', '.join(cal.calibrated) if cal.iterations else 'nothing'} for the "
+          f"{cal.objective} eps_pre in {cal.iterations} iterations ({args.mode} mode)")
+    for i in cal.identifiability:
+        print("  " + _identifiability_line(i, cal))
+    print(f"  alpha_Pi {cal.alpha:.5f}   beta_Pi {cal.beta:.4f}   {cal.objective} eps_pre {cal.value:.6e} "
+          f"(start {cal.value_start:.6e})")
+    for sc, e, e0 in zip(scenes, cal.eps_pre, cal.eps_pre_start):
+        print(f"  {label(sc):40s} eps_pre {e:.6e}  (start {e0:.6e}, {100 * (1 - e / e0):+.2f}%)")
+    return EXIT_OK
+
+
 def _identifiability_line(i, cal) -> str:
     from ..identify import THRESHOLD, TOLERANCE
 
@@ -164,6 +237,11 @@ def add_parser(sub):
     c.add_argument("--resume", action="store_true", help="continue after the last complete line of --history")
     c.add_argument("--plot", metavar="FILE.png", help="eps_pre and parameters per iteration, path over the landscape")
     c.add_argument("--landscape-grid", dest="landscape_grid", default="9x5", help="landscape grid for --plot, AxB")
+    c.add_argument("--also", type=_strs("--also"), metavar="SCENES",
+                   help="more scenes (comma-separated presets or TOML files, the same options): one alpha for all")
+    c.add_argument("--omegas", type=_floats("--omegas"), metavar="W1,W2,...",
+                   help="a band of source angular frequencies (rad/s): one alpha for the scene at each")
+    c.add_argument("--robust", help="with --also/--omegas: minimise the mean (default) or the worst eps_pre")
     c.add_argument("--json", action="store_true")
     _add_common(c)
     return c
