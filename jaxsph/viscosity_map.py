@@ -232,6 +232,15 @@ def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") ->
     return row
 
 
+def _remote_point(base, setting: dict, beta: float, strategy: str) -> dict:
+    """:func:`map_point` in a cluster's worker process: a fresh process, so
+    float64 (JAX's x64 mode) is switched on first, as the command line does."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    return map_point(base, setting, beta, strategy)
+
+
 def _finite(v):
     return float(v) if math.isfinite(v) else None
 
@@ -324,7 +333,7 @@ def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resum
         else:
             from distributed import as_completed
 
-            futs = {client.submit(map_point, base, s, beta, strategy, pure=False): s for s in todo}
+            futs = {client.submit(_remote_point, base, s, beta, strategy, pure=False): s for s in todo}
             for fut in as_completed(list(futs)):
                 s = futs[fut]
                 row = fut.result()

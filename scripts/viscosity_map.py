@@ -34,18 +34,18 @@ BETA = 0.5
 
 # (scene, grid) blocks of the fit; each block is a product grid
 DRIVEN = [
-    dict(dx=(0.08, 0.12, 0.16, 0.24), h_ratio=(2.5, 3.25), kernel=("cubic", "quintic")),
-    dict(dx=(0.08, 0.16), h_ratio=(3.25,), courant=(0.02, 0.1)),
-    dict(dx=(0.08, 0.16), h_ratio=(3.25,), integrator=("symplectic",)),
-    dict(dx=(0.08, 0.16), h_ratio=(3.25,), moving=(False,)),
+    dict(dx=(0.12, 0.16, 0.24, 0.32), h_ratio=(2.5, 3.25), kernel=("cubic", "quintic")),
+    dict(dx=(0.16, 0.32), h_ratio=(3.25,), courant=(0.02, 0.1)),
+    dict(dx=(0.16, 0.32), h_ratio=(3.25,), integrator=("symplectic",)),
+    dict(dx=(0.16, 0.32), h_ratio=(3.25,), moving=(False,)),
 ]
 FIT = [(s, g) for s in ("propagation", "interference") for g in DRIVEN] + [
     ("pulse", dict(dx=(0.04, 0.08, 0.16), h_ratio=(2.5, 3.25))),
     ("pulse2d", dict(dx=(0.1, 0.2), h_ratio=(2.0,))),
 ]
 HELD_OUT = [
-    ("propagation", dict(dx=(0.1, 0.2), h_ratio=(2.9,), courant=(0.06,))),
-    ("interference", dict(dx=(0.1, 0.2), h_ratio=(2.9,), kernel=("quintic",))),
+    ("propagation", dict(dx=(0.14, 0.2), h_ratio=(2.9,), courant=(0.06,))),
+    ("interference", dict(dx=(0.14, 0.2), h_ratio=(2.9,), kernel=("quintic",))),
     ("pulse", dict(dx=(0.12,), h_ratio=(2.9,))),
 ]
 QUICK_FIT = [(s, dict(dx=(0.16, 0.24), h_ratio=(3.25,))) for s in ("propagation", "interference")] + [
