@@ -41,7 +41,7 @@ from .kernels import get_kernel
 
 __all__ = ["effective_wavenumber", "amplification", "dispersion", "stability_limit", "liu_practical_limit",
            "lattice_offsets", "effective_wavevector", "anisotropy", "max_effective_wavenumber",
-           "discrete_phase_error"]
+           "discrete_phase_error", "viscous_damping_rate"]
 
 
 def effective_wavenumber(kernel: str, h_over_dx: float, k_dx):
@@ -221,3 +221,33 @@ def courant_warning(scene) -> str | None:
                 f"fastest mode grow by a factor up to {np.exp(min(growth, 700)):.3g} over {scene.n_steps} steps; "
                 f"lower the Courant number or use the symplectic integrator")
     return None
+
+
+def viscous_damping_rate(kernel: str, h_over_dx: float, k_dx, *, alpha: float, c0: float, h: float):
+    """The amplitude decay rate (1/s) of a 1D sound wave of wavenumber k that
+    Monaghan's α_Π term causes, linearised about rest on a uniform lattice of
+    fixed particles (β_Π μ² is second order).
+
+    The α term adds ``du_i/dt = -α c0 h Σ_j Δx |W'(r_ij)| r_ij/(r_ij² + φ²) (u_i - u_j)``
+    (φ = 0.1 h) on the pairs that approach, ``u_ij · x_ij < 0``.  On
+    ``exp(i k x)`` the sum is a rate
+
+        γ(k) = α c0 h Σ_{l>0} 2 Δx |W'(l Δx)| l Δx / ((l Δx)² + φ²) (1 - cos(k l Δx)),
+
+    ∝ k² at small k Δx and largest near the grid's cut-off.  The switch keeps
+    the pairs that approach, half of them at any time in a sound wave, so it
+    dissipates half the energy a full viscosity would; the damping acts on u
+    only, half the wave's energy: the amplitude falls as ``exp(-γ t / 4)``.
+    Returns γ/4 for each ``k dx`` (array)."""
+    kern = get_kernel(kernel)
+    ratio = float(h_over_dx)
+    dx = h / ratio
+    lmax = int(np.floor(kern.support * ratio))
+    l = np.arange(1, lmax + 1).astype(float)
+    r = l * dx
+    dW = np.abs(np.asarray(kern.dWdr(r, h, 1)))
+    phi2 = (0.1 * h) ** 2
+    kd = np.atleast_1d(np.asarray(k_dx, float))
+    gamma = alpha * c0 * h * np.sum((2 * dx * dW * r / (r * r + phi2))[None, :] * (1 - np.cos(kd[:, None] * l[None, :])),
+                                    axis=1)
+    return gamma / 4.0

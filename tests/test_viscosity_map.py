@@ -233,3 +233,26 @@ def test_robust_calibration_from_the_command_line(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["objective"] == "worst" and len(out["scenes"]) == 2 and out["iterations"] == 3
     assert out["value"] == pytest.approx(max(s["eps_pre"] for s in out["scenes"]), rel=1e-12)
+
+
+@pytest.mark.parametrize("m, alpha", [(2, 0.5), (4, 0.5), (20, 0.02)])
+def test_the_linear_damping_rate_of_alpha_matches_a_decaying_mode(m, alpha):
+    """docs/calibration.md's account of where viscosity pays rests on this rate."""
+    from jaxsph.analysis import viscous_damping_rate
+    from jaxsph.metrics import acoustic_energy
+
+    L, dx, h = 10.0, 0.1, 0.3
+    k = 2 * math.pi * m / L
+    T = 4 * 2 * math.pi / (340.0 * k)
+    sc = js.Scene(name="mode", domain=((0.0, L),), periodic=True, dx=dx, h=h, kernel="cubic", end_time=T,
+                  courant=0.05, mode=js.StandingMode((m,), 1.0), error_P=1.0, moving=False, viscosity="monaghan",
+                  alpha=alpha, beta=0.0, snapshots=(0.0, T))
+    r = js.simulate(sc)
+    E0, E1 = (float(acoustic_energy(r.snapshots.p[i], r.snapshots.u[i], sc)) for i in (0, 1))
+    measured = -math.log(E1 / E0) / (2 * T)
+    predicted = float(viscous_damping_rate("cubic", h / dx, k * dx, alpha=alpha, c0=340.0, h=h)[0])
+    assert measured == pytest.approx(predicted, rel=0.05)
+    # and without the viscosity the mode keeps its energy
+    r0 = js.simulate(sc.replace(alpha=0.0))
+    E_off = float(acoustic_energy(r0.snapshots.p[1], r0.snapshots.u[1], sc))
+    assert abs(E_off / E0 - 1) < 0.05 * abs(E1 / E0 - 1)  # the loss is the viscosity's
