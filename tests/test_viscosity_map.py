@@ -203,6 +203,7 @@ def _band():
     return [sc.replace(sources=tuple(dataclasses.replace(s, omega=w) for s in sc.sources)) for w in (40.0, 70.0)]
 
 
+@pytest.mark.slow
 def test_a_robust_alpha_minimises_the_mean_and_the_worst_of_a_band():
     from jaxsph.calibration import calibrate_robust
 
@@ -256,3 +257,26 @@ def test_the_linear_damping_rate_of_alpha_matches_a_decaying_mode(m, alpha):
     r0 = js.simulate(sc.replace(alpha=0.0))
     E_off = float(acoustic_energy(r0.snapshots.p[1], r0.snapshots.u[1], sc))
     assert abs(E_off / E0 - 1) < 0.05 * abs(E1 / E0 - 1)  # the loss is the viscosity's
+
+
+def test_advise_reports_what_the_laws_alpha_buys_at_its_winner():
+    import argparse
+    import types
+
+    from jaxsph.advise.search import Candidate
+    from jaxsph.cli.advise import _law_at_winner
+    from jaxsph.metrics import evaluate
+
+    base = js.propagation(end_time=0.05)
+    cand = Candidate(dx=0.24, ratio=3.25, kernel="cubic", integrator="liu", courant=0.04, moving=True,
+                     dtype="float64")
+    adv = types.SimpleNamespace(scene=base, metric="rms")
+    got = _law_at_winner(adv, types.SimpleNamespace(candidate=cand), argparse.Namespace(quiet=True, json=True))
+    sc = cand.scene(base)
+    a, _, _ = vm.law_alpha(sc.replace(viscosity="monaghan"))
+    assert got["alpha"] == pytest.approx(a, rel=1e-12) and a > 0
+    want = evaluate(sc.replace(viscosity="monaghan", alpha=a, beta=got["beta"]),
+                    js.simulate(sc.replace(viscosity="monaghan", alpha=a, beta=got["beta"])))["rms"]
+    off = evaluate(sc, js.simulate(sc))["rms"]
+    assert got["rms"] == pytest.approx(want, rel=1e-12) and got["rms_without"] == pytest.approx(off, rel=1e-12)
+    assert got["buys"] == pytest.approx(1 - want / off, rel=1e-9)
