@@ -178,15 +178,16 @@ def plot_map(rows, path, law=None, title=""):
     h/Δx; the law's α as a line where ``law`` is given."""
     ok = [r for r in rows if r["status"] == "ok"]
     kernels = sorted({r["kernel"] for r in ok}) or ["-"]
-    fig, axes = plt.subplots(2, len(kernels), figsize=(5.0 * len(kernels), 6.5), squeeze=False, sharex="col")
+    fig, axes = plt.subplots(2, len(kernels), figsize=(6.0 * len(kernels), 7.5), squeeze=False, sharex="col")
     for j, k in enumerate(kernels):
         rk = [r for r in ok if r["kernel"] == k]
-        series = sorted({(r["scene"], round(r["h_ratio"], 6), r["courant"]) for r in rk})
-        for s in series:
-            rs = sorted((r for r in rk if (r["scene"], round(r["h_ratio"], 6), r["courant"]) == s),
-                        key=lambda r: r["ppw"])
+        def key(r):
+            return r["scene"], round(r["h_ratio"], 6), r["courant"], r["integrator"], r["moving"]
+
+        for s in sorted({key(r) for r in rk}, key=str):
+            rs = sorted((r for r in rk if key(r) == s), key=lambda r: r["ppw"])
             ppw = [r["ppw"] for r in rs]
-            lab = f"{s[0]}, h={s[1]:g}dx, C={s[2]:g}"
+            lab = f"{s[0]}, h={s[1]:g}dx, C={s[2]:g}, {s[3]}, {'moving' if s[4] else 'fixed'}"
             unc = [r["alpha_uncertainty"] or 0.0 for r in rs]
             ln = axes[0, j].errorbar(ppw, [r["alpha_star"] for r in rs], yerr=unc, marker="o", ms=4, capsize=2,
                                      label=lab)
@@ -201,7 +202,7 @@ def plot_map(rows, path, law=None, title=""):
         for ax in axes[:, j]:
             ax.set_xscale("log")
             ax.grid(alpha=0.3, which="both")
-        axes[0, j].legend(fontsize=7)
+        axes[0, j].legend(fontsize=6)
     if title:
         fig.suptitle(title)
     fig.tight_layout()

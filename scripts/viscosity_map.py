@@ -46,7 +46,7 @@ FIT = [(s, g) for s in ("propagation", "interference") for g in DRIVEN] + [
 HELD_OUT = [
     ("propagation", dict(dx=(0.14, 0.2), h_ratio=(2.9,), courant=(0.06,))),
     ("interference", dict(dx=(0.14, 0.2), h_ratio=(2.9,), kernel=("quintic",))),
-    ("pulse", dict(dx=(0.12,), h_ratio=(2.9,))),
+    ("pulse", dict(dx=(0.1,), h_ratio=(2.9,))),
 ]
 QUICK_FIT = [(s, dict(dx=(0.16, 0.24), h_ratio=(3.25,))) for s in ("propagation", "interference")] + [
     ("pulse", dict(dx=(0.08, 0.16), h_ratio=(3.25,)))]
@@ -128,8 +128,9 @@ def main(argv=None):
             md.append(f"| {r['scene']} | {r['kernel']} | {r['dx']:g} | {r['h_ratio']:g} | {r['courant']:g} | "
                       f"{r['alpha_star']:.4f} | {r['alpha_law']:.4f} | {r['eps_star']:.4e} | {r['eps_law']:.4e} | "
                       f"{100 * r['excess']:.3f}% |")
-    md += ["", f"{len(rows)} fitted and {len(held_rows)} held-out points in {secs:.0f} s "
-               f"(`python scripts/viscosity_map.py{' --quick' if a.quick else ''}`)."]
+    md += ["", f"{len(rows)} fitted and {len(held_rows)} held-out points "
+               f"(`python scripts/viscosity_map.py{' --quick' if a.quick else ''}`; this call {secs:.0f} s, "
+               "points already in the journals read, not rerun)."]
     atomic_write_text(out / "viscosity_map.md", "\n".join(md) + "\n")
     if a.ship:
         atomic_write_text(ROOT / "jaxsph" / "data" / "law.json", json.dumps(law.to_dict(), indent=1) + "\n")
