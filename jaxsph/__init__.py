@@ -7,8 +7,9 @@ stands on them.  The physics is in docs/physics.md.
 """
 from .advise import Advice, Space, advise
 from .analytic import theory_pressure
-from .calibration import (Calibration, Target, calibrate, calibrate_starts, landscape, load_target, make_loss,
-                          value_and_grad)
+from . import analysis, viscosity_map
+from .calibration import (Calibration, RobustCalibration, Target, calibrate, calibrate_robust, calibrate_starts,
+                          landscape, load_target, make_loss, value_and_grad)
 from .correction import KernelCorrection
 from .identify import Identifiability
 from .cost import accuracy_cost
@@ -50,4 +51,5 @@ __all__ = [
     "calibrate", "calibrate_starts", "value_and_grad", "make_loss", "landscape", "Calibration", "Identifiability",
     "Target", "load_target", "sweep",
     "run_study", "accuracy_cost", "advise", "Advice", "Space",
+    "calibrate_robust", "RobustCalibration", "viscosity_map", "analysis",
 ]

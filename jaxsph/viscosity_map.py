@@ -53,7 +53,7 @@ __all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavele
 
 #: the settings a map can vary, with the scene field each sets
 AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega")
-_NUMERIC = {"dx", "h_ratio", "courant", "jitter", "omega"}
+_NUMERIC = frozenset({"dx", "h_ratio", "courant", "jitter", "omega"})
 
 #: Newton's finite-difference step for the curvature (1% of α's scale) and its stopping step
 NEWTON_STEP = 1e-4

@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import json
 import os
+from types import MappingProxyType
 
 from .common import (EXIT_OK, Progress, _add_common, _float, _floats, _scene_help, _strs, _x64, check_output_dir)
 
-_BOOLS = {"true": True, "moving": True, "false": False, "fixed": False}
+_BOOLS = MappingProxyType({"true": True, "moving": True, "false": False, "fixed": False})
 
 
 def _bools(s):
