@@ -26,7 +26,7 @@ from .scene import Scene
 from .sensors import sensor_sites
 from .solver import SimulationError, Tuning, default_params, default_tuning, diagnose, make_model, make_run, static_key
 
-__all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "loss_lanes",
+__all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "loss_lanes", "courant_lanes",
            "landscape", "PARAMS", "gradient_tuning"]
 
 PARAMS = ("alpha", "beta")
@@ -74,8 +74,14 @@ def gradient_tuning(scene: Scene, mode: str = "forward") -> Tuning:
 
 
 def make_loss(scene: Scene, target: Target | None = None, remat_block: int | None = None,
-              tuning: Tuning | None = None, with_monitors: bool = False) -> Callable:
+              tuning: Tuning | None = None, with_monitors: bool = False, masked: bool = False) -> Callable:
     """``loss(alpha, beta) -> ε_pre`` (traced, differentiable).
+
+    ``masked``: ``loss(alpha, beta, dt, n, n_max=None)``, the run's Δt and step
+    count traced (:func:`jaxsph.solver.make_run` ``masked=True``), so that
+    runs that differ only in Courant number share one program; ``n_max``
+    (traced): the form a ``vmap`` over lanes of different lengths takes.
+    Theory target only.
 
     ``with_monitors``: return ``(ε_pre, (first_bad_step, max_displacement,
     finite))`` instead, the run's own monitors (:func:`jaxsph.solver.diagnose`
@@ -94,8 +100,10 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
     """
     if scene.viscosity != "monaghan":
         scene = scene.replace(viscosity="monaghan")
+    if masked and (target is not None or remat_block is not None):
+        raise ValueError("masked: a loss over Courant lanes compares with the theory, without checkpointing")
     run = make_run(scene, tuning=gradient_tuning(scene, "reverse") if tuning is None else tuning,
-                   remat_block=remat_block)
+                   remat_block=remat_block, masked=masked)
     base = default_params(scene)
     mask = np.nonzero(scene_error_mask(scene))[0]
     if target is not None and scene.dim > 1:
@@ -109,8 +117,12 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
         if len(xs) != len(target.x) or np.max(np.abs(xs - target.x)) > scene.dx:
             raise ValueError(f"target: sensor positions {list(target.x)} do not match the scene's sensors {list(xs)}")
 
-    def loss(alpha, beta):
-        r = run(base._replace(alpha=alpha, beta=beta))
+    def loss(alpha, beta, dt=None, n=None, n_max=None):
+        if masked:
+            p = base._replace(alpha=alpha, beta=beta, dt=dt, n_active=n)
+            r = run(p) if n_max is None else run(p, n_max)
+        else:
+            r = run(base._replace(alpha=alpha, beta=beta))
         e = _eps(r)
         if not with_monitors:
             return e
@@ -251,6 +263,70 @@ def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", t
             except SimulationError as e:
                 raise SimulationError(f"at alpha={a:g}, beta={b:g}: {e}") from None
     return [(v, g) for v, g, _ in out], used
+
+
+@functools.lru_cache(maxsize=16)
+def _courant_programs(key: Scene, free: tuple | None):
+    """The compiled one-lane and batched programs of lanes that differ in
+    Courant number (the masked loss): ``free`` None: ``ε_pre`` only; else
+    forward-mode ``(ε_pre, gradient, monitors)`` with respect to ``free``.
+    Lane inputs ``(theta_all (2,), dt, n)``; batched, a leading lane axis and
+    the batch's longest count."""
+    tuning = default_tuning(key) if free is None else gradient_tuning(key, "forward")
+    loss = make_loss(key, tuning=tuning, with_monitors=True, masked=True)
+    if free is None:
+        def one(th, dt, n, n_max=None):
+            return loss(th[0], th[1], dt, n, n_max)[0]
+    else:
+        idx = jnp.array([PARAMS.index(f) for f in free])
+
+        def one(th, dt, n, n_max=None):
+            def f(z):
+                t = th.at[idx].set(z)
+                return loss(t[0], t[1], dt, n, n_max)
+
+            basis = jnp.eye(len(free), dtype=th.dtype)
+            vals, grads, mons = jax.vmap(lambda v: jax.jvp(f, (th[idx],), (v,), has_aux=True))(basis)
+            return vals[0], grads, jax.tree.map(lambda m: m[0], mons)
+
+    single = jax.jit(lambda lane: one(*lane))
+    batched = jax.jit(jax.vmap(lambda lane, n_max: one(*lane, n_max), in_axes=(0, None)))
+    return single, batched
+
+
+def courant_lanes(scene: Scene, lanes, *, free=None, strategy: str = "auto", check: bool = True) -> list:
+    """ε_pre (``free`` None) or ``(ε_pre, gradient)`` (forward mode, ``free`` a
+    subset of :data:`PARAMS`) at each ``(courant, alpha, beta)`` of ``lanes``:
+    lanes of one program whatever their Courant numbers (each its own Δt =
+    T/n and n steps, as :func:`jaxsph.sweep`'s lanes), run by ``strategy``
+    (:func:`jaxsph.solver.lanes.map_lanes`).  The same numbers as the
+    scene at each Courant number alone.  With ``check`` a lane that went
+    bad raises :class:`~jaxsph.SimulationError` naming it."""
+    from .solver.lanes import map_lanes
+
+    if scene.viscosity != "monaghan":
+        scene = scene.replace(viscosity="monaghan")
+    free = None if free is None else _check_free(free)
+    dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    key = static_key(scene.replace(courant=0.04))  # the Courant number is traced here
+    single, batched = _courant_programs(key, free)
+    ins, counts, scs = [], [], []
+    for c, a, b in lanes:
+        sc = scene.replace(courant=c)
+        n = sc.n_steps
+        ins.append((jnp.asarray([a, b], dt), jnp.asarray(sc.end_time / n, dt), jnp.asarray(n, jnp.int32)))
+        counts.append(n)
+        scs.append(sc.replace(alpha=float(a), beta=float(b)))
+    out, _, _ = map_lanes(single, batched, ins, counts, strategy=strategy)
+    if free is None:
+        return [float(v) for v in out]
+    if check:
+        for sc, (v, g, mons) in zip(scs, out):
+            try:
+                _raise_if_bad(sc, sc.alpha, sc.beta, v, g, mons)
+            except SimulationError as e:
+                raise SimulationError(f"at C={sc.courant:g}, alpha={sc.alpha:g}, beta={sc.beta:g}: {e}") from None
+    return [(v, g) for v, g, _ in out]
 
 
 def loss_lanes(scene: Scene, points, target: Target | None = None, progress=None, strategy: str = "auto") -> list:

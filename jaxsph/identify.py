@@ -34,7 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .gradients import PARAMS, Target, loss_lanes, value_and_grad_lanes
+from .gradients import PARAMS, Target, courant_lanes, loss_lanes, value_and_grad_lanes
 from .scene import Scene
 from .solver import SimulationError
 
@@ -88,13 +88,20 @@ def sensitivities(scene: Scene, starts, free=PARAMS, target: Target | None = Non
     return measure(scene, starts, free, target, strategy)[0]
 
 
-def measure(scene: Scene, starts, free=PARAMS, target: Target | None = None, strategy: str = "auto"):
+def measure(scene: Scene, starts, free=PARAMS, target: Target | None = None, strategy: str = "auto",
+            courants=None):
     """:func:`sensitivities` and, from the same runs, ε_pre at each start:
-    ``(rows, eps_at_starts)``."""
+    ``(rows, eps_at_starts)``.  ``courants``: one Courant number per start
+    (the scene at each), all runs lanes of one program
+    (:func:`jaxsph.gradients.courant_lanes`)."""
     plans = [_points(s, free) for s in starts]
     pts = [p for ps, _ in plans for p in ps]
     try:
-        vals = loss_lanes(scene, pts, target, strategy=strategy)
+        if courants is None:
+            vals = loss_lanes(scene, pts, target, strategy=strategy)
+        else:
+            cs = [c for c, (ps, _) in zip(courants, plans) for _ in ps]
+            vals = courant_lanes(scene, [(c, a, b) for c, (a, b) in zip(cs, pts)], strategy=strategy)
     except SimulationError:
         vals = [float("nan")] * len(pts)
     out, eps, k0 = [], [], 0

@@ -13,7 +13,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_savez", "atomic_savefig", "atomic_save_vtu",
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_csv", "atomic_savez", "atomic_savefig", "atomic_save_vtu",
            "have_meshio"]
 
 
@@ -49,6 +49,17 @@ def atomic_write_bytes(path, data: bytes) -> None:
 
 def atomic_write_text(path, text: str) -> None:
     atomic_write_bytes(path, text.encode())
+
+
+def atomic_write_csv(path, rows, columns) -> None:
+    """``rows`` (dicts) as CSV with the header ``columns`` (extra keys left out), atomically."""
+    import csv
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
 
 
 def atomic_savez(path, **arrays) -> None:

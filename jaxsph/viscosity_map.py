@@ -16,6 +16,8 @@ and α_Π is calibrated by gradient with β_Π held:
    the rule of :mod:`jaxsph.identify` (the distance over which ε_pre rises
    by 0.1%).
 
+Points that differ only in Courant number share one program (the masked
+run: Δt and the step count traced), their runs its lanes.
 A point's row: the settings, particles per wavelength, α*, ε_pre at α* and
 at α = 0, the gain ``1 - ε(α*)/ε(0)``, α*'s uncertainty, β's sensitivity.
 Points are independent: :func:`viscosity_map` runs them one after another,
@@ -36,7 +38,6 @@ import dataclasses
 import itertools
 import json
 import math
-import os
 from importlib import resources
 from pathlib import Path
 from typing import Callable
@@ -44,12 +45,13 @@ from typing import Callable
 import numpy as np
 
 from . import identify
-from .gradients import value_and_grad_lanes
+from .calibration import _append, _read_history
+from .gradients import courant_lanes, value_and_grad_lanes
 from .scene import PRESETS, Scene
 
 __all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavelength", "scene_kind",
            "calibrate_alpha", "map_point", "viscosity_map", "MAP_COLUMNS", "Law", "fit_law", "shipped_law",
-           "law_alpha", "settings_row", "check_law_at", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX"]
+           "law_alpha", "settings_row", "map_points", "calibrate_alpha_courants", "check_law_at", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX"]
 
 #: the settings a map can vary, with the scene field each sets
 AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega")
@@ -180,50 +182,83 @@ def _uncertainty(g: float, c: float, eps: float) -> float | None:
     return float(d) if math.isfinite(d) else None
 
 
+def _newton(vg2, n_lanes: int, start: float, max_iter: int) -> list[dict]:
+    """Projected Newton on α for ``n_lanes`` lanes at once (module docstring).
+    ``vg2(alphas, lanes)`` returns, per lane asked, ``(ε(α), dε/dα(α),
+    dε/dα(α + δ))``; a lane leaves the iteration when it has converged."""
+    a = [max(0.0, float(start))] * n_lanes
+    hist: list[list] = [[] for _ in range(n_lanes)]
+    active = list(range(n_lanes))
+    for _ in range(max_iter):
+        if not active:
+            break
+        still = []
+        for i, (v0, g0, g1) in zip(active, vg2([a[i] for i in active], active)):
+            c = (g1 - g0) / NEWTON_STEP
+            hist[i].append(dict(alpha=a[i], eps_pre=v0, grad=g0, curvature=c))
+            if (a[i] == 0.0 and g0 >= 0) or (a[i] == ALPHA_MAX and g0 <= 0):
+                continue  # on a bound, uphill into the interior
+            step = -g0 / c if c > 0 else -math.copysign(_FALLBACK_STEP, g0)
+            new = min(ALPHA_MAX, max(0.0, a[i] + max(-_MAX_STEP, min(_MAX_STEP, step))))
+            if abs(new - a[i]) < NEWTON_TOL:
+                continue
+            a[i] = new
+            still.append(i)
+        active = still
+    out = []
+    for h in hist:
+        best = min(h, key=lambda r: r["eps_pre"])
+        out.append(dict(alpha=best["alpha"], eps=best["eps_pre"], grad=best["grad"], curvature=best["curvature"],
+                        uncertainty=_uncertainty(best["grad"], best["curvature"], best["eps_pre"]),
+                        iterations=len(h), history=h))
+    return out
+
+
+def _floats3(pairs):
+    return [(float(v0), float(np.asarray(g0)[0]), float(np.asarray(g1)[0])) for (v0, g0), (_, g1) in pairs]
+
+
 def calibrate_alpha(scene: Scene, *, start: float = 0.0, strategy: str = "auto", max_iter: int = _MAX_ITER) -> dict:
     """α_Π minimising ε_pre with β_Π held at the scene's, by projected Newton
     on the exact gradient (module docstring).  Returns ``dict(alpha, eps,
     grad, curvature, uncertainty, iterations, history)``."""
-    beta = scene.beta
-    a = max(0.0, float(start))
-    hist = []
-    for it in range(max_iter):
-        (v0, g0), (_, g1) = value_and_grad_lanes(scene, [(a, beta), (a + NEWTON_STEP, beta)], free=("alpha",),
-                                                 strategy=strategy)[0]
-        v0, g0, g1 = float(v0), float(np.asarray(g0)[0]), float(np.asarray(g1)[0])
-        c = (g1 - g0) / NEWTON_STEP
-        hist.append(dict(alpha=a, eps_pre=v0, grad=g0, curvature=c))
-        if (a == 0.0 and g0 >= 0) or (a == ALPHA_MAX and g0 <= 0):
-            break  # on a bound, uphill into the interior
-        step = -g0 / c if c > 0 else -math.copysign(_FALLBACK_STEP, g0)
-        step = max(-_MAX_STEP, min(_MAX_STEP, step))
-        new = min(ALPHA_MAX, max(0.0, a + step))
-        if abs(new - a) < NEWTON_TOL:
-            break
-        a = new
-    best = min(hist, key=lambda r: r["eps_pre"])
-    return dict(alpha=best["alpha"], eps=best["eps_pre"], grad=best["grad"], curvature=best["curvature"],
-                uncertainty=_uncertainty(best["grad"], best["curvature"], best["eps_pre"]),
-                iterations=len(hist), history=hist)
+    b = scene.beta
+
+    def vg2(alphas, _lanes):
+        (pair,) = [value_and_grad_lanes(scene, [(x, b), (x + NEWTON_STEP, b)], free=("alpha",),
+                                        strategy=strategy)[0] for x in alphas]
+        return _floats3([pair])
+
+    return _newton(vg2, 1, start, max_iter)[0]
 
 
-def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") -> dict:
-    """One row of the map (module docstring; :data:`MAP_COLUMNS`): a pure
-    function of its arguments, so that it can run on a cluster's worker."""
-    from .solver import SimulationError, make_model
+def calibrate_alpha_courants(scene: Scene, courants, *, start: float = 0.0, strategy: str = "auto",
+                             max_iter: int = _MAX_ITER) -> list[dict]:
+    """:func:`calibrate_alpha` of the scene at each Courant number, every
+    iteration's runs the lanes of one program (:func:`jaxsph.gradients.courant_lanes`)."""
+    b = scene.beta
+    courants = [float(c) for c in courants]
 
-    sc = point_scene(base, setting, beta)
+    def vg2(alphas, lanes):
+        flat = courant_lanes(scene, [(courants[i], x + d, b) for i, x in zip(lanes, alphas)
+                                     for d in (0.0, NEWTON_STEP)], free=("alpha",), strategy=strategy)
+        return _floats3([(flat[2 * k], flat[2 * k + 1]) for k in range(len(alphas))])
+
+    return _newton(vg2, len(courants), start, max_iter)
+
+
+def _row_head(sc: Scene, beta: float) -> dict:
+    from .solver import make_model
+
     row = {k: None for k in MAP_COLUMNS}
     row.update(scene=sc.name, kind=scene_kind(sc), dim=sc.dim, dx=sc.dx, h_ratio=sc.h / sc.dx, kernel=sc.kernel,
                courant=sc.courant, integrator=sc.integrator, moving=sc.moving, jitter=sc.jitter,
                omega=sc.sources[0].omega if sc.sources else None, ppw=particles_per_wavelength(sc),
                n_particles=int(make_model(sc).lattice.n), n_steps=sc.n_steps, beta=beta)
-    try:
-        (sens,), (e0,) = identify.measure(sc, [(0.0, beta)], ("alpha", "beta"), strategy=strategy)
-        cal = calibrate_alpha(sc, strategy=strategy)
-    except SimulationError as e:
-        row.update(status=f"unstable: {e}")
-        return row
+    return row
+
+
+def _row_result(row: dict, sens: dict, e0: float, cal: dict) -> dict:
     row.update(alpha_star=cal["alpha"], eps_star=cal["eps"], eps_zero=float(e0), gain=1.0 - cal["eps"] / float(e0),
                alpha_uncertainty=cal["uncertainty"], alpha_sensitivity=_finite(sens["alpha"]),
                beta_sensitivity=_finite(sens["beta"]), beta_identifiable=bool(sens["beta"] >= identify.THRESHOLD),
@@ -232,13 +267,46 @@ def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") ->
     return row
 
 
-def _remote_point(base, setting: dict, beta: float, strategy: str) -> dict:
-    """:func:`map_point` in a cluster's worker process: a fresh process, so
+def map_points(base, settings, beta: float = 0.5, strategy: str = "auto") -> list[dict]:
+    """The rows of points that share a program: one point, or points that
+    differ only in Courant number, whose runs (sensitivities, every Newton
+    iteration) are lanes of one program.  A pure function of its arguments,
+    so that it can run on a cluster's worker."""
+    from .solver import SimulationError
+
+    settings = list(settings)
+    scenes = [point_scene(base, s, beta) for s in settings]
+    rows = [_row_head(sc, beta) for sc in scenes]
+    try:
+        if len(scenes) == 1:
+            (sens,), (e0,) = identify.measure(scenes[0], [(0.0, beta)], ("alpha", "beta"), strategy=strategy)
+            sens, e0, cals = [sens], [e0], [calibrate_alpha(scenes[0], strategy=strategy)]
+        else:
+            cs = [sc.courant for sc in scenes]
+            if any(sc.replace(courant=scenes[0].courant) != scenes[0] for sc in scenes):
+                raise ValueError("map_points: the points differ in more than the Courant number")
+            sens, e0 = identify.measure(scenes[0], [(0.0, beta)] * len(cs), ("alpha", "beta"), strategy=strategy,
+                                        courants=cs)
+            cals = calibrate_alpha_courants(scenes[0], cs, strategy=strategy)
+    except SimulationError as e:
+        for r in rows:
+            r.update(status=f"unstable: {e}")
+        return rows
+    return [_row_result(r, s, e, c) for r, s, e, c in zip(rows, sens, e0, cals)]
+
+
+def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") -> dict:
+    """One row of the map (module docstring; :data:`MAP_COLUMNS`)."""
+    return map_points(base, [setting], beta, strategy)[0]
+
+
+def _remote_points(base, settings, beta: float, strategy: str) -> list[dict]:
+    """:func:`map_points` in a cluster's worker process: a fresh process, so
     float64 (JAX's x64 mode) is switched on first, as the command line does."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    return map_point(base, setting, beta, strategy)
+    return map_points(base, settings, beta, strategy)
 
 
 def _finite(v):
@@ -255,33 +323,10 @@ def _journal_header(base, grid: MapGrid, beta: float) -> dict:
 
 
 def read_journal(path) -> tuple[dict | None, list[dict]]:
-    """The header and the finished rows of a map's journal (a torn last line,
-    from an interruption, is dropped)."""
-    path = Path(path)
-    if not path.exists():
-        return None, []
-    header, rows = None, []
-    lines = path.read_text().split("\n")
-    for k, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            if k >= len(lines) - 2:
-                break
-            raise ValueError(f"journal: line {k + 1} of {str(path)!r} is corrupt (not the last line)") from None
-        if "header" in rec:
-            header = rec["header"]
-        else:
-            rows.append(rec)
-    return header, rows
-
-
-def _append(fh, rec):
-    fh.write(json.dumps(rec) + "\n")
-    fh.flush()
-    os.fsync(fh.fileno())
+    """The header and the finished rows of a map's journal (the format of a
+    calibration's history: a torn last line, from an interruption, is dropped
+    and truncated away)."""
+    return _read_history(Path(path))
 
 
 def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resume: bool = False,
@@ -320,29 +365,31 @@ def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resum
     total, n_done = len(points), len(points) - len(todo)
     if progress is not None:
         progress(n_done, total)
+    def finished(s, row):
+        nonlocal n_done
+        done[_key(s)] = row
+        if fh is not None:
+            _append(fh, {"key": _key(s), "row": row})
+        n_done += 1
+        if progress is not None:
+            progress(n_done, total)
+
+    groups: dict[str, list] = {}  # points that differ only in Courant number share a program
+    for s in todo:
+        groups.setdefault(_key({k: v for k, v in s.items() if k != "courant"}), []).append(s)
     try:
         if client is None:
-            for s in todo:
-                row = map_point(base, s, beta, strategy)
-                done[_key(s)] = row
-                if fh is not None:
-                    _append(fh, {"key": _key(s), "row": row})
-                n_done += 1
-                if progress is not None:
-                    progress(n_done, total)
+            for g in groups.values():
+                rows = [map_point(base, g[0], beta, strategy)] if len(g) == 1 else map_points(base, g, beta, strategy)
+                for s, row in zip(g, rows):
+                    finished(s, row)
         else:
             from distributed import as_completed
 
-            futs = {client.submit(_remote_point, base, s, beta, strategy, pure=False): s for s in todo}
+            futs = {client.submit(_remote_points, base, g, beta, strategy, pure=False): g for g in groups.values()}
             for fut in as_completed(list(futs)):
-                s = futs[fut]
-                row = fut.result()
-                done[_key(s)] = row
-                if fh is not None:
-                    _append(fh, {"key": _key(s), "row": row})
-                n_done += 1
-                if progress is not None:
-                    progress(n_done, total)
+                for s, row in zip(futs[fut], fut.result()):
+                    finished(s, row)
     finally:
         if fh is not None:
             fh.close()

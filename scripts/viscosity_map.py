@@ -13,8 +13,6 @@ Journals (OUT/<scene>.jsonl) let an interrupted run continue where it stopped.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import json
 import sys
 import time
@@ -24,7 +22,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from jaxsph.io import atomic_write_text  # noqa: E402
+from jaxsph.io import atomic_write_csv, atomic_write_text  # noqa: E402
 from jaxsph.plotting import plot_map  # noqa: E402
 from jaxsph.viscosity_map import (MAP_COLUMNS, MapGrid, check_law_at, fit_law,  # noqa: E402
                                   viscosity_map)
@@ -52,14 +50,6 @@ QUICK_FIT = [(s, dict(dx=(0.16, 0.24), h_ratio=(3.25,))) for s in ("propagation"
     ("pulse", dict(dx=(0.08, 0.16), h_ratio=(3.25,)))]
 QUICK_HELD_OUT = [("propagation", dict(dx=(0.2,), h_ratio=(3.25,)))]
 QUICK_END = {"propagation": 0.1, "interference": 0.08, "pulse": 0.01}
-
-
-def _csv(rows, cols) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(cols), extrasaction="ignore")
-    w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue()
 
 
 def _run(blocks, out, quick, quiet, tag):
@@ -96,9 +86,9 @@ def main(argv=None):
         r.update(check_law_at(base, r, law))
         by_name.setdefault(r["scene"], []).append(r)
     secs = time.perf_counter() - t0
-    atomic_write_text(out / "map.csv", _csv(rows, MAP_COLUMNS))
+    atomic_write_csv(out / "map.csv", rows, MAP_COLUMNS)
     atomic_write_text(out / "law.json", json.dumps(law.to_dict(), indent=1))
-    atomic_write_text(out / "heldout.csv", _csv(held_rows, MAP_COLUMNS + ("alpha_law", "eps_law", "excess")))
+    atomic_write_csv(out / "heldout.csv", held_rows, MAP_COLUMNS + ("alpha_law", "eps_law", "excess"))
     plot_map(rows, out / "map.png", law=law, title="calibrated alpha_Pi (beta_Pi = 0.5 held) and what it buys")
     md = ["| scene | kernel | dx (m) | h/dx | C | integrator | particles | ppw | alpha* | +- | eps(0) | eps(alpha*) "
           "| gain | S_beta |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

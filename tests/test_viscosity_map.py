@@ -280,3 +280,17 @@ def test_advise_reports_what_the_laws_alpha_buys_at_its_winner():
     off = evaluate(sc, js.simulate(sc))["rms"]
     assert got["rms"] == pytest.approx(want, rel=1e-12) and got["rms_without"] == pytest.approx(off, rel=1e-12)
     assert got["buys"] == pytest.approx(1 - want / off, rel=1e-9)
+
+
+def test_points_that_differ_in_courant_number_share_a_program_and_give_their_own_rows():
+    grid = vm.MapGrid.of(dx=(0.24,), h_ratio=(3.25,), courant=(0.04, 0.08))
+    shared = vm.map_points(BASE, grid.points(), beta=0.5)
+    for setting, r in zip(grid.points(), shared):
+        alone = vm.map_point(BASE, setting, beta=0.5)
+        assert r["courant"] == setting["courant"] and r["n_steps"] == alone["n_steps"]
+        for k in ("eps_zero", "eps_star", "beta_sensitivity"):
+            assert r[k] == pytest.approx(alone[k], rel=1e-9), k
+        assert r["alpha_star"] == pytest.approx(alone["alpha_star"], rel=1e-7, abs=1e-9)
+    assert shared[0]["n_steps"] != shared[1]["n_steps"]
+    with pytest.raises(ValueError, match="more than the Courant number"):
+        vm.map_points(BASE, [dict(dx=0.24), dict(dx=0.32)], beta=0.5)

@@ -48,10 +48,7 @@ def _client(address: str):
 
 def cmd_map(args) -> int:
     _x64()
-    import csv
-    import io
-
-    from ..io import atomic_write_text
+    from ..io import atomic_write_csv, atomic_write_text
     from ..viscosity_map import MAP_COLUMNS, MapGrid, fit_law, point_scene, viscosity_map
 
     grid = MapGrid.of(dx=args.m_dx, h_ratio=args.h_ratio, kernel=args.m_kernel, courant=args.m_courant,
@@ -86,11 +83,7 @@ def cmd_map(args) -> int:
     else:
         law_error = None
     if args.out:
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(MAP_COLUMNS))
-        w.writeheader()
-        w.writerows(rows)
-        atomic_write_text(os.path.join(args.out, "map.csv"), buf.getvalue())
+        atomic_write_csv(os.path.join(args.out, "map.csv"), rows, MAP_COLUMNS)
         if law is not None:
             atomic_write_text(os.path.join(args.out, "law.json"), json.dumps(law.to_dict(), indent=1))
         from ..plotting import plot_map

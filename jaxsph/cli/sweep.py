@@ -10,10 +10,7 @@ from .common import (EXIT_OK, Progress, Unstable, _add_common, _alphas, _float, 
 
 def cmd_sweep(args) -> int:
     _x64()
-    import csv
-    import io
-
-    from ..io import atomic_write_text
+    from ..io import atomic_write_csv, atomic_write_text
     from ..solver.lanes import STRATEGIES
     from ..sweeps import SWEEP_COLUMNS, sweep
 
@@ -30,11 +27,7 @@ def cmd_sweep(args) -> int:
         rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"), **lists)
     prog.close()
     if args.out:
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(SWEEP_COLUMNS))
-        w.writeheader()
-        w.writerows(rows)
-        atomic_write_text(os.path.join(args.out, "sweep.csv"), buf.getvalue())
+        atomic_write_csv(os.path.join(args.out, "sweep.csv"), rows, SWEEP_COLUMNS)
         atomic_write_text(os.path.join(args.out, "sweep.json"), json.dumps(rows, indent=1))
     if args.json:
         print(json.dumps(rows))
