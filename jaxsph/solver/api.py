@@ -31,6 +31,7 @@ from .model import make_model
 from .rates import make_rates
 from .progress import Reporter, first_report_step
 from .schedule import Stepper, execute, execute_count, make_plan
+from .sharding import check_devices, constrain, slab_mesh
 from .tuning import Tuning, default_tuning
 from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
 
@@ -73,7 +74,7 @@ def effect_names(scene: Scene, effects=None) -> tuple:
 
 def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
              progress: Callable[[int], int] | None = None, chunk: int | None = None,
-             first_report: int = 1, remat_block: int | None = None, masked: bool = False):
+             first_report: int = 1, remat_block: int | None = None, masked: bool = False, devices: int | None = None):
     """The whole run as a pure function ``run(params) -> Result`` (jit, jvp, vmap-able).
 
     effects: the tuple of effect objects (default :func:`default_effects`).
@@ -94,6 +95,8 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
       ``n < params.n_active``, the form ``jax.vmap(run, in_axes=(0, None))``
       batches lanes of different lengths with (:mod:`.lanes`).  No snapshots,
       recorders or reverse-mode checkpointing.
+    devices: shard the particles over this many devices along the lattice's
+      axis 0 (:mod:`.sharding`); None or 1: one device.
     """
     effects = default_effects(scene) if effects is None else tuple(effects)
     tuning = default_tuning(scene) if tuning is None else tuning
@@ -106,6 +109,17 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
     rates = make_rates(scene, model.pairs, effects, tuning)
     drives = [(e.name, e.drive(scene, model.lattice, tuning)) for e in effects if e.drive is not None]
     integ = make_integrator(scene, model, rates, drives, tuning)
+    ndev = check_devices(devices)
+    if ndev is not None:  # the state sharded in slabs of axis 0, from its start and after every step
+        n0 = model.lattice.shape[0]
+        if n0 % ndev:
+            raise ValueError(f"devices: got {ndev}; the lattice's axis 0 has {n0} sites, which {ndev} devices cannot "
+                             f"share in equal slabs: choose a count that divides {n0}, or a domain whose axis 0 "
+                             f"holds a multiple of {ndev} sites")
+        mesh, n_part = slab_mesh(ndev), model.lattice.n
+        init0, step0 = integ.init, integ.step
+        integ = integ._replace(init=lambda p: constrain(init0(p), mesh, n_part),
+                               step=lambda s, n, p: constrain(step0(s, n, p), mesh, n_part))
     recs = [(e.name, e.recorder(scene, model.lattice)) for e in effects if e.recorder is not None]
     strides = {r.stride for _, r in recs}
     if len(strides) > 1:
@@ -214,30 +228,32 @@ class _Compiled(NamedTuple):
 
 
 @functools.lru_cache(maxsize=32)
-def _compile(key: Scene, effects: tuple, tuning: Tuning, with_progress: bool) -> _Compiled:
+def _compile(key: Scene, effects: tuple, tuning: Tuning, with_progress: bool, devices: int | None = None) -> _Compiled:
     if with_progress:
         N = key.n_steps
         first = first_report_step(key.dim, make_model(key).pairs.n_pairs, N)
         if first < N:
             rep = Reporter(N, first)
-            return _Compiled(jax.jit(make_run(key, effects, tuning, progress=rep, first_report=first)), rep)
-    return _quiet(key, effects, tuning)
+            return _Compiled(jax.jit(make_run(key, effects, tuning, progress=rep, first_report=first,
+                                              devices=devices)), rep)
+    return _quiet(key, effects, tuning, devices)
 
 
 @functools.lru_cache(maxsize=32)
-def _quiet(key: Scene, effects: tuple, tuning: Tuning) -> _Compiled:
-    return _Compiled(jax.jit(make_run(key, effects, tuning)), None)
+def _quiet(key: Scene, effects: tuple, tuning: Tuning, devices: int | None = None) -> _Compiled:
+    return _Compiled(jax.jit(make_run(key, effects, tuning, devices=devices)), None)
 
 
-def compiled(scene: Scene, effects=None, tuning: Tuning | None = None, with_progress: bool = False):
+def compiled(scene: Scene, effects=None, tuning: Tuning | None = None, with_progress: bool = False,
+             devices: int | None = None):
     """The jitted ``run(params)`` of a program, cached on everything that
-    changes it: the static scene, the effects and the tuning.  With
-    ``with_progress`` the program reports by time (:mod:`.progress`), unless
-    the run is expected to end before its first report: then it is the quiet
-    program, the same object as without progress."""
+    changes it: the static scene, the effects, the tuning and the devices.
+    With ``with_progress`` the program reports by time (:mod:`.progress`),
+    unless the run is expected to end before its first report: then it is
+    the quiet program, the same object as without progress."""
     effects = default_effects(scene) if effects is None else tuple(effects)
     tuning = default_tuning(scene) if tuning is None else tuning
-    return _compile(static_key(scene), effects, tuning, with_progress)
+    return _compile(static_key(scene), effects, tuning, with_progress, check_devices(devices))
 
 
 def _params(scene, params, alpha, beta, dt):
@@ -284,7 +300,7 @@ def _check(scene, res, check):
 
 def simulate(scene: Scene, params: Params | None = None, *, alpha=None, beta=None, dt=None, effects=None,
              tuning: Tuning | None = None, progress: Callable[[int, int], None] | None = None,
-             check: bool = True) -> Result:
+             check: bool = True, devices: int | None = None) -> Result:
     """Run ``scene`` (jit-compiled once per program, cached).
 
     ``alpha``, ``beta``, ``dt`` override the scene's defaults (or pass a whole
@@ -294,11 +310,12 @@ def simulate(scene: Scene, params: Params | None = None, *, alpha=None, beta=Non
     :data:`~.progress.REPORT_INTERVAL_S` seconds of it (:mod:`.progress`);
     without it the program has no callback.  With ``check`` (default) a run that went unstable or left the
     validity of its pairs raises :class:`SimulationError` naming the step and
-    the quantity.
+    the quantity.  ``devices``: shard the particles over this many devices
+    (:mod:`.sharding`; the same numbers to round-off).
     """
     p = _params(scene, params, alpha, beta, dt)
     _warn_courant(scene)
-    c = compiled(scene, effects, tuning, progress is not None)
+    c = compiled(scene, effects, tuning, progress is not None, devices)
     res, _ = _call(c, c.fn, p, progress, scene.n_steps)
     _check(scene, res, check)
     return res
@@ -317,7 +334,7 @@ class Timing(NamedTuple):
 
 
 def simulate_timed(scene: Scene, params: Params | None = None, *, effects=None, tuning: Tuning | None = None,
-                   progress=None, check: bool = True, repeats: int = 0):
+                   progress=None, check: bool = True, repeats: int = 0, devices: int | None = None):
     """Like :func:`simulate`, but compiles explicitly and times compile and
     run apart; ``repeats`` more calls of the compiled program give the median
     :attr:`Timing.run_s` (progress is reported on the first call only).
@@ -326,7 +343,7 @@ def simulate_timed(scene: Scene, params: Params | None = None, *, effects=None, 
         raise ValueError(f"repeats: got {repeats!r}; expected an integer >= 0 (calls timed after the first)")
     p = _params(scene, params, None, None, None)
     _warn_courant(scene)
-    c = compiled(scene, effects, tuning, progress is not None)
+    c = compiled(scene, effects, tuning, progress is not None, devices)
     t0 = time.perf_counter()
     exe = c.fn.lower(p).compile()
     compile_s = time.perf_counter() - t0
