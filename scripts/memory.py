@@ -96,7 +96,9 @@ def main(argv=None):
     # below NOISE_FLOOR the baseline's own spread between processes (about 15 MiB) decides the ratio
     off = [r for r in rows if r["measured"] >= NOISE_FLOOR and not 1 / 1.5 <= r["estimate"] / r["measured"] <= 1.5]
     if off:
-        print(f"{len(off)} estimates off by more than 1.5x", file=sys.stderr)
+        which = "; ".join(f"{r['label']}, dx = {r['kw']['dx']:g}: estimate {r['estimate'] / 2**20:.0f} MiB, "
+                          f"measured {r['measured'] / 2**20:.0f} MiB" for r in off)
+        print(f"{len(off)} estimates off by more than 1.5x ({which}; baseline {base / 2**20:.0f} MiB)", file=sys.stderr)
         return 1
     return 0
 
