@@ -137,8 +137,7 @@ def point_scene(base, setting: dict, beta: float) -> Scene:
             raise ValueError(f"grid: omega varies a source's frequency, and the scene {ref.name!r} has no sources")
         f = setting["omega"] / ref.sources[0].omega
         kw["sources"] = tuple(dataclasses.replace(s, omega=s.omega * f) for s in ref.sources)
-    if ref.snapshots or ref.sensors:
-        kw.update(snapshots=(), sensors=())
+    kw.update(snapshots=(), sensors=())  # a map records neither (its preset would re-add its snapshots)
     if name is not None:
         return PRESETS[name](alpha=0.0, beta=beta, **{**over, **kw})
     return ref.replace(viscosity="monaghan", alpha=0.0, beta=beta, **kw)
@@ -526,9 +525,7 @@ def check_law_at(base, row: dict, law: Law, strategy: str = "auto") -> dict:
     ``dict(alpha_law, eps_law, excess)``, ``excess = ε(α_law)/ε(α*) - 1``."""
     from .gradients import loss_lanes
 
-    setting = {k: row[k] for k in AXES if row.get(k) is not None and k != "omega"}
-    if row.get("omega") is not None:
-        setting["omega"] = row["omega"]
+    setting = {k: row[k] for k in AXES if row.get(k) is not None}
     sc = point_scene(base, setting, row["beta"])
     a, _ = law.predict(row)
     e = loss_lanes(sc, [(a, row["beta"])], strategy="sequential")[0]
