@@ -4,10 +4,14 @@
     python scripts/memory.py [--quick] [--out memory]
 
 Exits 1 if an estimate is off by more than 1.5x either way (for runs that
-peak above 100 MiB: below it the baseline's own spread decides the ratio).  Each case runs in a fresh process (compile and run, float64, fixed
-particles as the presets are, progress off); its peak resident memory
-(``ru_maxrss``) less that of a process that imported jax and jaxsph and ran
-a tiny scene is the run's own peak.  Writes OUT/memory.md and memory.json.
+peak above 100 MiB: below it the allocator's own spread decides the ratio).
+Each case runs in a fresh process (compile and run, float64, fixed particles
+as the presets are, progress off).  The process first imports jax and jaxsph
+and runs a tiny scene; its resident memory then (``VmRSS``) is subtracted
+from the process's peak (``ru_maxrss``) after the case.  Subtracting within
+one process, not a separate baseline process's peak, keeps the number free
+of the spread between processes (up to 50 MiB when other work shares the
+machine).  Writes OUT/memory.md and memory.json.
 """
 from __future__ import annotations
 
@@ -26,19 +30,24 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jaxsph as js
 warnings.simplefilter("ignore")
+def rss():
+    with open("/proc/self/status") as f:
+        return next(int(l.split()[1]) * 1024 for l in f if l.startswith("VmRSS:"))
+tiny = js.simulate(js.PRESETS["pulse"](end_time=0.001, moving=False), check=False)
+jax.block_until_ready(tiny.final.p)
+before = rss()
 name, kw = sys.argv[1], json.loads(sys.argv[2])
 sc = js.PRESETS[name](**kw)
 model = js.make_model(sc)
 res = js.simulate(sc, check=False)
 jax.block_until_ready(res.final.p)
-print(json.dumps(dict(peak=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+print(json.dumps(dict(peak=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, before=before,
                       n=model.lattice.n, pairs=model.pairs.n_pairs, offsets=len(model.pairs.offsets),
                       estimate=sc.memory_estimate()["bytes"])))
 """
 
 
 def cases(quick: bool):
-    yield "baseline", "pulse", dict(end_time=0.001, moving=False)
     one = (0.0005,) if quick else (0.002, 0.001, 0.0005)  # quick: the cases above NOISE_FLOOR
     for dx in one:
         yield "1D propagation", "propagation", dict(dx=dx, h=3.25 * dx, moving=False, end_time=0.01)
@@ -70,13 +79,10 @@ def main(argv=None):
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
-    rows, base = [], None
+    rows = []
     for label, name, kw in cases(a.quick):
         m = measure(name, kw)
-        if base is None:
-            base = m["peak"]
-            continue
-        m.update(label=label, kw=kw, measured=m["peak"] - base)
+        m.update(label=label, kw=kw, measured=m["peak"] - m["before"])
         rows.append(m)
         if not a.quiet:
             print(f"{label} {kw}: {m['n']} particles, {m['pairs']} pairs, measured {m['measured'] / 2**20:.0f} MiB, "
@@ -87,18 +93,19 @@ def main(argv=None):
     md += [f"| {r['label']}, dx = {r['kw']['dx']:g} | {r['n']} | {r['offsets']} | {r['pairs']} | "
            f"{r['measured'] / 2**20:.0f} | {r['estimate'] / 2**20:.0f} | {r['estimate'] / max(r['measured'], 1):.2f} |"
            for r in rows]
-    md.append(f"\nBaseline process (jax, jaxsph, a tiny 1D run): {base / 2**20:.0f} MiB, subtracted.")
+    base = sorted(r["before"] for r in rows)[len(rows) // 2]
+    md.append(f"\nResident before the case (jax, jaxsph, a tiny 1D run; median): {base / 2**20:.0f} MiB, subtracted.")
     from jaxsph.io import atomic_write_text
 
     atomic_write_text(os.path.join(a.out, "memory.md"), "\n".join(md) + "\n")
     atomic_write_text(os.path.join(a.out, "memory.json"), json.dumps(dict(baseline=base, rows=rows), indent=1))
     print("\n".join(md))
-    # below NOISE_FLOOR the baseline's own spread between processes (about 15 MiB) decides the ratio
+    # below NOISE_FLOOR the allocator's own spread decides the ratio
     off = [r for r in rows if r["measured"] >= NOISE_FLOOR and not 1 / 1.5 <= r["estimate"] / r["measured"] <= 1.5]
     if off:
         which = "; ".join(f"{r['label']}, dx = {r['kw']['dx']:g}: estimate {r['estimate'] / 2**20:.0f} MiB, "
-                          f"measured {r['measured'] / 2**20:.0f} MiB" for r in off)
-        print(f"{len(off)} estimates off by more than 1.5x ({which}; baseline {base / 2**20:.0f} MiB)", file=sys.stderr)
+                          f"measured {r['measured'] / 2**20:.0f} MiB (resident before {r['before'] / 2**20:.0f} MiB)" for r in off)
+        print(f"{len(off)} estimates off by more than 1.5x ({which})", file=sys.stderr)
         return 1
     return 0
 

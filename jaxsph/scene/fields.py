@@ -36,12 +36,13 @@ MAX_RUN_BYTES = 16 * 2**30
 #: the solver unrolls at most this many lattice offsets in 2D/3D (``jaxsph.solver.tuning``: beyond,
 #: one loop in the program, whose memory is :data:`MEMORY_MODEL_LOOP`'s)
 MAX_UNROLLED_OFFSETS = 48
-MEMORY_MODEL = MappingProxyType({1: (8 * 2**20, 100.0, 0.0), 2: (20 * 2**20, 42.0, 0.0),
+MEMORY_MODEL = MappingProxyType({1: (35 * 2**20, 51.0, 0.0), 2: (81 * 2**20, 28.0, 0.0),
                                  3: (0.0, 30.0, 0.0313 * 2**20)})
 #: (fixed bytes, bytes per pair, bytes per offset²) of 3D programs whose offsets are a loop: fitted to
-#: six fresh-process peaks, 91k-1M particles at 61 and 128 offsets, within 1% (scripts/memory.py,
-#: scripts/million3d.py); 2D past 48 offsets keeps MEMORY_MODEL's (not measured there)
-MEMORY_MODEL_LOOP = MappingProxyType({3: (82 * 2**20, 9.0, 0.0179 * 2**20)})
+#: six fresh-process peaks, 91k-1M particles at 61 and 128 offsets, within 7% (scripts/memory.py,
+#: scripts/million3d.py); 2D past 48 offsets keeps MEMORY_MODEL's (not measured there), as does 3D
+#: below 49 offsets (h under 1.5 dx; its model is from an earlier form of scripts/memory.py)
+MEMORY_MODEL_LOOP = MappingProxyType({3: (181 * 2**20, 7.7, 0.0185 * 2**20)})
 
 
 def _bad(field_name: str, value: Any, valid: str) -> ValueError:
