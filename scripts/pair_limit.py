@@ -1,0 +1,225 @@
+"""The arithmetic of a pair, and what a plain compiled loop of it reaches here.
+
+    python scripts/pair_limit.py [--out pair_limit] [--repeats 3] [--quick] [--quiet]
+
+For fixed particles with the Monaghan viscosity (float64) every pair of a
+step does, per unordered pair (i, j) with the constant separation r and
+kernel gradient g of its lattice offset (d components each):
+
+    u_ij = u_i - u_j                               d subtractions
+    continuity  c = m u_ij . g  -> both particles  d multiply-adds, 2 adds
+    v = u_ij . r,  mu = min(0, v h / (r^2 + phi^2))  d multiply-adds, 1 multiply, 1 select
+    Pi = (-alpha c0 mu + beta mu^2) / rho_bar        4 flops, 1 divide (rho_bar from both dRho)
+    s = A_i + A_j + Pi,  A = p / rho^2 per particle   2 adds
+    momentum  m s g  -> i (minus), j (plus)          d multiplies, 2d adds
+
+that is 2d + 4 loads of particle data, 2d + 2 sums updated, and about 7d + 12
+flops and a divide.  The limit is that loop written in C (gcc -O3 -march=native,
+loaded with ctypes), over the same scene's own pair lists (per offset, so r,
+g and h/(r^2 + phi^2) are constants of the inner loop), one rates evaluation
+and a symplectic Euler update a step.  jaxsph's rate is the same scene's
+compiled run (fixed, viscous, float64, liu: one rates evaluation a step),
+measured in the same process, interleaved with the C loop, round by round.
+Pair interactions per second count each unordered pair once a step.
+Writes OUT/pair_limit.md and pair_limit.json.  Needs a C compiler (``cc``).
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import jaxsph as js  # noqa: E402
+from jaxsph.solver import compiled, default_params, make_model  # noqa: E402
+from bench_nd import mode_scene  # noqa: E402
+from timing import compile_fn, machine, progress_printer, write_report  # noqa: E402
+
+C_SOURCE = r"""
+#include <stdint.h>
+/* n particles, d components, K offsets; pairs of offset k: I[start[k]..start[k+1]), J likewise.
+   R, G: (K, d) separation and kernel gradient; HK: (K,) h / (r^2 + phi^2).
+   drho (n), u (n*d): advanced `steps` steps in place (symplectic Euler). */
+void run(int n, int d, int K, const int32_t *start, const int32_t *I, const int32_t *J,
+         const double *R, const double *G, const double *HK,
+         double *drho, double *u, double *ddrho, double *acc, double *A,
+         double m, double c0, double rho0, double alpha, double beta, double dt, int steps)
+{
+    for (int s = 0; s < steps; ++s) {
+        for (int i = 0; i < n; ++i) {
+            double rho = rho0 + drho[i];
+            A[i] = c0 * c0 * drho[i] / (rho * rho);
+            ddrho[i] = 0.0;
+        }
+        for (int i = 0; i < n * d; ++i) acc[i] = 0.0;
+        for (int k = 0; k < K; ++k) {
+            const double *r = R + k * d, *g = G + k * d;
+            const double hk = HK[k];
+            if (d == 1) {
+                const double r0 = r[0], g0 = g[0];
+                for (int p = start[k]; p < start[k + 1]; ++p) {
+                    int i = I[p], j = J[p];
+                    double du = u[i] - u[j];
+                    double c = m * du * g0;
+                    ddrho[i] += c; ddrho[j] += c;
+                    double x = du * r0 * hk, mu = x < 0.0 ? x : 0.0;
+                    double pi = (-alpha * c0 * mu + beta * mu * mu) * 2.0 / (2.0 * rho0 + drho[i] + drho[j]);
+                    double f = m * (A[i] + A[j] + pi) * g0;
+                    acc[i] -= f; acc[j] += f;
+                }
+            } else if (d == 2) {
+                const double r0 = r[0], r1 = r[1], g0 = g[0], g1 = g[1];
+                for (int p = start[k]; p < start[k + 1]; ++p) {
+                    int i = I[p], j = J[p];
+                    double du0 = u[2 * i] - u[2 * j], du1 = u[2 * i + 1] - u[2 * j + 1];
+                    double c = m * (du0 * g0 + du1 * g1);
+                    ddrho[i] += c; ddrho[j] += c;
+                    double x = (du0 * r0 + du1 * r1) * hk, mu = x < 0.0 ? x : 0.0;
+                    double pi = (-alpha * c0 * mu + beta * mu * mu) * 2.0 / (2.0 * rho0 + drho[i] + drho[j]);
+                    double f = m * (A[i] + A[j] + pi);
+                    acc[2 * i] -= f * g0; acc[2 * i + 1] -= f * g1;
+                    acc[2 * j] += f * g0; acc[2 * j + 1] += f * g1;
+                }
+            } else {
+                const double r0 = r[0], r1 = r[1], r2 = r[2], g0 = g[0], g1 = g[1], g2 = g[2];
+                for (int p = start[k]; p < start[k + 1]; ++p) {
+                    int i = I[p], j = J[p];
+                    double du0 = u[3 * i] - u[3 * j], du1 = u[3 * i + 1] - u[3 * j + 1], du2 = u[3 * i + 2] - u[3 * j + 2];
+                    double c = m * (du0 * g0 + du1 * g1 + du2 * g2);
+                    ddrho[i] += c; ddrho[j] += c;
+                    double x = (du0 * r0 + du1 * r1 + du2 * r2) * hk, mu = x < 0.0 ? x : 0.0;
+                    double pi = (-alpha * c0 * mu + beta * mu * mu) * 2.0 / (2.0 * rho0 + drho[i] + drho[j]);
+                    double f = m * (A[i] + A[j] + pi);
+                    acc[3 * i] -= f * g0; acc[3 * i + 1] -= f * g1; acc[3 * i + 2] -= f * g2;
+                    acc[3 * j] += f * g0; acc[3 * j + 1] += f * g1; acc[3 * j + 2] += f * g2;
+                }
+            }
+        }
+        for (int i = 0; i < n * d; ++i) u[i] += dt * acc[i];
+        for (int i = 0; i < n; ++i) drho[i] += dt * ddrho[i];
+    }
+}
+"""
+
+
+def build(tmp: str):
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise SystemExit("pair_limit.py needs a C compiler (cc or gcc) on PATH")
+    src, lib = os.path.join(tmp, "pairs.c"), os.path.join(tmp, "pairs.so")
+    Path(src).write_text(C_SOURCE)
+    flags = ["-O3", "-march=native", "-fPIC", "-shared"]
+    subprocess.run([cc, *flags, src, "-o", lib], check=True)
+    so = ctypes.CDLL(lib)
+    P, I = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int32)
+    so.run.argtypes = [ctypes.c_int] * 3 + [I, I, I, P, P, P, P, P, P, P, P] + [ctypes.c_double] * 6 + [ctypes.c_int]
+    so.run.restype = None
+    return so, " ".join([os.path.basename(cc), *flags[:2]])
+
+
+class CLoop:
+    """The scene's pairs, constants and fields laid out for the C loop."""
+
+    def __init__(self, so, sc, steps):
+        model = make_model(sc)
+        P, kern = model.pairs, sc.kernel_obj
+        d, h = sc.dim, sc.h
+        self.so, self.n, self.d, self.K, self.steps = so, model.lattice.n, d, len(P.offsets), steps
+        self.start = np.cumsum([0] + [len(a) for a in P.i]).astype(np.int32)
+        self.I = np.concatenate(P.i).astype(np.int32)
+        self.J = np.concatenate(P.j).astype(np.int32)
+        self.R = np.ascontiguousarray(P.r0, np.float64).reshape(self.K, d)
+        self.G = np.asarray(kern.grad_W(self.R, h, d), np.float64).reshape(self.K, d)
+        self.HK = h / (np.sum(self.R**2, axis=1) + (0.1 * h) ** 2)
+        rng = np.random.default_rng(0)
+        self.drho0 = 1e-6 * rng.standard_normal(self.n)
+        self.u0 = 1e-4 * rng.standard_normal(self.n * d)
+        self.work = [np.zeros(k) for k in (self.n, self.n * d, self.n)]
+        self.consts = (sc.mass, sc.c0, sc.rho0, 0.1, 0.5, sc.dt)
+        self.n_pairs = P.n_pairs
+
+    def __call__(self):
+        drho, u = self.drho0.copy(), self.u0.copy()
+        ptr = lambda a, t=ctypes.c_double: a.ctypes.data_as(ctypes.POINTER(t))  # noqa: E731
+        i32 = ctypes.c_int32
+        self.so.run(self.n, self.d, self.K, ptr(self.start, i32), ptr(self.I, i32), ptr(self.J, i32),
+                    ptr(self.R), ptr(self.G), ptr(self.HK), ptr(drho), ptr(u), *(ptr(w) for w in self.work),
+                    *self.consts, self.steps)
+        return drho
+
+
+def cases(quick: bool):
+    prop = js.propagation(alpha=0.1, beta=0.5, moving=False)
+    yield "1D propagation", prop.replace(end_time=prop.end_time / (20 if quick else 4))
+    yield "2D mode, periodic, 100²", mode_scene(2, 100, 100 if quick else 400)
+    yield "2D pulse2d, open faces", js.pulse2d(dx=0.05, h=0.1, end_time=0.0005 if quick else 0.002, alpha=0.1, beta=0.5)
+    yield "3D pulse3d, open faces", js.pulse3d(end_time=0.0002 if quick else 0.0006, alpha=0.1, beta=0.5)
+
+
+def main(argv=None):
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="pair_limit")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    show = progress_printer(a.quiet)
+    reps = 2 if a.quick else a.repeats
+    tmp = tempfile.mkdtemp(prefix="pair-limit-")
+    try:
+        so, cc = build(tmp)
+        rows = []
+        for label, sc in cases(a.quick):
+            sc = sc.replace(snapshots=(), sensors=()) if sc.snapshots or sc.sensors else sc
+            model = make_model(sc)
+            exe, _ = compile_fn(compiled(sc).fn, (default_params(sc),))
+            p = default_params(sc)
+            loop = CLoop(so, sc, sc.n_steps)
+            tj, tc = [], []
+            jax.block_until_ready(exe(p))
+            loop()
+            for _ in range(reps):  # interleaved, round by round
+                t0 = time.perf_counter()
+                jax.block_until_ready(exe(p))
+                tj.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                loop()
+                tc.append(time.perf_counter() - t0)
+            work = loop.n_pairs * sc.n_steps
+            ratio = statistics.median(c / j for c, j in zip(tc, tj))
+            rows.append(dict(case=label, dim=sc.dim, particles=model.lattice.n, offsets=loop.K, pairs=loop.n_pairs,
+                             steps=sc.n_steps, jax_rate=work / statistics.median(tj),
+                             c_rate=work / statistics.median(tc), jax_over_c=ratio))
+            show(f"{label}: jaxsph {rows[-1]['jax_rate']:.3g} pairs/s, C {rows[-1]['c_rate']:.3g} pairs/s, "
+                 f"jaxsph / C {ratio:.2f}")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    one = rows[0]["jax_rate"]
+    lines = [f"Machine: {machine()}; C: {cc}. Medians of {reps} interleaved rounds; float64, fixed, viscous.", "",
+             "| case | particles | offsets | pairs | steps | jaxsph pairs/s | / 1D jaxsph | C loop pairs/s | "
+             "jaxsph / C |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['particles']} | {r['offsets']} | {r['pairs']} | {r['steps']} | "
+                     f"{r['jax_rate']:.3g} | {r['jax_rate'] / one:.2f} | {r['c_rate']:.3g} | {r['jax_over_c']:.2f} |")
+    print(write_report(a.out, "pair_limit", lines, dict(rows=rows, machine=machine(), compiler=cc)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
