@@ -6,7 +6,11 @@ rebuilt at those settings (a preset adapts its box, as on the command line)
 and α_Π is calibrated by gradient with β_Π held:
 
 1. the sensitivities of α_Π and β_Π at (0, β_Π) (:func:`jaxsph.identify.measure`,
-   one program of lanes): ε_pre at α_Π = 0 comes from the same runs;
+   one program of lanes): ε_pre at α_Π = 0 comes from the same runs; with
+   ``free_beta``, a point whose β_Π is identifiable (sensitivity at least
+   :data:`jaxsph.identify.THRESHOLD`) calibrates α_Π and β_Π together
+   (:func:`calibrate_alpha_beta`: the same Newton in two dimensions, the
+   Hessian from the exact gradient at three points), the others hold β_Π;
 2. **projected Newton** on α_Π: each iteration evaluates the exact ε_pre and
    dε/dα (forward mode) at α and α + δ as two lanes of one program
    (δ = 1e-4, 1% of α's scale), the curvature c is their difference over δ,
@@ -50,8 +54,9 @@ from .gradients import courant_lanes, value_and_grad_lanes
 from .scene import PRESETS, Scene
 
 __all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavelength", "scene_kind",
-           "calibrate_alpha", "map_point", "viscosity_map", "MAP_COLUMNS", "Law", "fit_law", "shipped_law",
-           "law_alpha", "settings_row", "map_points", "calibrate_alpha_courants", "check_law_at", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX"]
+           "calibrate_alpha", "calibrate_alpha_beta", "map_point", "viscosity_map", "MAP_COLUMNS", "Law", "fit_law", "shipped_law",
+           "law_alpha", "settings_row", "map_points", "calibrate_alpha_courants", "check_law_at", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX",
+           "BETA_MAX"]
 
 #: the settings a map can vary, with the scene field each sets
 AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega")
@@ -63,10 +68,15 @@ NEWTON_TOL = 1e-4
 _MAX_STEP, _FALLBACK_STEP, _MAX_ITER = 0.1, 0.05, 12
 #: the largest α_Π the Newton search takes (a point whose minimum lies beyond says so in its status)
 ALPHA_MAX = 2.0
+#: with β_Π free: its range, finite-difference step, stopping step and largest step, each α's
+#: scaled by the ratio of the two parameters' ranges in :data:`jaxsph.identify.RANGES` (20)
+BETA_MAX = 10.0
+_BETA_SCALE = (identify.RANGES["beta"][1] - identify.RANGES["beta"][0]) / (identify.RANGES["alpha"][1]
+                                                                          - identify.RANGES["alpha"][0])
 
 MAP_COLUMNS = ("scene", "kind", "dim", *AXES, "ppw", "n_particles", "n_steps", "beta", "alpha_star", "eps_star", "eps_zero",
                "gain", "alpha_uncertainty", "alpha_sensitivity", "beta_sensitivity", "beta_identifiable",
-               "iterations", "status")
+               "beta_free", "beta_uncertainty", "iterations", "status")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,69 +191,117 @@ def _uncertainty(g: float, c: float, eps: float) -> float | None:
     return float(d) if math.isfinite(d) else None
 
 
-def _newton(vg2, n_lanes: int, start: float, max_iter: int) -> list[dict]:
-    """Projected Newton on α for ``n_lanes`` lanes at once (module docstring).
-    ``vg2(alphas, lanes)`` returns, per lane asked, ``(ε(α), dε/dα(α),
-    dε/dα(α + δ))``; a lane leaves the iteration when it has converged."""
-    a = [max(0.0, float(start))] * n_lanes
+def _newton(vg, n_lanes: int, start, max_iter: int) -> list[dict]:
+    """Projected Newton on α (``start = (α0,)``) or on α and β together
+    (``start = (α0, β0)``), for ``n_lanes`` lanes at once (module docstring).
+    ``vg(points, lanes)`` returns per lane asked ``(ε, g, shifted)``: ε and
+    its exact gradient g (k,) at the point, and the gradients at the point
+    moved by δ along each parameter; the Hessian is their difference over δ
+    (symmetrised).  A parameter on a bound of the box [0, ALPHA_MAX] (x
+    [0, BETA_MAX]) whose gradient points outward is fixed for the step,
+    Newton runs on the rest (where its Hessian is not positive definite, a
+    fixed step downhill); each component's step is capped.  β's step, cap
+    and tolerance are α's times the ratio of their ranges (20).  A lane
+    leaves the iteration when no component moves by its tolerance."""
+    k = len(start)
+    scale = np.array([1.0, _BETA_SCALE][:k])
+    d, cap, fall, tol = (v * scale for v in (NEWTON_STEP, _MAX_STEP, _FALLBACK_STEP, NEWTON_TOL))
+    hi = np.array([ALPHA_MAX, BETA_MAX][:k])
+    x = [np.clip(np.asarray(start, np.float64), 0.0, hi) for _ in range(n_lanes)]
     hist: list[list] = [[] for _ in range(n_lanes)]
     active = list(range(n_lanes))
     for _ in range(max_iter):
         if not active:
             break
         still = []
-        for i, (v0, g0, g1) in zip(active, vg2([a[i] for i in active], active)):
-            c = (g1 - g0) / NEWTON_STEP
-            hist[i].append(dict(alpha=a[i], eps_pre=v0, grad=g0, curvature=c))
-            if (a[i] == 0.0 and g0 >= 0) or (a[i] == ALPHA_MAX and g0 <= 0):
+        for i, (v0, g0, shifted) in zip(active, vg([tuple(x[i]) for i in active], active)):
+            H = np.column_stack([(gs - g0) / d[q] for q, gs in enumerate(shifted)])
+            H = 0.5 * (H + H.T)
+            hist[i].append(dict(zip(("alpha", "beta"), map(float, x[i])), eps_pre=v0, grad=g0.tolist(),
+                                hessian=H.tolist()))
+            free = [q for q in range(k) if not ((x[i][q] <= 0.0 and g0[q] >= 0) or (x[i][q] >= hi[q] and g0[q] <= 0))]
+            if not free:
                 continue  # on a bound, uphill into the interior
-            step = -g0 / c if c > 0 else -math.copysign(_FALLBACK_STEP, g0)
-            new = min(ALPHA_MAX, max(0.0, a[i] + max(-_MAX_STEP, min(_MAX_STEP, step))))
-            if abs(new - a[i]) < NEWTON_TOL:
+            Hf, gf = H[np.ix_(free, free)], g0[free]
+            step = np.zeros(k)
+            step[free] = -np.linalg.solve(Hf, gf) if np.all(np.linalg.eigvalsh(Hf) > 0) else -np.sign(gf) * fall[free]
+            new = np.clip(x[i] + np.clip(step, -cap, cap), 0.0, hi)
+            if np.all(np.abs(new - x[i]) < tol):
                 continue
-            a[i] = new
+            x[i] = new
             still.append(i)
         active = still
     out = []
     for h in hist:
         best = min(h, key=lambda r: r["eps_pre"])
-        out.append(dict(alpha=best["alpha"], eps=best["eps_pre"], grad=best["grad"], curvature=best["curvature"],
-                        uncertainty=_uncertainty(best["grad"], best["curvature"], best["eps_pre"]),
-                        iterations=len(h), history=h))
+        g, H, e = best["grad"], best["hessian"], best["eps_pre"]
+        r = dict(alpha=best["alpha"], eps=e, grad=g[0], curvature=H[0][0], uncertainty=_uncertainty(g[0], H[0][0], e),
+                 iterations=len(h), history=h)
+        if k == 2:
+            r.update(beta=best["beta"], beta_uncertainty=_uncertainty(g[1], H[1][1], e))
+        out.append(r)
     return out
 
 
-def _floats3(pairs):
-    return [(float(v0), float(np.asarray(g0)[0]), float(np.asarray(g1)[0])) for (v0, g0), (_, g1) in pairs]
+def _unpack(groups):
+    """``(ε, g, [g at each shifted point])`` from groups of ``(value, gradient)`` pairs, the unshifted first."""
+    return [(float(grp[0][0]), np.asarray(grp[0][1], np.float64), [np.asarray(g, np.float64) for _, g in grp[1:]])
+            for grp in groups]
+
+
+def _shifts(k: int):
+    """The point and its shifts by δ along each of the k parameters (α; α and β)."""
+    d = [NEWTON_STEP, NEWTON_STEP * _BETA_SCALE][:k]
+    return [tuple(0.0 for _ in range(k))] + [tuple(d[q] if p == q else 0.0 for p in range(k)) for q in range(k)]
+
+
+def _calibrate(scene: Scene, start, courants, strategy: str, max_iter: int) -> list[dict]:
+    """:func:`_newton` on the scene (one lane) or on the scene at each Courant
+    number (lanes of one program); ``start`` (α0,) holds β at the scene's."""
+    k, b = len(start), scene.beta
+    free = ("alpha", "beta")[:k]
+    sh = _shifts(k)
+
+    def full(pt, s):
+        return (pt[0] + s[0], pt[1] + s[1]) if k == 2 else (pt[0] + s[0], b)
+
+    if courants is None:
+        def vg(points, _lanes):
+            return _unpack([value_and_grad_lanes(scene, [full(pt, s) for s in sh], free=free, strategy=strategy)[0]
+                            for pt in points])
+        return _newton(vg, 1, start, max_iter)
+    cs = [float(c) for c in courants]
+
+    def vg(points, lanes):
+        flat = courant_lanes(scene, [(cs[i], *full(pt, s)) for i, pt in zip(lanes, points) for s in sh], free=free,
+                             strategy=strategy)
+        return _unpack([flat[len(sh) * q: len(sh) * (q + 1)] for q in range(len(points))])
+    return _newton(vg, len(cs), start, max_iter)
 
 
 def calibrate_alpha(scene: Scene, *, start: float = 0.0, strategy: str = "auto", max_iter: int = _MAX_ITER) -> dict:
     """α_Π minimising ε_pre with β_Π held at the scene's, by projected Newton
     on the exact gradient (module docstring).  Returns ``dict(alpha, eps,
     grad, curvature, uncertainty, iterations, history)``."""
-    b = scene.beta
-
-    def vg2(alphas, _lanes):
-        (pair,) = [value_and_grad_lanes(scene, [(x, b), (x + NEWTON_STEP, b)], free=("alpha",),
-                                        strategy=strategy)[0] for x in alphas]
-        return _floats3([pair])
-
-    return _newton(vg2, 1, start, max_iter)[0]
+    return _calibrate(scene, (start,), None, strategy, max_iter)[0]
 
 
 def calibrate_alpha_courants(scene: Scene, courants, *, start: float = 0.0, strategy: str = "auto",
                              max_iter: int = _MAX_ITER) -> list[dict]:
     """:func:`calibrate_alpha` of the scene at each Courant number, every
     iteration's runs the lanes of one program (:func:`jaxsph.gradients.courant_lanes`)."""
-    b = scene.beta
-    courants = [float(c) for c in courants]
+    return _calibrate(scene, (start,), courants, strategy, max_iter)
 
-    def vg2(alphas, lanes):
-        flat = courant_lanes(scene, [(courants[i], x + d, b) for i, x in zip(lanes, alphas)
-                                     for d in (0.0, NEWTON_STEP)], free=("alpha",), strategy=strategy)
-        return _floats3([(flat[2 * k], flat[2 * k + 1]) for k in range(len(alphas))])
 
-    return _newton(vg2, len(courants), start, max_iter)
+def calibrate_alpha_beta(scene: Scene, *, start=None, strategy: str = "auto", max_iter: int = _MAX_ITER,
+                         courants=None) -> list[dict]:
+    """α_Π and β_Π together minimising ε_pre (:func:`_newton` in two
+    dimensions, the Hessian from the exact gradient at three points), from
+    ``start`` (default ``(0, scene.beta)``); per Courant number of
+    ``courants`` (the lanes of one program) or for the scene alone.
+    Returns per lane ``dict(alpha, beta, eps, grad, curvature, uncertainty,
+    beta_uncertainty, iterations, history)``."""
+    return _calibrate(scene, (0.0, scene.beta) if start is None else tuple(start), courants, strategy, max_iter)
 
 
 def _row_head(sc: Scene, beta: float) -> dict:
@@ -258,19 +316,29 @@ def _row_head(sc: Scene, beta: float) -> dict:
 
 
 def _row_result(row: dict, sens: dict, e0: float, cal: dict) -> dict:
-    row.update(alpha_star=cal["alpha"], eps_star=cal["eps"], eps_zero=float(e0), gain=1.0 - cal["eps"] / float(e0),
+    # at alpha* = 0 (and beta held) the calibration's run and the sensitivity's run at alpha = 0 are
+    # one setting from two programs, equal to rounding (1e-16): the row gives that one value
+    freed = "beta" in cal
+    eps = float(e0) if cal["alpha"] == 0.0 and (not freed or cal["beta"] == row["beta"]) else cal["eps"]
+    # beta* on a bound of its range is a result (the row's beta says it); alpha* on ALPHA_MAX is not
+    row.update(alpha_star=cal["alpha"], eps_star=eps, eps_zero=float(e0), gain=1.0 - eps / float(e0),
                alpha_uncertainty=cal["uncertainty"], alpha_sensitivity=_finite(sens["alpha"]),
                beta_sensitivity=_finite(sens["beta"]), beta_identifiable=bool(sens["beta"] >= identify.THRESHOLD),
-               iterations=cal["iterations"],
+               beta_free=freed, beta_uncertainty=cal.get("beta_uncertainty"), iterations=cal["iterations"],
                status="ok" if cal["alpha"] < ALPHA_MAX else f"alpha at the search's bound {ALPHA_MAX:g}")
+    if freed:
+        row["beta"] = cal["beta"]  # the calibrated beta*; eps_zero stays the run at (0, the map's beta)
     return row
 
 
-def map_points(base, settings, beta: float = 0.5, strategy: str = "auto") -> list[dict]:
+def map_points(base, settings, beta: float = 0.5, strategy: str = "auto", free_beta: bool = False) -> list[dict]:
     """The rows of points that share a program: one point, or points that
     differ only in Courant number, whose runs (sensitivities, every Newton
-    iteration) are lanes of one program.  A pure function of its arguments,
-    so that it can run on a cluster's worker."""
+    iteration) are lanes of one program.  ``free_beta``: where β_Π's
+    sensitivity reaches :data:`jaxsph.identify.THRESHOLD`, α_Π and β_Π are
+    calibrated together (:func:`calibrate_alpha_beta`, from (0, β)); elsewhere
+    β_Π is held.  A pure function of its arguments, so that it can run on a
+    cluster's worker."""
     from .solver import SimulationError
 
     settings = list(settings)
@@ -278,15 +346,30 @@ def map_points(base, settings, beta: float = 0.5, strategy: str = "auto") -> lis
     rows = [_row_head(sc, beta) for sc in scenes]
     try:
         if len(scenes) == 1:
+            cs = None
             (sens,), (e0,) = identify.measure(scenes[0], [(0.0, beta)], ("alpha", "beta"), strategy=strategy)
-            sens, e0, cals = [sens], [e0], [calibrate_alpha(scenes[0], strategy=strategy)]
+            sens, e0 = [sens], [e0]
         else:
             cs = [sc.courant for sc in scenes]
             if any(sc.replace(courant=scenes[0].courant) != scenes[0] for sc in scenes):
                 raise ValueError("map_points: the points differ in more than the Courant number")
             sens, e0 = identify.measure(scenes[0], [(0.0, beta)] * len(cs), ("alpha", "beta"), strategy=strategy,
                                         courants=cs)
-            cals = calibrate_alpha_courants(scenes[0], cs, strategy=strategy)
+        both = [free_beta and s["beta"] >= identify.THRESHOLD for s in sens]
+        cals: list = [None] * len(scenes)
+        for joint in (False, True):
+            idx = [i for i, j in enumerate(both) if j == joint]
+            if not idx:
+                continue
+            if cs is None:
+                got = calibrate_alpha_beta(scenes[0], strategy=strategy) if joint else \
+                    [calibrate_alpha(scenes[0], strategy=strategy)]
+            else:
+                sub = [cs[i] for i in idx]
+                got = (calibrate_alpha_beta(scenes[0], strategy=strategy, courants=sub) if joint
+                       else calibrate_alpha_courants(scenes[0], sub, strategy=strategy))
+            for i, c in zip(idx, got):
+                cals[i] = c
     except SimulationError as e:
         for r in rows:
             r.update(status=f"unstable: {e}")
@@ -294,18 +377,18 @@ def map_points(base, settings, beta: float = 0.5, strategy: str = "auto") -> lis
     return [_row_result(r, s, e, c) for r, s, e, c in zip(rows, sens, e0, cals)]
 
 
-def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto") -> dict:
+def map_point(base, setting: dict, beta: float = 0.5, strategy: str = "auto", free_beta: bool = False) -> dict:
     """One row of the map (module docstring; :data:`MAP_COLUMNS`)."""
-    return map_points(base, [setting], beta, strategy)[0]
+    return map_points(base, [setting], beta, strategy, free_beta)[0]
 
 
-def _remote_points(base, settings, beta: float, strategy: str) -> list[dict]:
+def _remote_points(base, settings, beta: float, strategy: str, free_beta: bool = False) -> list[dict]:
     """:func:`map_points` in a cluster's worker process: a fresh process, so
     float64 (JAX's x64 mode) is switched on first, as the command line does."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    return map_points(base, settings, beta, strategy)
+    return map_points(base, settings, beta, strategy, free_beta)
 
 
 def _finite(v):
@@ -316,9 +399,12 @@ def _key(setting: dict) -> str:
     return json.dumps({k: setting[k] for k in sorted(setting)}, sort_keys=True)
 
 
-def _journal_header(base, grid: MapGrid, beta: float) -> dict:
+def _journal_header(base, grid: MapGrid, beta: float, free_beta: bool = False) -> dict:
     name, over, ref = _base(base)
-    return dict(scene=name if name is not None else ref.to_dict(), overrides=over, grid=grid.to_dict(), beta=beta)
+    head = dict(scene=name if name is not None else ref.to_dict(), overrides=over, grid=grid.to_dict(), beta=beta)
+    if free_beta:  # a held-beta map's header is as it was (its journals resume)
+        head["free_beta"] = True
+    return head
 
 
 def read_journal(path) -> tuple[dict | None, list[dict]]:
@@ -329,7 +415,7 @@ def read_journal(path) -> tuple[dict | None, list[dict]]:
 
 
 def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resume: bool = False,
-                  client=None, strategy: str = "auto",
+                  client=None, strategy: str = "auto", free_beta: bool = False,
                   progress: Callable[[int, int], None] | None = None) -> list[dict]:
     """The map's rows, one per point of ``grid`` (in the grid's order).
 
@@ -340,11 +426,12 @@ def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resum
     and computes only the rest.  client: a ``dask.distributed.Client``: the
     points run as its tasks (a task whose worker dies is run again by the
     scheduler on another; each row is journalled as it arrives).
-    ``progress(done, total)`` after each point."""
+    free_beta: calibrate β_Π with α_Π where the point can identify it
+    (:func:`map_points`).  ``progress(done, total)`` after each point."""
     points = grid.points()
     for s in points:  # validate every point before anything is compiled
         point_scene(base, s, beta)
-    header = _journal_header(base, grid, beta)
+    header = _journal_header(base, grid, beta, free_beta)
     done: dict[str, dict] = {}
     path = Path(journal) if journal is not None else None
     if path is not None and resume:
@@ -379,13 +466,15 @@ def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resum
     try:
         if client is None:
             for g in groups.values():
-                rows = [map_point(base, g[0], beta, strategy)] if len(g) == 1 else map_points(base, g, beta, strategy)
+                rows = ([map_point(base, g[0], beta, strategy, free_beta)] if len(g) == 1
+                        else map_points(base, g, beta, strategy, free_beta))
                 for s, row in zip(g, rows):
                     finished(s, row)
         else:
             from distributed import as_completed
 
-            futs = {client.submit(_remote_points, base, g, beta, strategy, pure=False): g for g in groups.values()}
+            futs = {client.submit(_remote_points, base, g, beta, strategy, free_beta, pure=False): g
+                    for g in groups.values()}
             for fut in as_completed(list(futs)):
                 for s, row in zip(futs[fut], fut.result()):
                     finished(s, row)
@@ -470,6 +559,11 @@ def settings_row(scene: Scene) -> dict:
                 dim=scene.dim)
 
 
+def _held_beta(rows) -> float:
+    """The β_Π the map held (a row whose β was calibrated carries its β* instead)."""
+    return next((r["beta"] for r in rows if not r.get("beta_free")), rows[0]["beta"])
+
+
 def fit_law(rows: list[dict]) -> Law:
     """The least-squares law of the ``ok`` rows, per kind (module docstring):
     a numeric setting enters where the rows take more than one value of it,
@@ -482,7 +576,7 @@ def fit_law(rows: list[dict]) -> Law:
         ys = np.array([r["alpha_star"] for r in rs])
         if np.all(ys == 0):
             fits[kind] = dict(spec=None, alpha_coef=None, gain_coef=None, alpha_rms=0.0, gain_rms=0.0, n=len(rs),
-                              note="every calibrated alpha is 0: viscosity only adds error", beta=rs[0]["beta"],
+                              note="every calibrated alpha is 0: viscosity only adds error", beta=_held_beta(rs),
                               domain=dict(ranges={f: [min(r[f] for r in rs), max(r[f] for r in rs)]
                                                   for f in ("ppw", "h_ratio", "courant")}))
             continue
@@ -499,7 +593,7 @@ def fit_law(rows: list[dict]) -> Law:
         gs = np.array([r["gain"] for r in rs])
         cg = np.linalg.lstsq(X, gs, rcond=None)[0]
         ra = np.maximum(0.0, X @ ca) - ys
-        fits[kind] = dict(spec=spec, beta=rs[0]["beta"], alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
+        fits[kind] = dict(spec=spec, beta=_held_beta(rs), alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
                           alpha_rms=float(np.sqrt(np.mean(ra**2))), gain_rms=float(np.sqrt(np.mean((X @ cg - gs)**2))),
                           n=len(rs))
     return Law(fits)
@@ -526,7 +620,8 @@ def check_law_at(base, row: dict, law: Law, strategy: str = "auto") -> dict:
     from .gradients import loss_lanes
 
     setting = {k: row[k] for k in AXES if row.get(k) is not None}
-    sc = point_scene(base, setting, row["beta"])
+    b = law.beta(row["kind"])  # the law's alpha goes with the beta its map held
+    sc = point_scene(base, setting, b)
     a, _ = law.predict(row)
-    e = loss_lanes(sc, [(a, row["beta"])], strategy="sequential")[0]
+    e = loss_lanes(sc, [(a, b)], strategy="sequential")[0]
     return dict(alpha_law=a, eps_law=e, excess=e / row["eps_star"] - 1.0)

@@ -50,7 +50,7 @@ BAD = {
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
             "--cluster": ["localhost:8786", "x"]},
 }
-FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "--force-free",
+FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "--force-free", "--free-beta",
          "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
           ["run", "propagation", "--walls", "open,absorbing"], ["run", "propagation", "--absorber", "2.4,8"],

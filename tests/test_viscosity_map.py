@@ -56,9 +56,36 @@ def test_the_row_is_the_runs_own_numbers(row):
 
 
 def test_a_smooth_pulse_resolved_finely_gains_nothing():
-    r = vm.map_point(("pulse", {"end_time": 0.01}), dict(dx=0.08, h_ratio=3.25), beta=0.5)
+    # beta free where identifiable: not here (its whole range moves eps by < 0.1%), so it is held
+    r = vm.map_point(("pulse", {"end_time": 0.01}), dict(dx=0.08, h_ratio=3.25), beta=0.5, free_beta=True)
     assert r["kind"] == "smooth" and r["status"] == "ok"
     assert r["alpha_star"] == 0.0 and r["gain"] == 0.0  # dε/dα > 0 at 0: the optimum is the bound
+    assert not r["beta_identifiable"] and not r["beta_free"] and r["beta"] == 0.5
+
+
+def test_beta_identifiable_is_calibrated_with_alpha_at_the_joint_minimum(capsys):
+    # the CLI's --free-beta on the propagation preset at the row's spacing (beta's range moves eps by 0.1%)
+    assert main(["map", "propagation", "--end-time", "0.05", "--dx", "0.24", "--free-beta", "--json", "--quiet"]) == 0
+    (r,) = json.loads(capsys.readouterr().out)["rows"]
+    assert r["beta_identifiable"] and r["beta_free"] and r["status"] == "ok"
+    a, b = r["alpha_star"], r["beta"]
+    sc = vm.point_scene(("propagation", {"end_time": 0.05}), dict(dx=0.24), 0.5)
+    (e, g), (_, g0) = (value_and_grad(sc, x, y) for x, y in ((a, b), (0.0, 0.5)))
+    assert float(e) == pytest.approx(r["eps_star"], rel=1e-10)
+    # first-order conditions of the box-constrained minimum: d eps/d alpha = 0 inside,
+    # d eps/d beta = 0 inside or pointing out of the box on a bound
+    assert abs(float(g[0])) < 1e-3 * abs(float(g0[0]))
+    if b >= vm.BETA_MAX:
+        assert float(g[1]) < 0
+    else:
+        assert abs(float(g[1])) < 1e-3 * abs(float(g0[1]))
+    # no neighbour in the box is lower, and freeing beta is never worse than holding it
+    nb = [(a - 0.01, b), (a + 0.01, b), (a, b - 1.0), (a, min(b + 1.0, vm.BETA_MAX))]
+    assert min(loss_lanes(sc, nb, strategy="sequential")) >= r["eps_star"] * (1 - 1e-12)
+    held = vm.map_point(("propagation", {"end_time": 0.05}), dict(dx=0.24), beta=0.5)
+    assert not held["beta_free"] and held["beta"] == 0.5
+    assert r["eps_star"] <= held["eps_star"] * (1 + 1e-12)
+    assert r["beta_uncertainty"] > 0 and r["eps_zero"] == pytest.approx(held["eps_zero"], rel=1e-10)
 
 
 def test_an_interrupted_map_resumes_and_loses_no_finished_point(tmp_path, monkeypatch):
@@ -67,11 +94,11 @@ def test_an_interrupted_map_resumes_and_loses_no_finished_point(tmp_path, monkey
     calls = []
     real = vm.map_point
 
-    def counting(base, setting, beta, strategy="auto"):
+    def counting(base, setting, beta, strategy="auto", free_beta=False):
         calls.append(setting["dx"])
         if len(calls) == 2:
             raise KeyboardInterrupt  # the map is stopped during its second point
-        return real(base, setting, beta, strategy)
+        return real(base, setting, beta, strategy, free_beta)
 
     monkeypatch.setattr(vm, "map_point", counting)
     with pytest.raises(KeyboardInterrupt):
@@ -294,3 +321,14 @@ def test_points_that_differ_in_courant_number_share_a_program_and_give_their_own
     assert shared[0]["n_steps"] != shared[1]["n_steps"]
     with pytest.raises(ValueError, match="more than the Courant number"):
         vm.map_points(BASE, [dict(dx=0.24), dict(dx=0.32)], beta=0.5)
+
+
+@pytest.mark.slow
+def test_a_free_beta_in_courant_lanes_gives_each_points_own_joint_minimum():
+    grid = vm.MapGrid.of(dx=(0.24,), h_ratio=(3.25,), courant=(0.04, 0.08))
+    shared = vm.map_points(BASE, grid.points(), beta=0.5, free_beta=True)
+    for setting, r in zip(grid.points(), shared):
+        alone = vm.map_point(BASE, setting, beta=0.5, free_beta=True)
+        assert r["beta_free"] and alone["beta_free"]
+        for k in ("alpha_star", "beta", "eps_star"):
+            assert r[k] == pytest.approx(alone[k], rel=1e-7, abs=1e-9), k

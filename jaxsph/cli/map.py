@@ -69,7 +69,7 @@ def cmd_map(args) -> int:
     journal = os.path.join(args.out, "points.jsonl") if args.out else None
     try:
         rows = viscosity_map(base, grid, beta=args.beta, journal=journal, resume=args.resume, client=client,
-                             progress=lambda d, n: prog.update(d, n, "points"))
+                             free_beta=args.free_beta, progress=lambda d, n: prog.update(d, n, "points"))
     finally:
         if client is not None:
             client.close()
@@ -92,9 +92,11 @@ def cmd_map(args) -> int:
     if args.json:
         print(json.dumps(dict(rows=rows, law=None if law is None else law.to_dict(), law_error=law_error)))
         return EXIT_OK
-    print(f"{rows[0]['scene']}: {len(rows)} points, beta_Pi = {args.beta:g} held")
+    held = (f"beta_Pi = {args.beta:g} held where the scene cannot identify it, calibrated with alpha_Pi where it can"
+            if args.free_beta else f"beta_Pi = {args.beta:g} held")
+    print(f"{rows[0]['scene']}: {len(rows)} points, {held}")
     print(f"  {'kernel':8s} {'dx':>6s} {'h/dx':>5s} {'C':>6s} {'ppw':>7s} {'alpha*':>8s} {'+-':>7s} "
-          f"{'eps(alpha*)':>11s} {'eps(0)':>11s} {'gain':>6s} {'S_beta':>8s}")
+          f"{'eps(alpha*)':>11s} {'eps(0)':>11s} {'gain':>6s} {'S_beta':>8s}" + (f" {'beta*':>6s}" if args.free_beta else ""))
     for r in rows:
         if r["status"] != "ok":
             print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g}  "
@@ -103,7 +105,8 @@ def cmd_map(args) -> int:
         u = r["alpha_uncertainty"]
         print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g} "
               f"{r['alpha_star']:8.4f} {(u if u is not None else float('nan')):7.4f} {r['eps_star']:11.5e} "
-              f"{r['eps_zero']:11.5e} {100 * r['gain']:5.2f}% {r['beta_sensitivity'] or float('nan'):8.2g}")
+              f"{r['eps_zero']:11.5e} {100 * r['gain']:5.2f}% {r['beta_sensitivity'] or float('nan'):8.2g}"
+              + ((f" {r['beta']:6.3g}" if r["beta_free"] else f" {'held':>6s}") if args.free_beta else ""))
     if law_error:
         print(f"  no law: {law_error}")
     elif law is not None:
@@ -132,6 +135,8 @@ def add_parser(sub):
     m.add_argument("--jitter", dest="m_jitter", type=_floats("--jitter"), help="comma-separated jitters (fractions of dx)")
     m.add_argument("--omega", type=_floats("--omega"), help="comma-separated source angular frequencies (rad/s)")
     m.add_argument("--beta", type=_float("--beta"), default=0.5, help="beta_Pi, held (default 0.5)")
+    m.add_argument("--free-beta", dest="free_beta", action="store_true",
+                   help="calibrate beta_Pi with alpha_Pi at points whose beta_Pi is identifiable (held elsewhere)")
     m.add_argument("--end-time", dest="end_time", type=_float("--end-time"), help="end time T (s) of every point")
     m.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
     m.add_argument("--out", metavar="DIR", help="write DIR/map.csv, DIR/map.png, DIR/law.json (and the journal)")
