@@ -45,11 +45,24 @@ def _commands(body):
                 yield part
 
 
+# a Python block that tabulates the cost, reruns the study or advises runs with the slow tests,
+# as those commands' shell examples do (each has its own tests); the page's other blocks run in
+# the default suite without it, and the whole page, in order, with the slow tests
+HEAVY = ("accuracy_cost(", "run_study(", "advise(")
+
+
+def _heavy(body):
+    return any(h in body for h in HEAVY)
+
+
 def _cases(kind):
     for page in PAGES:
         blocks = _blocks(page)
         if kind == "python" and any(lang == "python" for lang, _ in blocks):
-            yield pytest.param(page, id=page.name)
+            heavy = any(lang == "python" and _heavy(body) for lang, body in blocks)
+            yield pytest.param(page, False, id=page.name)
+            if heavy:
+                yield pytest.param(page, True, id=f"{page.name}:whole", marks=[pytest.mark.slow])
         if kind != "python":
             for k, (lang, body) in enumerate(blocks):
                 if lang != "bash":
@@ -67,12 +80,12 @@ def test_every_page_has_its_examples_found():
     assert any(True for _ in _cases("python")) and any(True for _ in _cases("cli"))
 
 
-@pytest.mark.parametrize("page", list(_cases("python")))
-def test_python_examples_run(page, tmp_path, monkeypatch):
+@pytest.mark.parametrize("page,whole", list(_cases("python")))
+def test_python_examples_run(page, whole, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     ns: dict = {"__name__": "__docs__"}
     for lang, body in _blocks(page):
-        if lang == "python":
+        if lang == "python" and (whole or not _heavy(body)):
             exec(compile(body, str(page), "exec"), ns)
 
 

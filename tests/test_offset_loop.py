@@ -29,8 +29,9 @@ with warnings.catch_warnings():
                                                          alpha=0.1, beta=0.5),
         "1D rigid end, CSPM, jitter": js.rigid_end(end_time=0.002, jitter=0.05, kernel_correction="cspm"),
         "1D absorber": js.PRESETS["absorber"](end_time=0.002),
-        "2D pulse, fixed, viscous": js.pulse2d(dx=0.05, end_time=0.0005, alpha=0.1, beta=0.5),
-        "2D pulse, moving": js.pulse2d(dx=0.05, end_time=0.0005, moving=True),
+        # h = 3 dx: 56 offsets, past the unrolling limit (the default loops them)
+        "2D pulse, fixed, viscous": js.pulse2d(dx=0.1, h=0.3, end_time=0.0005, alpha=0.1, beta=0.5),
+        "2D pulse, moving": js.pulse2d(dx=0.1, h=0.3, end_time=0.0005, moving=True),
         "2D periodic mode, moving, CSPM": js.mode2d(end_time=0.0005, moving=True, kernel_correction="cspm"),
         "2D room, rigid walls, moving": js.room2d(dx=0.1, end_time=0.0005, moving=True),
         "3D pulse, moving, viscous": js.pulse3d(dx=0.2, h=0.3, end_time=0.0003, moving=True, alpha=0.1, beta=0.5),
