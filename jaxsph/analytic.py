@@ -205,7 +205,10 @@ def theory_pressure(scene: Scene, x, t):
             if scene.dim == 1:
                 r = x0 - rp.center[0]
             else:
-                r = jnp.sqrt(sum((xa - c) ** 2 for xa, c in zip(xs, rp.center)))
+                # |x - centre| with a zero derivative at the centre (p is even in r there), where
+                # sqrt's is infinite: a moving particle at the centre stays there by symmetry
+                r2 = sum((xa - c) ** 2 for xa, c in zip(xs, rp.center))
+                r = jnp.where(r2 > 0, jnp.sqrt(jnp.where(r2 > 0, r2, 1.0)), 0.0)
             p = p + radial_pulse_pressure(rp, scene.dim, r, t, scene.c0, r_max, scene.end_time)
     if scene.mode is not None:
         k = mode_wavevector(scene)

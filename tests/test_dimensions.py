@@ -302,3 +302,18 @@ def test_calibration_by_gradient_on_the_two_pulse_scene():
     assert int(np.argmin(scan)) == 0 and np.all(np.diff(scan) > 0)
     cal = js.calibrate(sc, free=("alpha",), start=(0.2, 0.0), iterations=10, learning_rate=8.0)
     assert cal.alpha < 0.02 and cal.eps_pre < scan[1], (cal.alpha, cal.eps_pre, scan)
+
+
+def test_the_gradient_through_a_moving_radial_pulse_is_finite_and_matches_differences():
+    # a moving particle sits at the pulse's centre and stays there by symmetry: the theory's
+    # |x - centre| must not pass sqrt's infinite derivative there into d eps/d alpha
+    from jaxsph.gradients import value_and_grad_lanes
+
+    sc = js.pulse2d(dx=0.1, end_time=0.0003, moving=True, viscosity="monaghan", alpha=0.1, beta=0.5)
+    x0 = np.asarray(make_model(sc).lattice.x0)
+    assert np.min(np.sum(x0**2, axis=1)) == 0.0  # the lattice holds the centre
+    d = 1e-3
+    (_, g), (lo, _), (hi, _) = value_and_grad_lanes(sc, [(0.1, 0.5), (0.1 - d, 0.5), (0.1 + d, 0.5)],
+                                                    free=("alpha",), strategy="sequential")[0]
+    assert np.isfinite(float(g[0])) and float(g[0]) != 0.0
+    assert float(g[0]) == pytest.approx((float(hi) - float(lo)) / (2 * d), rel=1e-5)
