@@ -34,7 +34,8 @@ with warnings.catch_warnings():
         "2D pulse, moving": js.pulse2d(dx=0.1, h=0.3, end_time=0.0005, moving=True),
         "2D periodic mode, moving, CSPM": js.mode2d(end_time=0.0005, moving=True, kernel_correction="cspm"),
         "2D room, rigid walls, moving": js.room2d(dx=0.1, end_time=0.0005, moving=True),
-        "3D pulse, moving, viscous": js.pulse3d(dx=0.2, h=0.3, end_time=0.0003, moving=True, alpha=0.1, beta=0.5),
+        # h = 1.25 dx: 33 offsets (the loop's body is the same at any count; the unrolled compile is not)
+        "3D pulse, moving, viscous": js.pulse3d(dx=0.2, h=0.25, end_time=0.0003, moving=True, alpha=0.1, beta=0.5),
     }
 
 
@@ -81,7 +82,8 @@ def test_default_tuning_loops_past_the_offset_limit():
 def test_forward_gradient_through_the_loop_equals_the_unrolled():
     from jaxsph.gradients import make_loss
 
-    sc = js.pulse2d(dx=0.1, end_time=0.0006, moving=True, viscosity="monaghan", alpha=0.1, beta=0.5)
+    # h = 1.5 dx (14 offsets): the unrolled jvp compiles in about half the time of h = 2 dx's 24
+    sc = js.pulse2d(dx=0.1, h=0.15, end_time=0.0006, moving=True, viscosity="monaghan", alpha=0.1, beta=0.5)
     vals = []
     for t in (UNROLLED, LOOP):
         loss = make_loss(sc, tuning=default_tuning(sc).replace(**t))
