@@ -1,4 +1,4 @@
-"""The viscosity map: the calibrated α_Π over a grid of settings, and the law fitted to it.
+"""The viscosity map: the calibrated α_Π over a grid of settings.
 
 At every point of a :class:`MapGrid` (spacing, h/Δx, kernel, Courant number,
 integrator, fixed or moving particles, jitter, source frequency) the scene is
@@ -28,13 +28,7 @@ Points are independent: :func:`viscosity_map` runs them one after another,
 or on a Dask cluster (``client``), appending each finished row to a journal
 (flushed and fsynced) from which ``resume`` continues.
 
-The **law** (:class:`Law`) is a least-squares fit of α* and of the gain,
-per kind of scene (``driven``: sources feed the wave through a kink at the
-strip's edge; ``smooth``: an initial pulse or mode), linear in
-log10(particles per wavelength), h/Δx and log10(C) and the categorical
-settings the map varied; the predicted α is clipped at 0.  A kind whose
-calibrated α* are all 0 gets the law α = 0.  The package ships the law
-fitted on the full map (``scripts/viscosity_map.py``).
+The law fitted to a map's rows is :mod:`jaxsph.viscosity_law`.
 """
 from __future__ import annotations
 
@@ -42,7 +36,6 @@ import dataclasses
 import itertools
 import json
 import math
-from importlib import resources
 from pathlib import Path
 from typing import Callable
 
@@ -54,9 +47,8 @@ from .gradients import courant_lanes, value_and_grad_lanes
 from .scene import PRESETS, Scene
 
 __all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavelength", "scene_kind",
-           "calibrate_alpha", "calibrate_alpha_beta", "map_point", "viscosity_map", "MAP_COLUMNS", "Law", "fit_law", "shipped_law",
-           "law_alpha", "settings_row", "map_points", "calibrate_alpha_courants", "check_law_at", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX",
-           "BETA_MAX"]
+           "calibrate_alpha", "calibrate_alpha_beta", "map_point", "viscosity_map", "MAP_COLUMNS", "map_points",
+           "calibrate_alpha_courants", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX", "BETA_MAX"]
 
 #: the settings a map can vary, with the scene field each sets
 AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega")
@@ -361,13 +353,8 @@ def map_points(base, settings, beta: float = 0.5, strategy: str = "auto", free_b
             idx = [i for i, j in enumerate(both) if j == joint]
             if not idx:
                 continue
-            if cs is None:
-                got = calibrate_alpha_beta(scenes[0], strategy=strategy) if joint else \
-                    [calibrate_alpha(scenes[0], strategy=strategy)]
-            else:
-                sub = [cs[i] for i in idx]
-                got = (calibrate_alpha_beta(scenes[0], strategy=strategy, courants=sub) if joint
-                       else calibrate_alpha_courants(scenes[0], sub, strategy=strategy))
+            got = _calibrate(scenes[0], (0.0, beta) if joint else (0.0,), None if cs is None else [cs[i] for i in idx],
+                             strategy, _MAX_ITER)
             for i, c in zip(idx, got):
                 cals[i] = c
     except SimulationError as e:
@@ -482,146 +469,3 @@ def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resum
         if fh is not None:
             fh.close()
     return [done[_key(s)] for s in points]
-
-
-# ---------------------------------------------------------------- the law
-_LOG_FEATURES = ("ppw", "courant")
-_CATEGORICAL = ("kernel", "integrator", "moving", "dim")
-
-
-def _features(row: dict, spec: dict) -> list[float]:
-    """The law's regressors of one row: 1, log10 ppw, h/Δx, log10 C, and a
-    0/1 column per non-reference level of each categorical setting the fit varied."""
-    out = [1.0]
-    for f in spec["numeric"]:
-        v = float(row[f])
-        out.append(math.log10(v) if f in _LOG_FEATURES else v)
-    for f, levels in spec["categorical"].items():
-        out.extend(1.0 if row[f] == lev else 0.0 for lev in levels[1:])
-    return out
-
-
-@dataclasses.dataclass(frozen=True)
-class Law:
-    """α*(settings) and the expected gain, per scene kind (module docstring).
-    ``fits[kind] = dict(spec, alpha_coef, gain_coef, alpha_rms, gain_rms, n)``."""
-
-    fits: dict
-
-    def _fit(self, kind: str) -> dict:
-        if kind not in self.fits:
-            raise ValueError(f"law: it was fitted on {sorted(self.fits)} scenes, not on {kind!r} ones")
-        return self.fits[kind]
-
-    def beta(self, kind: str) -> float:
-        """The β_Π the law's map held for ``kind`` (the law's α goes with it)."""
-        return float(self._fit(kind).get("beta", 0.5))
-
-    def predict(self, row: dict) -> tuple[float, float]:
-        """``(α, expected gain)`` at a row's settings (``kind``, ``ppw``, ``h_ratio``, ``courant``, ...)."""
-        fit = self._fit(row["kind"])
-        if fit["alpha_coef"] is None:
-            return 0.0, 0.0
-        x = np.asarray(_features(row, fit["spec"]))
-        a = max(0.0, float(x @ np.asarray(fit["alpha_coef"])))
-        g = float(x @ np.asarray(fit["gain_coef"])) if a > 0 else 0.0
-        return a, g
-
-    def extrapolation(self, row: dict) -> list[str]:
-        """Where ``row`` lies outside what the law was fitted on: a numeric
-        setting beyond its range, a categorical one at a level the fit never saw."""
-        fit = self._fit(row["kind"])
-        spec = fit.get("spec") or fit.get("domain") or {}
-        out = []
-        for f, (lo, hi) in spec.get("ranges", {}).items():
-            if not lo * (1 - 1e-9) <= row[f] <= hi * (1 + 1e-9):
-                out.append(f"{f} = {row[f]:.4g} outside the fitted {lo:.4g}-{hi:.4g}")
-        for f, v in spec.get("held", {}).items():
-            if row[f] != v:
-                out.append(f"{f} = {row[f]} (fitted at {v} only)")
-        for f, levels in spec.get("categorical", {}).items():
-            if row[f] not in levels:
-                out.append(f"{f} = {row[f]} (fitted on {', '.join(map(str, levels))})")
-        return out
-
-    def to_dict(self) -> dict:
-        return {"fits": self.fits}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Law":
-        return cls(dict(d["fits"]))
-
-
-def settings_row(scene: Scene) -> dict:
-    """A scene's settings as the law reads them."""
-    return dict(kind=scene_kind(scene), ppw=particles_per_wavelength(scene), h_ratio=scene.h / scene.dx,
-                courant=scene.courant, kernel=scene.kernel, integrator=scene.integrator, moving=scene.moving,
-                dim=scene.dim)
-
-
-def _held_beta(rows) -> float:
-    """The β_Π the map held (a row whose β was calibrated carries its β* instead)."""
-    return next((r["beta"] for r in rows if not r.get("beta_free")), rows[0]["beta"])
-
-
-def fit_law(rows: list[dict]) -> Law:
-    """The least-squares law of the ``ok`` rows, per kind (module docstring):
-    a numeric setting enters where the rows take more than one value of it,
-    a categorical one (kernel, integrator, moving) where they take more than
-    one level.  ``alpha_rms``/``gain_rms``: the fit's residuals."""
-    fits = {}
-    ok = [r for r in rows if r["status"] == "ok"]
-    for kind in sorted({r["kind"] for r in ok}):
-        rs = [r for r in ok if r["kind"] == kind]
-        ys = np.array([r["alpha_star"] for r in rs])
-        if np.all(ys == 0):
-            fits[kind] = dict(spec=None, alpha_coef=None, gain_coef=None, alpha_rms=0.0, gain_rms=0.0, n=len(rs),
-                              note="every calibrated alpha is 0: viscosity only adds error", beta=_held_beta(rs),
-                              domain=dict(ranges={f: [min(r[f] for r in rs), max(r[f] for r in rs)]
-                                                  for f in ("ppw", "h_ratio", "courant")}))
-            continue
-        numeric = [f for f in ("ppw", "h_ratio", "courant") if len({round(r[f], 9) for r in rs}) > 1]
-        categorical = {f: sorted({r[f] for r in rs}, key=str) for f in _CATEGORICAL
-                       if len({r[f] for r in rs}) > 1}
-        held = {f: rs[0][f] for f in _CATEGORICAL if f not in categorical}
-        ranges = {f: [min(r[f] for r in rs), max(r[f] for r in rs)] for f in ("ppw", "h_ratio", "courant")}
-        spec = dict(numeric=numeric, categorical=categorical, held=held, ranges=ranges)
-        X = np.array([_features(r, spec) for r in rs])
-        if X.shape[1] > len(rs):
-            raise ValueError(f"law: {len(rs)} {kind} points cannot fit {X.shape[1]} coefficients; map more settings")
-        ca = np.linalg.lstsq(X, ys, rcond=None)[0]
-        gs = np.array([r["gain"] for r in rs])
-        cg = np.linalg.lstsq(X, gs, rcond=None)[0]
-        ra = np.maximum(0.0, X @ ca) - ys
-        fits[kind] = dict(spec=spec, beta=_held_beta(rs), alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
-                          alpha_rms=float(np.sqrt(np.mean(ra**2))), gain_rms=float(np.sqrt(np.mean((X @ cg - gs)**2))),
-                          n=len(rs))
-    return Law(fits)
-
-
-def shipped_law() -> Law:
-    """The law the package ships (fitted on the full map by ``scripts/viscosity_map.py``)."""
-    text = resources.files("jaxsph").joinpath("data/law.json").read_text()
-    return Law.from_dict(json.loads(text))
-
-
-def law_alpha(scene: Scene, law: Law | None = None) -> tuple[float, float, list[str]]:
-    """``(α_Π, expected gain, extrapolation)`` the law gives for ``scene``'s
-    settings; ``extrapolation`` lists where they lie outside the law's fit."""
-    law = shipped_law() if law is None else law
-    row = settings_row(scene)
-    return (*law.predict(row), law.extrapolation(row))
-
-
-def check_law_at(base, row: dict, law: Law, strategy: str = "auto") -> dict:
-    """A held-out test of ``law`` at a map row (one the law was not fitted
-    on): ε_pre at the law's α against ε_pre at the calibrated α*.  Returns
-    ``dict(alpha_law, eps_law, excess)``, ``excess = ε(α_law)/ε(α*) - 1``."""
-    from .gradients import loss_lanes
-
-    setting = {k: row[k] for k in AXES if row.get(k) is not None}
-    b = law.beta(row["kind"])  # the law's alpha goes with the beta its map held
-    sc = point_scene(base, setting, b)
-    a, _ = law.predict(row)
-    e = loss_lanes(sc, [(a, b)], strategy="sequential")[0]
-    return dict(alpha_law=a, eps_law=e, excess=e / row["eps_star"] - 1.0)

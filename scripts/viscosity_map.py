@@ -24,8 +24,8 @@ jax.config.update("jax_enable_x64", True)
 
 from jaxsph.io import atomic_write_csv, atomic_write_text  # noqa: E402
 from jaxsph.plotting import plot_map  # noqa: E402
-from jaxsph.viscosity_map import (MAP_COLUMNS, MapGrid, check_law_at, fit_law,  # noqa: E402
-                                  viscosity_map)
+from jaxsph.viscosity_law import check_law_at, fit_law  # noqa: E402
+from jaxsph.viscosity_map import MAP_COLUMNS, MapGrid, viscosity_map  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BETA = 0.5

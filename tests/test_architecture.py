@@ -63,7 +63,7 @@ def test_nothing_imports_upward():
     """The layers: scene and physics below the solver, the solver below what
     stands on it (calibration, sweeps, study, cost), the CLI on top."""
     graph = _imports()
-    layer = {"jaxsph.cli": 4, "jaxsph.study": 3, "jaxsph.cost": 3, "jaxsph.advise": 3, "jaxsph.viscosity_map": 3, "jaxsph.calibration": 2, "jaxsph.gradients": 2,
+    layer = {"jaxsph.cli": 4, "jaxsph.study": 3, "jaxsph.cost": 3, "jaxsph.advise": 3, "jaxsph.viscosity_map": 3, "jaxsph.viscosity_law": 3, "jaxsph.calibration": 2, "jaxsph.gradients": 2,
              "jaxsph.identify": 2, "jaxsph.sweeps": 2,
              "jaxsph.reflection": 2,
              "jaxsph.plotting": 2, "jaxsph.io": 0, "jaxsph": 4, "jaxsph.__main__": 5}

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import jaxsph as js
+from jaxsph import viscosity_law as vl
 from jaxsph import viscosity_map as vm
 from jaxsph.cli import main
 from jaxsph.gradients import loss_lanes, value_and_grad
@@ -142,7 +143,7 @@ def test_the_fit_recovers_a_known_law_and_says_where_it_extrapolates():
     true = lambda p, hr, k: (0.2 - 0.05 * math.log10(p) + 0.01 * hr + (0.02 if k == "quintic" else 0.0),  # noqa: E731
                              0.01 * hr)
     rows = _rows(true) + _rows(lambda p, hr, k: (0.0, 0.0), kind="smooth")
-    law = vm.fit_law(rows)
+    law = vl.fit_law(rows)
     f = law.fits["driven"]
     assert f["spec"]["numeric"] == ["ppw", "h_ratio"] and list(f["spec"]["categorical"]) == ["kernel"]
     assert f["alpha_coef"] == pytest.approx([0.2, -0.05, 0.01, 0.02], abs=1e-12)
@@ -155,15 +156,15 @@ def test_the_fit_recovers_a_known_law_and_says_where_it_extrapolates():
     notes = " ".join(law.extrapolation(far))
     assert "ppw" in notes and "integrator" in notes and "kernel" in notes
     assert law.predict(dict(q, kind="smooth")) == (0.0, 0.0)  # every smooth alpha* was 0
-    assert vm.Law.from_dict(json.loads(json.dumps(law.to_dict()))).predict(q) == law.predict(q)
+    assert vl.Law.from_dict(json.loads(json.dumps(law.to_dict()))).predict(q) == law.predict(q)
 
 
 def test_the_shipped_law_is_the_fit_of_the_shipped_map_and_a_rerun_agrees():
     from importlib import resources
 
     shipped = json.loads(resources.files("jaxsph").joinpath("data/viscosity_map.json").read_text())
-    law = vm.shipped_law()
-    refit = vm.fit_law(shipped["rows"])
+    law = vl.shipped_law()
+    refit = vl.fit_law(shipped["rows"])
     for kind, f in law.fits.items():
         g = refit.fits[kind]
         if f["alpha_coef"] is None:
@@ -184,7 +185,7 @@ def test_the_shipped_law_is_the_fit_of_the_shipped_map_and_a_rerun_agrees():
 def test_alpha_law_on_run_calibrate_and_sweep(tmp_path, capsys):
     argv = ["propagation", "--end-time", "0.05", "--dx", "0.16", "--h", "0.52"]
     sc = js.propagation(alpha=0.0, beta=0.5, end_time=0.05, dx=0.16, h=0.52)
-    a_law, gain, _ = vm.law_alpha(sc)
+    a_law, gain, _ = vl.law_alpha(sc)
     assert a_law > 0
     assert main(["run", *argv, "--alpha", "law", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -199,7 +200,7 @@ def test_alpha_law_on_run_calibrate_and_sweep(tmp_path, capsys):
                  "--alpha", "0,law", "--beta", "0.5", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     for dx in (0.16, 0.24):
-        want = vm.law_alpha(js.propagation(alpha=0.0, beta=0.5, end_time=0.05, dx=dx, h=0.52))[0]
+        want = vl.law_alpha(js.propagation(alpha=0.0, beta=0.5, end_time=0.05, dx=dx, h=0.52))[0]
         assert sorted(r["alpha"] for r in rows if r["dx"] == dx) == pytest.approx(sorted([0.0, want]), abs=1e-15)
 
 
@@ -210,7 +211,7 @@ def test_the_map_command_writes_its_files(tmp_path, capsys):
     assert "law (smooth)" in text
     for f in ("map.csv", "map.png", "law.json", "points.jsonl"):
         assert (out / f).stat().st_size > 0
-    law = vm.Law.from_dict(json.loads((out / "law.json").read_text()))
+    law = vl.Law.from_dict(json.loads((out / "law.json").read_text()))
     assert set(law.fits) == {"smooth"}
     # resumed with nothing left to do: the same rows, no point rerun
     assert main(["map", "pulse", "--end-time", "0.01", "--dx", "0.08,0.16", "--out", str(out), "--resume",
@@ -300,7 +301,7 @@ def test_advise_reports_what_the_laws_alpha_buys_at_its_winner():
     adv = types.SimpleNamespace(scene=base, metric="rms")
     got = _law_at_winner(adv, types.SimpleNamespace(candidate=cand), argparse.Namespace(quiet=True, json=True))
     sc = cand.scene(base)
-    a, _, _ = vm.law_alpha(sc.replace(viscosity="monaghan"))
+    a, _, _ = vl.law_alpha(sc.replace(viscosity="monaghan"))
     assert got["alpha"] == pytest.approx(a, rel=1e-12) and a > 0
     want = evaluate(sc.replace(viscosity="monaghan", alpha=a, beta=got["beta"]),
                     js.simulate(sc.replace(viscosity="monaghan", alpha=a, beta=got["beta"])))["rms"]

@@ -132,7 +132,8 @@ def _alphas(s):
 def law_for(scene, quiet: bool, what: str = "alpha_Pi"):
     """The shipped law's α_Π (and β_Π) for ``scene``'s settings, said on stderr
     (unless ``quiet``): ``(alpha, beta, info)``; ``info`` goes in JSON outputs."""
-    from ..viscosity_map import law_alpha, scene_kind, shipped_law
+    from ..viscosity_law import law_alpha, shipped_law
+    from ..viscosity_map import scene_kind
 
     law = shipped_law()
     a, gain, notes = law_alpha(scene, law)

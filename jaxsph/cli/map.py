@@ -49,7 +49,8 @@ def _client(address: str):
 def cmd_map(args) -> int:
     _x64()
     from ..io import atomic_write_csv, atomic_write_text
-    from ..viscosity_map import MAP_COLUMNS, MapGrid, fit_law, point_scene, viscosity_map
+    from ..viscosity_law import fit_law
+    from ..viscosity_map import MAP_COLUMNS, MapGrid, point_scene, viscosity_map
 
     grid = MapGrid.of(dx=args.m_dx, h_ratio=args.h_ratio, kernel=args.m_kernel, courant=args.m_courant,
                       integrator=args.m_integrator, moving=args.m_moving, jitter=args.m_jitter, omega=args.omega)
