@@ -32,7 +32,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -46,7 +45,7 @@ import numpy as np  # noqa: E402
 import jaxsph as js  # noqa: E402
 from jaxsph.solver import compiled, default_params, make_model  # noqa: E402
 from bench_nd import mode_scene  # noqa: E402
-from timing import compile_fn, machine, progress_printer, write_report  # noqa: E402
+from timing import compile_fn, machine, paired_ratio, report_args, time_interleaved, write_report  # noqa: E402
 
 C_SOURCE = r"""
 #include <stdint.h>
@@ -170,17 +169,8 @@ def cases(quick: bool):
 
 
 def main(argv=None):
-    import argparse
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="pair_limit")
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--quiet", action="store_true")
-    a = ap.parse_args(argv)
-    Path(a.out).mkdir(parents=True, exist_ok=True)
-    show = progress_printer(a.quiet)
-    reps = 2 if a.quick else a.repeats
+    a, show = report_args(__doc__, "pair_limit", argv, repeats=3)
+    reps = a.repeats
     tmp = tempfile.mkdtemp(prefix="pair-limit-")
     try:
         so, cc = build(tmp)
@@ -188,21 +178,15 @@ def main(argv=None):
         for label, sc in cases(a.quick):
             sc = sc.replace(snapshots=(), sensors=()) if sc.snapshots or sc.sensors else sc
             model = make_model(sc)
-            exe, _ = compile_fn(compiled(sc).fn, (default_params(sc),))
             p = default_params(sc)
+            exe, _ = compile_fn(compiled(sc).fn, (p,))
             loop = CLoop(so, sc, sc.n_steps)
-            tj, tc = [], []
-            jax.block_until_ready(exe(p))
+            jax.block_until_ready(exe(p))  # the first call of each apart
             loop()
-            for _ in range(reps):  # interleaved, round by round
-                t0 = time.perf_counter()
-                jax.block_until_ready(exe(p))
-                tj.append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                loop()
-                tc.append(time.perf_counter() - t0)
+            times, _ = time_interleaved({"jaxsph": (exe, (p,)), "C": (loop, ())}, repeats=reps)
+            tj, tc = times["jaxsph"], times["C"]
             work = loop.n_pairs * sc.n_steps
-            ratio = statistics.median(c / j for c, j in zip(tc, tj))
+            ratio = paired_ratio(times, "C", "jaxsph")
             rows.append(dict(case=label, dim=sc.dim, particles=model.lattice.n, offsets=loop.K, pairs=loop.n_pairs,
                              steps=sc.n_steps, jax_rate=work / statistics.median(tj),
                              c_rate=work / statistics.median(tc), jax_over_c=ratio))

@@ -77,16 +77,21 @@ def progress_printer(quiet: bool):
     return lambda label: print(f"  {label} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
 
-def report_args(doc: str, default_out: str, argv=None):
+def report_args(doc: str, default_out: str, argv=None, repeats: int | None = None):
     """The report scripts' common command line (``--out DIR``, ``--quick``,
-    ``--quiet``): returns ``(args, show)`` with ``args.out`` created and
-    ``show`` from :func:`progress_printer`."""
+    ``--quiet``, and ``--repeats N`` when ``repeats`` gives its default):
+    returns ``(args, show)`` with ``args.out`` created and ``show`` from
+    :func:`progress_printer`."""
     import argparse
 
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--out", default=default_out)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--quiet", action="store_true")
+    if repeats is not None:
+        ap.add_argument("--repeats", type=int, default=repeats, help="interleaved rounds timed")
     a = ap.parse_args(argv)
+    if repeats is not None and a.repeats < 1:
+        ap.error(f"--repeats: got {a.repeats}; expected an integer >= 1")
     Path(a.out).mkdir(parents=True, exist_ok=True)
     return a, progress_printer(a.quiet)
