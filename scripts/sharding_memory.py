@@ -3,8 +3,10 @@
     python scripts/sharding_memory.py [--devices 4]
 
 Forces that many host devices, compiles a 3D pulse of 705k particles (h = 2 dx, 10 steps) on 1,
-2, ... devices and prints XLA's memory analysis of each program (temporaries, per device) and the
-time of one call.  On a CPU the host devices share the cores, so the time says nothing of a GPU's.
+2, ... devices in both sharded forms (the halo exchange, ``Tuning.halo_exchange``, and the
+compiler-partitioned one) and prints XLA's memory analysis of each program (temporaries and
+outputs, per device) and the time of one call after its compile.  On a CPU
+the host devices share the cores, so the time says nothing of a GPU's.
 """
 from __future__ import annotations
 
@@ -25,20 +27,29 @@ def main(argv=None):
     import jaxsph as js
     from jaxsph.solver.api import compiled
 
-    sc = js.pulse3d(dx=0.05, h=0.1, end_time=0.1 / 340, alpha=0.1, beta=0.5)
+    from jaxsph.solver.tuning import default_tuning
+
+    sc = js.pulse3d(dx=0.05, h=0.1, end_time=0.1 / 340, alpha=0.1, beta=0.5, domain=((-2.2, 2.15),) + ((-2.2, 2.2),) * 2)
     p = js.default_params(sc)
-    print(f"{js.make_model(sc).lattice.n} particles, {sc.n_steps} steps")
-    print("| devices | compile s | run s | temporaries MiB |\n|---|---|---|---|")
+    m = js.make_model(sc)
+    print(f"{m.lattice.n} particles ({' x '.join(map(str, m.lattice.shape))}), {len(m.pairs.offsets)} offsets, "
+          f"{sc.n_steps} steps")
+    print("| devices | form | compile s | run s | temporaries MiB a device | outputs MiB a device |\n|---|---|---|---|---|---|")
+    tu = default_tuning(sc)
     d = 1
     while d <= a.devices:
-        c = compiled(sc, devices=d)
-        t = time.perf_counter()
-        exe = c.fn.lower(p).compile()
-        ct = time.perf_counter() - t
-        t = time.perf_counter()
-        jax.block_until_ready(exe(p))
-        rt = time.perf_counter() - t
-        print(f"| {d} | {ct:.2f} | {rt:.2f} | {exe.memory_analysis().temp_size_in_bytes / 2**20:.0f} |", flush=True)
+        forms = [("one device", tu)] if d == 1 else [("halo exchange", tu), ("compiler-partitioned", tu.replace(halo_exchange=False))]
+        for label, t in forms:
+            c = compiled(sc, tuning=t, devices=d)
+            t0 = time.perf_counter()
+            exe = c.fn.lower(p).compile()
+            ct = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            jax.block_until_ready(exe(p))
+            rt = time.perf_counter() - t0
+            ma = exe.memory_analysis()
+            print(f"| {d} | {label} | {ct:.2f} | {rt:.2f} | {ma.temp_size_in_bytes / 2**20:.0f} | "
+                  f"{ma.output_size_in_bytes / 2**20:.0f} |", flush=True)
         d *= 2
     return 0
 

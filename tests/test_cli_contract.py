@@ -27,7 +27,7 @@ OUT_DIR_BAD = ["FILE", "/proc/jaxsph-out", "/proc/jaxsph-out/deeper"]
 BAD = {
     "run": {**SCENE_BAD, "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
             "--save": [v.format(suffix=".npz") for v in OUT_FILE_BAD] + ["/proc/jaxsph-out.vtu"],
-            "--repeats": ["-1", "x"]},
+            "--repeats": ["-1", "x"], "--devices": ["0", "x", "64"]},
     "calibrate": {**SCENE_BAD, "--free": ["gamma", "alpha,alpha", ","], "--start": ["0.1", "a,b", "-1,0"],
                   "--starts": ["0.1", "0,0.5;a,b", "0,0.5;-1,0", "0,0.5;"],
                   "--optimizer": ["newton"], "--lr": ["-1", "0", "x"], "--iterations": ["0", "x"],

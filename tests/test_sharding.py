@@ -1,7 +1,9 @@
 """One scene across devices: with 2 and 4 forced host devices, a sharded run
 (particles in slabs of the lattice's axis 0) gives the one-device numbers to
-1e-12 — fixed and moving particles, walls, sources and sensors — and a
-forward-mode gradient through it equals the unsharded one."""
+1e-12 — fixed and moving particles, walls, sources and sensors, in the halo
+form (2D/3D) and the compiler-partitioned one — a forward-mode gradient
+through it equals the unsharded one, the halo form's memory per device falls
+as 1/N, and ``jaxsph run --devices`` gives the one-device run's error."""
 import subprocess
 import sys
 import textwrap
@@ -35,6 +37,40 @@ SCRIPT = textwrap.dedent('''
                 worst = max(worst, float(np.max(np.abs(np.asarray(r.records["sensors"])
                                                        - np.asarray(ref.records["sensors"])))) / s)
             assert int(r.first_bad_step) == int(ref.first_bad_step)
+    # the compiler-partitioned form (halo exchange off) and a 3D slab decomposition
+    from jaxsph.solver.tuning import default_tuning
+    sc3 = js.pulse3d(end_time=0.1 / 340, alpha=0.1, beta=0.5, domain=((-2.2, 2.1),) + ((-2.2, 2.2),) * 2, moving=True)
+    assert js.make_model(sc3).lattice.shape[0] % 4 == 0
+    for sc, kw in ((cases[1], dict(tuning=default_tuning(cases[1]).replace(halo_exchange=False))), (sc3, {})):
+        ref = js.simulate(sc, **kw)
+        r = js.simulate(sc, devices=4, **kw)
+        for a, b in ((r.final.p, ref.final.p), (r.final.u, ref.final.u), (r.final.x, ref.final.x)):
+            s = max(float(np.max(np.abs(np.asarray(b)))), 1e-300)
+            worst = max(worst, float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) / s)
+    # memory per device of the halo form (XLA's analysis of the compiled program, no run)
+    from jaxsph.solver.api import compiled
+    big = js.pulse3d(dx=0.08, h=0.16, end_time=0.1 / 340, alpha=0.1, beta=0.5,
+                     domain=((-2.56, 2.48),) + ((-2.56, 2.56),) * 2)
+    pb = js.default_params(big)
+    temp, hlo = {}, {}
+    for d in (1, 4):
+        exe = compiled(big, devices=d).fn.lower(pb).compile()
+        temp[d], hlo[d] = exe.memory_analysis().temp_size_in_bytes, exe.as_text()
+    assert "collective-permute" in hlo[4] and "all-gather" not in hlo[4]
+    mem = temp[4] / temp[1]
+    # the command line: a preset's open box widened to share in slabs, the one-device error
+    import contextlib, io, json
+    from jaxsph.cli import main
+    outs = {}
+    for d in (None, 4):
+        buf, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(err):
+            assert main(["run", "pulse2d", "--end-time", "0.001", "--json"] + (["--devices", str(d)] if d else [])) == 0
+        outs[d] = json.loads(buf.getvalue())
+        if d:
+            assert "widened from 169 to 172 sites" in err.getvalue(), err.getvalue()
+    assert outs[4]["devices"] == 4 and outs[4]["n_particles"] == 172 * 169
+    cli = abs(outs[4]["rms"] - outs[None]["rms"]) / outs[None]["rms"]
     # forward mode through a sharded run
     sc = cases[1]
     p0 = js.default_params(sc)
@@ -49,7 +85,7 @@ SCRIPT = textwrap.dedent('''
             raise SystemExit(f"{d} devices accepted")
         except ValueError as e:
             assert says in str(e), str(e)
-    print(worst, g)
+    print(worst, g, mem, cli)
 ''')
 
 
@@ -57,8 +93,10 @@ SCRIPT = textwrap.dedent('''
 def test_a_sharded_run_equals_one_device():
     out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
-    worst, g = (float(v) for v in out.stdout.split()[-2:])
+    worst, g, mem, cli = (float(v) for v in out.stdout.split()[-4:])
     assert worst < 1e-12 and g < 1e-12
+    assert mem < 0.45, mem  # 4 slabs of 16 planes, each padded by 6 a side (the whole box: 64 + 12): measured 0.34
+    assert cli < 1e-9, cli  # the widened box's extra planes are past the wave's reach
 
 
 def test_devices_must_exist():

@@ -32,11 +32,12 @@ def cmd_run(args) -> int:
             check_output_file("--save", args.save, ".npz")
     if args.plot:
         check_output_file("--plot", args.plot, ".png")
+    scene, devices = _devices(args.devices, scene)
     model = make_model(scene)
     params = default_params(scene)
     prog = Progress(args.quiet or args.json)
     res, tm = simulate_timed(scene, params, progress=None if prog.quiet else (lambda d, n: prog.update(d, n)),
-                             check=False, repeats=args.repeats)
+                             check=False, repeats=args.repeats, devices=devices)
     prog.close()
     msgs = problems(scene, res)
     if msgs:
@@ -60,6 +61,7 @@ def cmd_run(args) -> int:
         "first_run_s": tm.first_run_s,
         "run_repeats": tm.repeats,
         "particle_steps_per_s": n * N / tm.run_s,
+        "devices": devices or 1,
         "alpha": scene.alpha if scene.viscosity == "monaghan" else 0.0,
         "beta": scene.beta if scene.viscosity == "monaghan" else 0.0,
         "viscosity": scene.viscosity,
@@ -137,6 +139,40 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _devices(devices, scene):
+    """``--devices`` checked before anything is compiled: ``(scene, devices)``
+    with as many devices as this process has and a lattice whose axis 0
+    shares in equal slabs: a scene whose axis 0 has open faces widens its box
+    above by the fewest sites that make it so (said on stderr), any other
+    says which counts would do."""
+    from ..solver import make_model
+    from ..solver.sharding import check_devices
+
+    if devices is None:
+        return scene, None
+    try:
+        n = check_devices(devices)
+    except ValueError as e:
+        raise ValueError("--" + str(e)) from None
+    n0 = make_model(scene).lattice.shape[0]
+    if n is None or n0 % n == 0:
+        return scene, n
+    if scene.faces[0] == ("open", "open") and not scene.periodic_axes[0]:
+        (lo, hi), rest = scene.domain[0], tuple(scene.domain[1:])
+        add = n - n0 % n
+        wide = scene.replace(domain=((lo, hi + add * scene.dx), *rest))
+        if make_model(wide).lattice.shape[0] % n == 0:
+            import sys
+
+            print(f"jaxsph: axis 0 widened from {n0} to {n0 + add} sites (its upper face {hi:g} -> "
+                  f"{hi + add * scene.dx:g} m) to share in {n} slabs", file=sys.stderr)
+            return wide, n
+    ok = [k for k in range(2, min(n0, 64) + 1) if n0 % k == 0][:6]
+    raise ValueError(f"--devices: got {n}; the lattice's axis 0 has {n0} sites, which {n} devices cannot share "
+                     f"in equal slabs (counts that would: {', '.join(map(str, ok)) or 'none'}; or a domain whose "
+                     f"axis 0 holds a multiple of {n} sites)")
+
+
 def add_parser(sub):
     """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
     r = sub.add_parser("run", help="run a scene against its analytic solution")
@@ -148,6 +184,10 @@ def add_parser(sub):
     r.add_argument("--repeats", type=_int("--repeats"), default=0,
                    help="time this many more calls of the compiled run and report their median as run_s "
                         "(the first call is first_run_s; default 0: run_s is the one call)")
+    r.add_argument("--devices", type=_int("--devices"), default=None,
+                   help="shard the particles over this many devices in slabs of the lattice's axis 0 (2D/3D: each "
+                        "device its own slab, halos exchanged; on a CPU, XLA_FLAGS="
+                        "--xla_force_host_platform_device_count=N makes N host devices)")
     r.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     _add_common(r)
     return r

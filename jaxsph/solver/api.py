@@ -31,7 +31,7 @@ from .model import make_model
 from .rates import make_rates
 from .progress import Reporter, first_report_step
 from .schedule import Stepper, execute, execute_count, make_plan
-from .sharding import check_devices, constrain, slab_mesh
+from .sharding import check_devices, constrain, halo_form, halo_rates, slab_mesh
 from .tuning import Tuning, default_tuning
 from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
 
@@ -106,20 +106,25 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
     if masked and remat_block is not None:
         raise ValueError("remat_block: a masked run's step count is traced; checkpointed blocks need a static one")
     model = make_model(scene)
-    rates = make_rates(scene, model.pairs, effects, tuning)
-    drives = [(e.name, e.drive(scene, model.lattice, tuning)) for e in effects if e.drive is not None]
-    integ = make_integrator(scene, model, rates, drives, tuning)
     ndev = check_devices(devices)
-    if ndev is not None:  # the state sharded in slabs of axis 0, from its start and after every step
+    if ndev is not None:
         n0 = model.lattice.shape[0]
         if n0 % ndev:
             raise ValueError(f"devices: got {ndev}; the lattice's axis 0 has {n0} sites, which {ndev} devices cannot "
                              f"share in equal slabs: choose a count that divides {n0}, or a domain whose axis 0 "
                              f"holds a multiple of {ndev} sites")
+    if ndev is not None and tuning.halo_exchange and halo_form(scene, effects):  # each slab its own sums, halos
+        rates, tuning = halo_rates(scene, model.pairs, effects, tuning, slab_mesh(ndev))
+    else:
+        rates = make_rates(scene, model.pairs, effects, tuning)
+    drives = [(e.name, e.drive(scene, model.lattice, tuning)) for e in effects if e.drive is not None]
+    integ = make_integrator(scene, model, rates, drives, tuning)
+    if ndev is not None:  # the state sharded in slabs of axis 0, from its start, after every step, and the fields
         mesh, n_part = slab_mesh(ndev), model.lattice.n
-        init0, step0 = integ.init, integ.step
+        init0, step0, observe0 = integ.init, integ.step, integ.observe
         integ = integ._replace(init=lambda p: constrain(init0(p), mesh, n_part),
-                               step=lambda s, n, p: constrain(step0(s, n, p), mesh, n_part))
+                               step=lambda s, n, p: constrain(step0(s, n, p), mesh, n_part),
+                               observe=lambda s, n, p: constrain(observe0(s, n, p), mesh, n_part))
     recs = [(e.name, e.recorder(scene, model.lattice)) for e in effects if e.recorder is not None]
     strides = {r.stride for _, r in recs}
     if len(strides) > 1:

@@ -32,6 +32,8 @@ list for the pair list):
 """
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -40,7 +42,7 @@ from jax import lax
 from ..pairs import Pairs
 from ..scene import Scene
 
-__all__ = ["Stencil", "Grid", "PairList", "uses_stencil", "make_backend"]
+__all__ = ["Stencil", "Grid", "SlabGrid", "PairList", "uses_stencil", "make_backend"]
 
 
 def uses_stencil(scene: Scene) -> bool:
@@ -261,30 +263,36 @@ class Grid:
     def pad_np(self, f, vector=False):
         """The padded, flattened field of ``f`` (shape ``(..., n_0, .., n_{d-1})``;
         ``vector``: the leading axis holds the d components) (numpy or jnp)."""
-        xp = jnp if isinstance(f, jax.Array) else np
         lead = f.ndim - self.d
         for a in range(self.d):
-            w, ax = self.w[a], lead + a
-            n = f.shape[ax]
-            if self.periodic[a]:  # w <= n: the pairs need n > 2 K_a sites on a periodic axis
-                f = xp.concatenate([_take(f, ax, n - w, n), f, _take(f, ax, 0, w)], axis=ax)
-                continue
-            K = self.K[a]
-            sides = []
-            for m, (lo, hi) in zip(self.mirrors[a], ((1, K + 1), (n - 1 - K, n - 1))):
-                zeros = xp.zeros(f.shape[:ax] + (w,) + f.shape[ax + 1:], f.dtype)
-                if not m:
-                    sides.append(zeros)
-                    continue
-                sign = m
-                if vector:  # the normal component's images flip sign against the scalar's
-                    sign = np.full((self.d,) + (1,) * self.d, float(m))
-                    sign[a] = -m
-                img = _images(_take(f, ax, lo, hi), sign, ax)
-                sides.append(img if w == K else xp.concatenate(
-                    [_take(zeros, ax, 0, w - K), img] if not sides else [img, _take(zeros, ax, 0, w - K)], axis=ax))
-            f = xp.concatenate([sides[0], f, sides[1]], axis=ax)
+            lo, hi = self._sides(f, a, lead, vector)
+            f = (jnp if isinstance(f, jax.Array) else np).concatenate([lo, f, hi], axis=lead + a)
         return f.reshape(f.shape[:lead] + (self.Ltot,))
+
+    def _sides(self, f, a, lead, vector):
+        """The padding below and above axis ``a`` of ``f`` (``w_a`` sites each):
+        wrapped values on a periodic axis, zeros past a free face, the
+        particles' mirror images (then zeros) past a wall."""
+        xp = jnp if isinstance(f, jax.Array) else np
+        w, ax = self.w[a], lead + a
+        n = f.shape[ax]
+        if self.periodic[a]:  # w <= n: the pairs need n > 2 K_a sites on a periodic axis
+            return _take(f, ax, n - w, n), _take(f, ax, 0, w)
+        K = self.K[a]
+        sides = []
+        for m, (lo, hi) in zip(self.mirrors[a], ((1, K + 1), (n - 1 - K, n - 1))):
+            zeros = xp.zeros(f.shape[:ax] + (w,) + f.shape[ax + 1:], f.dtype)
+            if not m:
+                sides.append(zeros)
+                continue
+            sign = m
+            if vector:  # the normal component's images flip sign against the scalar's
+                sign = np.full((self.d,) + (1,) * self.d, float(m))
+                sign[a] = -m
+            img = _images(_take(f, ax, lo, hi), sign, ax)
+            sides.append(img if w == K else xp.concatenate(
+                [_take(zeros, ax, 0, w - K), img] if not sides else [img, _take(zeros, ax, 0, w - K)], axis=ax))
+        return sides[0], sides[1]
 
     def components(self, v):
         """(n, d) -> (d, n)."""
@@ -360,6 +368,48 @@ class Grid:
         return box[idx].reshape(lead + (self.n,))
 
 
+class SlabGrid(Grid):
+    """:class:`Grid` on one device's slab of the lattice's axis 0, inside
+    ``shard_map`` over a mesh axis ``"slab"`` of ``slabs`` devices (axis 0's
+    ``n_0`` sites in equal slabs of ``n_0 / slabs``, the particles stored axis
+    0 slowest).  The padding of axis 0 comes from the neighbouring slabs:
+    each device sends its last ``K_0`` planes up and its first ``K_0`` down
+    (``lax.ppermute``, one ring each way), the farthest 2 of the ``K_0 + 2``
+    padding planes zeros (no pair reaches them); the first and last slabs
+    pad their outer side as :class:`Grid` does (zeros, wall images; a
+    periodic axis 0 is the ring itself).  Every other axis, the frame, the
+    pair sums and their reading back are :class:`Grid`'s on the slab, so
+    each device holds its slab's fields and ``K_0`` planes of halo each side,
+    never the whole box."""
+
+    def __init__(self, pairs: Pairs, slabs: int, mirrors=None):
+        shape = tuple(int(n) for n in pairs.shape)
+        if shape[0] % slabs:
+            raise ValueError(f"slabs: axis 0 has {shape[0]} sites, which {slabs} slabs cannot share")
+        self.slabs = slabs
+        super().__init__(dataclasses.replace(pairs, shape=(shape[0] // slabs, *shape[1:]), n=pairs.n // slabs), mirrors)
+        if self.shape[0] < self.K[0] + 1:
+            raise ValueError(f"slabs: {slabs} slabs of {self.shape[0]} planes each; the kernel reaches "
+                             f"{self.K[0]} planes along axis 0, so a slab needs at least {self.K[0] + 1}")
+
+    def _sides(self, f, a, lead, vector):
+        if a > 0:
+            return super()._sides(f, a, lead, vector)
+        ax, K, w, N = lead, self.K[0], self.w[0], self.slabs
+        n = f.shape[ax]
+        up = [(i, (i + 1) % N) for i in range(N)]
+        down = [(i, (i - 1) % N) for i in range(N)]
+        below = lax.ppermute(_take(f, ax, n - K, n), "slab", up)  # the previous slab's last K planes
+        above = lax.ppermute(_take(f, ax, 0, K), "slab", down)  # the next slab's first K planes
+        gap = jnp.zeros(f.shape[:ax] + (w - K,) + f.shape[ax + 1:], f.dtype)
+        lo, hi = jnp.concatenate([gap, below], axis=ax), jnp.concatenate([above, gap], axis=ax)
+        if self.periodic[0]:
+            return lo, hi
+        edge_lo, edge_hi = super()._sides(f, 0, lead, vector)  # the box's own faces, for the end slabs
+        i = lax.axis_index("slab")
+        return jnp.where(i == 0, edge_lo, lo), jnp.where(i == N - 1, edge_hi, hi)
+
+
 def _shift(ks, g):
     """The flat shift of group ``g``: a Python int where ``g`` is one (the
     offsets unrolled), else read from the table in the program (a loop)."""
@@ -391,9 +441,12 @@ def _take(f, axis, lo, hi):
     return f[tuple(idx)]
 
 
-def make_backend(scene: Scene, pairs: Pairs, pad_multiple: int = 1):
+def make_backend(scene: Scene, pairs: Pairs, pad_multiple: int = 1, slabs: int | None = None):
     """The backend that runs ``scene``: :class:`Stencil` (1D) or :class:`Grid`
-    (2D, 3D) on the lattice path, :class:`PairList` on the general one."""
+    (2D, 3D) on the lattice path, :class:`PairList` on the general one;
+    ``slabs``: one device's slab of the 2D/3D lattice (:class:`SlabGrid`)."""
+    if slabs is not None:
+        return SlabGrid(pairs, slabs, scene.mirrors)
     if uses_stencil(scene):
         return Stencil(pairs, pad_multiple, scene.mirrors) if scene.dim == 1 else Grid(pairs, scene.mirrors)
     return PairList(pairs)

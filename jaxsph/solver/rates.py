@@ -54,13 +54,15 @@ class Rates(NamedTuple):
     n: int
 
 
-def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()) -> Rates:
+def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning(), slabs: int | None = None) -> Rates:
     """Pair sums of the SPH equations for ``scene`` over ``pairs``, with the
-    momentum pair terms of ``effects`` added to the pressure term."""
+    momentum pair terms of ``effects`` added to the pressure term.
+    ``slabs``: the sums of one device's slab of axis 0, to run inside
+    ``shard_map`` (:class:`~.backends.SlabGrid`; :mod:`.sharding`)."""
     dtype = dtype_of(scene)
     kern = scene.kernel_obj
     dim, h, m, c0, rho0 = scene.dim, scene.h, scene.mass, scene.c0, scene.rho0
-    B = make_backend(scene, pairs, tuning.pad_multiple)
+    B = make_backend(scene, pairs, tuning.pad_multiple, slabs)
     stencil = isinstance(B, Stencil)
     lattice = stencil or isinstance(B, Grid)
 

@@ -74,6 +74,11 @@ class Tuning:
       the offsets' count (6 s at 61 offsets in 3D, 333 s at 257, where the
       loop compiles in 0.9 s and also runs 3.4x faster).  The storing of pair
       terms and the polynomial gradients act on unrolled offsets only.
+    halo_exchange: a run sharded over devices (2D/3D lattice) sums each
+      device's own slab under ``shard_map``, its halos sent by ``ppermute``
+      (:func:`~.sharding.halo_rates`; the offsets then as the loop), instead
+      of leaving the padded fields' slices to the compiler (GSPMD), which
+      gathers them: memory per device falls as 1/N (on in :meth:`plain` too).
     """
 
     store_rates: bool = True
@@ -87,13 +92,17 @@ class Tuning:
     dense_drive_max: int = 200_000
     polynomial_gradients: bool = True
     unrolled_offsets: bool = True
+    halo_exchange: bool = True
 
     def replace(self, **changes) -> "Tuning":
         return dataclasses.replace(self, **changes)
 
     @classmethod
     def plain(cls) -> "Tuning":
-        """No device at all: the program as the equations are written."""
+        """No device at all: the program as the equations are written (a
+        sharded run keeps its halo exchange, which decides what each device
+        holds, not the arithmetic: on any platform memory per device falls
+        as 1/N only with it)."""
         return cls(store_rates=False, store_pairs_max=0, in_branch=False, tangents_in_branch=False,
                    literal_separations=False, pad_multiple=1, unroll=1, newton_reciprocal=False,
                    dense_drive_max=0, polynomial_gradients=False, unrolled_offsets=False)
