@@ -50,7 +50,7 @@ print(json.dumps(dict(peak=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 
 def cases(quick: bool):
     one = (0.0005,) if quick else (0.002, 0.001, 0.0005)  # quick: the cases above NOISE_FLOOR
     for dx in one:
-        yield "1D propagation", "propagation", dict(dx=dx, h=3.25 * dx, moving=False, end_time=0.01)
+        yield "1D propagation", "propagation", dict(dx=dx, h=3.25 * dx, moving=False, end_time=0.0005)
     for dx in ((0.05, 0.035) if quick else (0.1, 0.05, 0.035)):
         yield "2D pulse2d", "pulse2d", dict(dx=dx, h=2 * dx, end_time=0.0005)
     for dx in ((0.1,) if quick else (0.1, 0.07, 0.055)):

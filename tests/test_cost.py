@@ -9,22 +9,17 @@ from jaxsph.cost import headline, halving_cost, pareto
 from jaxsph.metrics import evaluate
 
 
-# the quick cost run takes minutes: it and the tests that read it run with the slow tests
-@pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cost")
+def _quick_cost_run(out):
     assert main(["cost", "propagation", "--quick", "--repeats", "1", "--quiet", "--out", str(out)]) == 0
     rows = list(csv.DictReader(open(out / "cost.csv")))
     for r in rows:
         for k in ("rms", "eps_pre", "run_s", "dx", "h", "courant"):
             r[k] = float(r[k])
         r["stable"] = r["stable"] == "True"
-    return out, rows
+    return rows
 
 
-@pytest.mark.slow
-def test_outputs_exist(quick):
-    out, rows = quick
+def _outputs_exist(out, rows):
     assert (out / "cost_propagation.png").read_bytes()[:4] == b"\x89PNG"
     assert (out / "dispersion.png").read_bytes()[:4] == b"\x89PNG"
     md = (out / "cost.md").read_text()
@@ -39,16 +34,12 @@ def test_outputs_exist(quick):
                                           "viscosity"}
 
 
-@pytest.mark.slow
-def test_rms_falls_with_dx_at_integer_ratio(quick):
-    _, rows = quick
+def _rms_falls_with_dx_at_integer_ratio(rows):
     s = sorted((r for r in rows if r["factor"] == "dx at h/dx=3"), key=lambda r: -r["dx"])
     assert len(s) >= 3 and all(a["rms"] > b["rms"] for a, b in zip(s, s[1:]))
 
 
-@pytest.mark.slow
-def test_pareto_front_is_not_dominated(quick):
-    _, rows = quick
+def _pareto_front_is_not_dominated(rows):
     rows = pareto(rows)
     front = [r for r in rows if r["pareto"]]
     assert front
@@ -57,9 +48,7 @@ def test_pareto_front_is_not_dominated(quick):
     assert halving_cost(rows) is None or halving_cost(rows) > 0
 
 
-@pytest.mark.slow
-def test_the_cheaper_setting_really_is_as_accurate(quick):
-    _, rows = quick
+def _the_cheaper_setting_really_is_as_accurate(rows):
     ref, best = headline(rows)
     assert best["rms"] <= ref["rms"]
     # rerun the winner from its settings: its RMS error is no worse than the study settings'
@@ -71,6 +60,17 @@ def test_the_cheaper_setting_really_is_as_accurate(quick):
     again = evaluate(sc, js.simulate(sc))
     study = evaluate(js.propagation(snapshots=(), end_time=0.025), js.simulate(js.propagation(end_time=0.025)))
     assert again["rms"] <= study["rms"]
+
+
+# the quick cost run takes minutes: one slow test runs it once and checks it four ways
+# (a module fixture would run it once per xdist worker that draws one of four tests)
+@pytest.mark.slow
+def test_the_quick_cost_run(tmp_path):
+    rows = _quick_cost_run(tmp_path)
+    _outputs_exist(tmp_path, rows)
+    _rms_falls_with_dx_at_integer_ratio(rows)
+    _pareto_front_is_not_dominated(rows)
+    _the_cheaper_setting_really_is_as_accurate(rows)
 
 
 def test_bisection_finds_the_symplectic_limit():

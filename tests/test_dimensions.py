@@ -309,7 +309,8 @@ def test_the_gradient_through_a_moving_radial_pulse_is_finite_and_matches_differ
     # |x - centre| must not pass sqrt's infinite derivative there into d eps/d alpha
     from jaxsph.gradients import value_and_grad_lanes
 
-    sc = js.pulse2d(dx=0.1, end_time=0.0003, moving=True, viscosity="monaghan", alpha=0.1, beta=0.5)
+    sc = js.pulse2d(dx=0.1, end_time=0.0003, moving=True, viscosity="monaghan", alpha=0.1, beta=0.5,
+                    domain=((-5.1, 5.1),) * 2)  # the box that holds the run (10,609 particles)
     x0 = np.asarray(make_model(sc).lattice.x0)
     assert np.min(np.sum(x0**2, axis=1)) == 0.0  # the lattice holds the centre
     d = 1e-3
