@@ -21,7 +21,9 @@ SCRIPT = textwrap.dedent('''
     cases = [js.pulse2d(end_time=0.5 / 340, alpha=0.1, beta=0.5, domain=box),
              js.pulse2d(end_time=0.5 / 340, alpha=0.1, beta=0.5, domain=box, moving=True),
              js.propagation(end_time=0.01, alpha=0.05, beta=0.5, sensors=(5.0, 8.0), domain=((-10.0, 89.96),)),
-             js.room2d(end_time=0.001, alpha=0.05, beta=0.5, domain=((0.0, 4.75), (0.0, 4.0)))]
+             js.room2d(end_time=0.001, alpha=0.05, beta=0.5, domain=((0.0, 4.75), (0.0, 4.0))),
+             js.propagation2d(end_time=0.01, alpha=0.05, beta=0.5, domain=((-10.0, 89.8), (0.0, 2.2)),
+                              sensors=((5.0, 1.0), (8.0, 1.0)))]  # 2D halos with a source strip and sensors
     for sc in cases:
         assert js.make_model(sc).lattice.shape[0] % 4 == 0, (sc.name, js.make_model(sc).lattice.shape)
     worst = 0.0
