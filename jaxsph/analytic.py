@@ -15,6 +15,7 @@ import functools
 
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from .scene import Pulse, RadialPulse, Scene, Source
 
@@ -201,20 +202,49 @@ def theory_pressure(scene: Scene, x, t):
     for rp0 in scene.radial_pulses:
         imgs = images(scene, rp0)
         r_max = max(_radial_extent(scene, rp) for rp, _ in imgs)  # one 2D table for all images
-        for rp, _ in imgs:
+
+        def image_pressure(rp, centre):
             if scene.dim == 1:
-                r = x0 - rp.center[0]
+                r = x0 - centre[0]
             else:
                 # |x - centre| with a zero derivative at the centre (p is even in r there), where
                 # sqrt's is infinite: a moving particle at the centre stays there by symmetry
-                r2 = sum((xa - c) ** 2 for xa, c in zip(xs, rp.center))
+                r2 = sum((xa - centre[a]) ** 2 for a, xa in enumerate(xs))
                 r = jnp.where(r2 > 0, jnp.sqrt(jnp.where(r2 > 0, r2, 1.0)), 0.0)
-            p = p + radial_pulse_pressure(rp, scene.dim, r, t, scene.c0, r_max, scene.end_time)
+            return radial_pulse_pressure(rp, scene.dim, r, t, scene.c0, r_max, scene.end_time)
+
+        p = _sum_images(p, imgs, image_pressure)
     if scene.mode is not None:
         k = mode_wavevector(scene)
         phase = sum(float(ka) * (xa - lo) for ka, xa, (lo, _) in zip(k, xs, scene.domain))
         p = p + scene.mode.amplitude * jnp.cos(phase) * jnp.cos(scene.c0 * float(np.linalg.norm(k)) * t)
     return p
+
+
+#: a pulse with more images than this sums them in a loop inside the program (a room's hundreds),
+#: so that compile time does not grow with the images' count; fewer are unrolled
+IMAGES_UNROLLED = 8
+
+
+def _sum_images(p, imgs, image_pressure):
+    """``p + Σ_images image_pressure(image, centre)``, in the images' order.
+    ``image_pressure(rp, centre)`` is linear in ``rp.amplitude``; past
+    :data:`IMAGES_UNROLLED` images it runs as one ``lax.fori_loop`` over a
+    table of the images' centres and amplitudes (one body, the pulse's σ
+    shared), each term ``amplitude × image_pressure(unit pulse, centre)``."""
+    if len(imgs) <= IMAGES_UNROLLED:
+        for rp, _ in imgs:
+            p = p + image_pressure(rp, rp.center)
+        return p
+    unit = dataclasses.replace(imgs[0][0], amplitude=1.0)
+    dtype = p.dtype
+    C = jnp.asarray(np.array([rp.center for rp, _ in imgs], np.float64), dtype)  # (images, d)
+    A = jnp.asarray(np.array([rp.amplitude for rp, _ in imgs], np.float64), dtype)
+
+    def body(q, acc):
+        return acc + A[q] * image_pressure(unit, C[q])
+
+    return lax.fori_loop(0, len(imgs), body, p)
 
 
 def initial_fields(scene: Scene, x):
@@ -230,10 +260,12 @@ def initial_fields(scene: Scene, x):
         lo, hi = scene.domain[0]
         p0 = pulse_profile(pl, _wrapped(xs[0], pl.center, hi - lo) / pl.half_width)
         p, ux = p + p0, ux + pl.direction * p0 / (scene.rho0 * scene.c0)
-    for rp0 in scene.radial_pulses:
-        for rp, _ in images(scene, rp0):  # an image's tail inside the domain is part of the initial field
-            r2 = sum((xa - c) ** 2 for xa, c in zip(xs, rp.center))
-            p = p + rp.amplitude * jnp.exp(-r2 / (2 * rp.sigma**2))
+    for rp0 in scene.radial_pulses:  # an image's tail inside the domain is part of the initial field
+        def image_pressure(rp, centre):
+            r2 = sum((xa - centre[a]) ** 2 for a, xa in enumerate(xs))
+            return rp.amplitude * jnp.exp(-r2 / (2 * rp.sigma**2))
+
+        p = _sum_images(p, images(scene, rp0), image_pressure)
     if scene.mode is not None:
         k = mode_wavevector(scene)
         p = p + scene.mode.amplitude * jnp.cos(sum(float(ka) * (xa - lo) for ka, xa, (lo, _) in

@@ -337,6 +337,24 @@ def _room3d_error(dx):
     return metrics.evaluate(sc, js.simulate(sc))["l2_rel"]
 
 
+def test_a_rooms_images_are_one_loop_in_the_program():
+    # room3d's pulse has over 200 images: summed in the program as one loop over their table (its
+    # compile 10 s -> 1 s here), not one exp per image; the sum is the unrolled one's
+    from jaxsph import analytic
+    from jaxsph.solver.api import compiled
+
+    sc = js.room3d(dx=0.2, h=0.4)
+    n_images = len(images(sc, sc.radial_pulses[0]))
+    assert n_images > 20 * analytic.IMAGES_UNROLLED
+    text = compiled(sc).fn.lower(js.default_params(sc)).as_text()
+    assert text.count("stablehlo.exponential") < 10, text.count("stablehlo.exponential")
+    x = jnp.asarray(js.make_lattice(sc).x0)
+    looped = analytic.initial_fields(sc, x)[0]
+    unrolled = sum(rp.amplitude * jnp.exp(-jnp.sum((x - jnp.asarray(rp.center)) ** 2, axis=1) / (2 * rp.sigma**2))
+                   for rp, _ in images(sc, sc.radial_pulses[0]))
+    np.testing.assert_allclose(np.asarray(looped), np.asarray(unrolled), rtol=0, atol=1e-12 * sc.radial_pulses[0].amplitude)
+
+
 def test_room3d_at_its_coarsest_spacing_follows_the_image_sources():
     """The shoebox room at Δx = 0.2 m (8736 particles, 128 offsets as a loop): the field after
     the wave met all six walls against the sum of its images (measured 0.515 relative L2)."""
