@@ -146,7 +146,7 @@ def _devices(devices, scene):
     above by the fewest sites that make it so (said on stderr), any other
     says which counts would do."""
     from ..solver import make_model
-    from ..solver.sharding import check_devices
+    from ..solver.sharding import check_devices, check_slabs
 
     if devices is None:
         return scene, None
@@ -155,9 +155,7 @@ def _devices(devices, scene):
     except ValueError as e:
         raise ValueError("--" + str(e)) from None
     n0 = make_model(scene).lattice.shape[0]
-    if n is None or n0 % n == 0:
-        return scene, n
-    if scene.faces[0] == ("open", "open") and not scene.periodic_axes[0]:
+    if n is not None and n0 % n and scene.faces[0] == ("open", "open") and not scene.periodic_axes[0]:
         (lo, hi), rest = scene.domain[0], tuple(scene.domain[1:])
         add = n - n0 % n
         wide = scene.replace(domain=((lo, hi + add * scene.dx), *rest))
@@ -167,10 +165,8 @@ def _devices(devices, scene):
             print(f"jaxsph: axis 0 widened from {n0} to {n0 + add} sites (its upper face {hi:g} -> "
                   f"{hi + add * scene.dx:g} m) to share in {n} slabs", file=sys.stderr)
             return wide, n
-    ok = [k for k in range(2, min(n0, 64) + 1) if n0 % k == 0][:6]
-    raise ValueError(f"--devices: got {n}; the lattice's axis 0 has {n0} sites, which {n} devices cannot share "
-                     f"in equal slabs (counts that would: {', '.join(map(str, ok)) or 'none'}; or a domain whose "
-                     f"axis 0 holds a multiple of {n} sites)")
+    check_slabs(n0, n, "--devices")
+    return scene, n
 
 
 def add_parser(sub):

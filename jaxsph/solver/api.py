@@ -31,7 +31,7 @@ from .model import make_model
 from .rates import make_rates
 from .progress import Reporter, first_report_step
 from .schedule import Stepper, execute, execute_count, make_plan
-from .sharding import check_devices, constrain, halo_form, halo_rates, slab_mesh
+from .sharding import check_devices, check_slabs, constrain, halo_form, halo_rates, slab_mesh
 from .tuning import Tuning, default_tuning
 from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
 
@@ -107,12 +107,7 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
         raise ValueError("remat_block: a masked run's step count is traced; checkpointed blocks need a static one")
     model = make_model(scene)
     ndev = check_devices(devices)
-    if ndev is not None:
-        n0 = model.lattice.shape[0]
-        if n0 % ndev:
-            raise ValueError(f"devices: got {ndev}; the lattice's axis 0 has {n0} sites, which {ndev} devices cannot "
-                             f"share in equal slabs: choose a count that divides {n0}, or a domain whose axis 0 "
-                             f"holds a multiple of {ndev} sites")
+    check_slabs(model.lattice.shape[0], ndev)
     if ndev is not None and tuning.halo_exchange and halo_form(scene, effects):  # each slab its own sums, halos
         rates, tuning = halo_rates(scene, model.pairs, effects, tuning, slab_mesh(ndev))
     else:

@@ -26,7 +26,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-__all__ = ["check_devices", "slab_mesh", "constrain", "halo_form", "halo_rates"]
+__all__ = ["check_devices", "check_slabs", "slab_mesh", "constrain", "halo_form", "halo_rates"]
 
 
 def check_devices(devices) -> int | None:
@@ -42,6 +42,17 @@ def check_devices(devices) -> int | None:
                          f"(on a CPU, XLA_FLAGS=--xla_force_host_platform_device_count={devices} makes that many "
                          f"host devices; across hosts, call jax.distributed.initialize() first)")
     return int(devices) if devices > 1 else None
+
+
+def check_slabs(n0: int, devices: int | None, name: str = "devices") -> None:
+    """``ValueError`` unless ``devices`` (None: one) share the lattice's ``n0``
+    sites along axis 0 in equal slabs, naming counts that would."""
+    if devices is None or n0 % devices == 0:
+        return
+    ok = [k for k in range(2, min(n0, 64) + 1) if n0 % k == 0][:6]
+    raise ValueError(f"{name}: got {devices}; the lattice's axis 0 has {n0} sites, which {devices} devices cannot "
+                     f"share in equal slabs (counts that would: {', '.join(map(str, ok)) or 'none'}; or a domain "
+                     f"whose axis 0 holds a multiple of {devices} sites)")
 
 
 def slab_mesh(devices: int) -> Mesh:
@@ -79,11 +90,9 @@ def halo_rates(scene, pairs, effects, tuning, mesh: Mesh):
     a moving scene's padded displacement per slab (``PartitionSpec(None, "slab")``),
     the parameters replicated.  Returns the rates and the tuning they run
     with (the offsets as the loop)."""
-    import dataclasses
-
     from .rates import Rates, make_rates
 
-    tuning = dataclasses.replace(tuning, unrolled_offsets=False)
+    tuning = tuning.replace(unrolled_offsets=False)
     R = make_rates(scene, pairs, effects, tuning, slabs=mesh.size)
     part, rep, geo = PartitionSpec("slab"), PartitionSpec(), PartitionSpec(None, "slab")
 
@@ -97,7 +106,7 @@ def halo_rates(scene, pairs, effects, tuning, mesh: Mesh):
     def geometry(xi):
         if xi is None or not scene.moving:
             return R.geometry(None)  # the offsets' tables: None
-        return jax.shard_map(R.geometry, mesh=mesh, in_specs=(part,), out_specs=geo, check_vma=False)(xi)
+        return smap(lambda _, x: R.geometry(x), None, (xi,), (part,), geo)
 
     def continuity(geom, u, drho=None, params=None, corr=None):
         return smap(lambda g, u_, p_: R.continuity(g, u_, None, p_), geom, (u, params), (part, rep), part)
