@@ -5,6 +5,8 @@ pair interleaved (medians of ``--repeats`` rounds), and their numbers
 
     python scripts/ab_commit.py --commit bed3897 [--repeats 5] [--quick] [--out ab_commit] [--quiet]
 
+``--quick``: end times / 10 and the propagation preset only (what the tests run).
+
 The earlier package is extracted with ``git archive`` into a temporary
 folder and imported as ``jaxsph_old`` (its imports are relative).  Old
 commits expose ``solver._compiled`` and ``calibrate._vg``; this tree
@@ -60,7 +62,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--commit", default="bed3897")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--quick", action="store_true", help="end times / 10")
+    ap.add_argument("--quick", action="store_true", help="end times / 10, the propagation preset only")
     ap.add_argument("--out", default="ab_commit")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
@@ -74,7 +76,8 @@ def main(argv=None):
         sc = mod.PRESETS[preset](**kw)
         return sc.replace(end_time=sc.end_time / 10, snapshots=()) if a.quick else sc
 
-    cases = [(p, mv, vis, dt) for p in ("propagation", "interference") for mv in (False, True)
+    presets = ("propagation",) if a.quick else ("propagation", "interference")
+    cases = [(p, mv, vis, dt) for p in presets for mv in (False, True)
              for vis in (False, True) for dt in ("float64", "float32")]
     for preset, mv, vis, dtype in cases:
         kw = dict(moving=mv, dtype=dtype, **(dict(alpha=0.05, beta=0.5) if vis else {}))
@@ -90,7 +93,7 @@ def main(argv=None):
         rows.append(dict(case=label, what="run", before_s=med["before"], now_s=med["now"],
                          ratio=paired_ratio(times, "now", "before"), max_rel_diff=rel))
         show(f"{label}: {med['before']:.3f} -> {med['now']:.3f} s, p differs by {rel:.1e}")
-    for preset in ("propagation", "interference"):
+    for preset in presets:
         for mv in (False, True):
             sn, so = scene(new, preset, alpha=0.03, beta=0.5, moving=mv), scene(old, preset, alpha=0.03, beta=0.5,
                                                                                  moving=mv)
@@ -110,7 +113,7 @@ def main(argv=None):
                                  ratio=paired_ratio(times, "now", "before"), max_rel_diff=rel))
                 show(f"{label} {what}: {med['before']:.3f} -> {med['now']:.3f} s, gradient differs by {rel:.1e}")
     lines = [f"Machine: {machine()}; this tree against commit {a.commit}, interleaved in one process, medians of "
-             f"{a.repeats} rounds{' (end times / 10)' if a.quick else ''}; the ratio is the median of the rounds' ratios.", "",
+             f"{a.repeats} rounds{' (end times / 10, propagation only)' if a.quick else ''}; the ratio is the median of the rounds' ratios.", "",
              "| case | what | before s | now s | now / before | max relative difference |", "|---|---|---|---|---|---|"]
     lines += [f"| {r['case']} | {r['what']} | {r['before_s']:.3f} | {r['now_s']:.3f} | {r['ratio']:.2f} | "
               f"{r['max_rel_diff']:.1e} |" for r in rows]

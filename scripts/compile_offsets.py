@@ -2,13 +2,15 @@
 kernel's support: the offsets as a loop in the program (``Tuning(unrolled_offsets=False)``)
 against the offsets unrolled in Python (``unrolled_offsets=True``).
 
-    python scripts/compile_offsets.py [--quick] [--repeats 3] [--out compile_offsets]
+    python scripts/compile_offsets.py [--quick] [--small] [--repeats 3] [--out compile_offsets]
 
 Each row is one scene (float64, viscous, fixed or moving particles), the two
 forms compiled and run in this process, interleaved: compile is lowering plus
 XLA's compile (``Timing.compile_s``), run the median of ``--repeats`` calls of
 the compiled program per step.  Unrolled forms whose offsets exceed
-``--max-unrolled`` are not compiled (minutes each).  Writes
+``--max-unrolled`` are not compiled (minutes each); ``--small`` runs the 2D
+and 3D cases at twice the spacing (the same offsets, a quarter and an eighth
+of the particles: what the tests run).  Writes
 OUT/compile_offsets.md and .json; exits 1 if a loop's compile exceeds 10 s or
 its numbers differ from the unrolled form's by more than 1e-12 of the amplitude.
 """
@@ -33,8 +35,10 @@ from jaxsph.solver.tuning import default_tuning  # noqa: E402
 COMPILE_GOAL_S = 10.0
 
 
-def cases(quick: bool):
-    """(label, preset, overrides): 1D, 2D, 3D at growing h/dx."""
+def cases(quick: bool, small: bool = False):
+    """(label, preset, overrides): 1D, 2D, 3D at growing h/dx (``small``: 2D
+    and 3D at twice the spacing)."""
+    grow = 2.0 if small else 1.0
     ratios = {1: (1.5, 3.25, 8.0) if quick else (1.5, 3.25, 8.0, 20.0),
               2: (1.5, 3.25) if quick else (1.5, 2.5, 3.25, 6.0),
               3: (1.5, 2.5) if quick else (1.5, 2.0, 2.5, 3.25)}
@@ -44,10 +48,10 @@ def cases(quick: bool):
             yield "1D propagation", "propagation", dict(dx=dx, h=q * dx, end_time=0.002, moving=moving,
                                                         alpha=0.1, beta=0.5)
         for q in ratios[2]:
-            dx = 0.05
+            dx = 0.05 * grow
             yield "2D pulse2d", "pulse2d", dict(dx=dx, h=q * dx, end_time=0.0002, moving=moving, alpha=0.1, beta=0.5)
         for q in ratios[3]:
-            dx = 0.1
+            dx = 0.1 * grow
             yield "3D pulse3d", "pulse3d", dict(dx=dx, h=q * dx, end_time=0.0001, moving=moving, alpha=0.1, beta=0.5)
 
 
@@ -60,6 +64,7 @@ def measure(sc, tuning, repeats):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--small", action="store_true", help="2D/3D at twice the spacing (the tests' size)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--max-unrolled", type=int, default=260, help="largest offset count compiled unrolled")
     ap.add_argument("--out", default="compile_offsets")
@@ -68,7 +73,7 @@ def main(argv=None):
     os.makedirs(a.out, exist_ok=True)
     warnings.simplefilter("ignore")
     rows, bad = [], []
-    for label, name, kw in cases(a.quick):
+    for label, name, kw in cases(a.quick, a.small):
         sc = js.PRESETS[name](**kw)
         model = js.make_model(sc)
         n_off = len(model.pairs.offsets)

@@ -1,7 +1,7 @@
 """Cost of ε_pre's value and gradient against the forward run, side by side,
 and the peak (temporary) memory of each, on the full presets.
 
-    python scripts/gradient_cost.py [--repeats 3] [--out gradient_cost] [--quick] [--quiet]
+    python scripts/gradient_cost.py [--repeats 3] [--out gradient_cost] [--quick] [--quiet]   # --quick: propagation, end time / 10
 
 Rows: forward run + ε_pre; value and gradient in forward mode (1 and 2
 parameters, with the run's monitors as calibrate uses them, and without);
@@ -35,11 +35,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="gradient_cost")
-    ap.add_argument("--quick", action="store_true", help="end time / 10")
+    ap.add_argument("--quick", action="store_true", help="end time / 10, the propagation preset only")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
     rows = []
-    for preset in ("propagation", "interference"):
+    for preset in ("propagation",) if a.quick else ("propagation", "interference"):
         for moving in (False, True):
             sc = js.PRESETS[preset](alpha=0.03, beta=0.5, moving=moving, snapshots=())
             if a.quick:

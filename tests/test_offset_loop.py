@@ -31,7 +31,8 @@ with warnings.catch_warnings():
         "1D absorber": js.PRESETS["absorber"](end_time=0.002),
         # h = 3 dx: 56 offsets, past the unrolling limit (the default loops them)
         "2D pulse, fixed, viscous": js.pulse2d(dx=0.1, h=0.3, end_time=0.0005, alpha=0.1, beta=0.5),
-        "2D pulse, moving": js.pulse2d(dx=0.1, h=0.3, end_time=0.0005, moving=True),
+        # h = 2 dx: 24 offsets (the unrolled moving program compiles in a third of h = 3 dx's time)
+        "2D pulse, moving": js.pulse2d(dx=0.1, h=0.2, end_time=0.0005, moving=True),
         "2D periodic mode, moving, CSPM": js.mode2d(end_time=0.0005, moving=True, kernel_correction="cspm"),
         "2D room, rigid walls, moving": js.room2d(dx=0.1, end_time=0.0005, moving=True),
         # h = 1.25 dx: 33 offsets (the loop's body is the same at any count; the unrolled compile is not)
