@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import functools
 
+import jax
 import numpy as np
 
 from .kernels import get_kernel
@@ -44,13 +45,22 @@ __all__ = ["effective_wavenumber", "amplification", "dispersion", "stability_lim
            "discrete_phase_error", "viscous_damping_rate"]
 
 
+@functools.lru_cache(maxsize=None)
+def _dwdr(kernel: str, dim: int):
+    """``dW/dr (r, h)`` of ``kernel`` in ``dim`` dimensions as one compiled
+    function (numpy in, numpy out): op by op, the spline's dozen operations
+    would each compile for every new number of offsets."""
+    f = jax.jit(lambda r, h: get_kernel(kernel).dWdr(r, h, dim))
+    return lambda r, h: np.asarray(f(np.asarray(r, float), float(h)))
+
+
 def effective_wavenumber(kernel: str, h_over_dx: float, k_dx):
     """``k_e dx`` for ``k dx`` (array, in (0, pi]) with kernel at ``h/dx``."""
     kern = get_kernel(kernel)
     h = float(h_over_dx)  # in units of dx
     lmax = int(np.floor(kern.support * h))
     l = np.arange(1, lmax + 1)
-    dW = np.asarray(kern.dWdr(l.astype(float), h, 1))  # dx = 1
+    dW = _dwdr(kernel, 1)(l.astype(float), h)  # dx = 1
     kd = np.atleast_1d(np.asarray(k_dx, float))
     return -2.0 * np.sum(dW[None, :] * np.sin(kd[:, None] * l[None, :]), axis=1)
 
@@ -69,11 +79,10 @@ def effective_wavevector(kernel: str, h_over_dx: float, k_dx) -> np.ndarray:
     lattice (d = the last axis of ``k_dx``), with the kernel at ``h/Δx``."""
     kd = np.asarray(k_dx, float)
     dim = kd.shape[-1]
-    kern = get_kernel(kernel)
     h = float(h_over_dx)  # in units of dx
     l = lattice_offsets(kernel, h, dim).astype(float)
     r = np.sqrt(np.sum(l * l, axis=1))
-    grad = (np.asarray(kern.dWdr(r, h, dim)) / r)[:, None] * l  # ∇W(l), dx = 1
+    grad = (_dwdr(kernel, dim)(r, h) / r)[:, None] * l  # ∇W(l), dx = 1
     return -np.tensordot(np.sin(kd @ l.T), grad, axes=([-1], [0]))
 
 
@@ -245,7 +254,7 @@ def viscous_damping_rate(kernel: str, h_over_dx: float, k_dx, *, alpha: float, c
     lmax = int(np.floor(kern.support * ratio))
     l = np.arange(1, lmax + 1).astype(float)
     r = l * dx
-    dW = np.abs(np.asarray(kern.dWdr(r, h, 1)))
+    dW = np.abs(_dwdr(kernel, 1)(r, h))
     phi2 = (0.1 * h) ** 2
     kd = np.atleast_1d(np.asarray(k_dx, float))
     gamma = alpha * c0 * h * np.sum((2 * dx * dW * r / (r * r + phi2))[None, :] * (1 - np.cos(kd[:, None] * l[None, :])),

@@ -13,13 +13,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
 from .scene import Pulse, RadialPulse, Scene, Source
 
-__all__ = ["plane_wave", "source_distance", "pulse_profile", "theory_pressure", "initial_fields",
+__all__ = ["plane_wave", "source_distance", "pulse_profile", "theory_pressure", "theory_at", "initial_fields",
            "radial_pulse_pressure", "hankel_table", "mode_wavevector", "images"]
 
 
@@ -219,6 +220,20 @@ def theory_pressure(scene: Scene, x, t):
         phase = sum(float(ka) * (xa - lo) for ka, xa, (lo, _) in zip(k, xs, scene.domain))
         p = p + scene.mode.amplitude * jnp.cos(phase) * jnp.cos(scene.c0 * float(np.linalg.norm(k)) * t)
     return p
+
+
+@functools.lru_cache(maxsize=64)
+def _theory_program(scene: Scene):
+    return jax.jit(lambda x, t: theory_pressure(scene, x, t))
+
+
+def theory_at(scene: Scene, x, t) -> np.ndarray:
+    """:func:`theory_pressure` at ``x`` (m, (..., d)) and ``t`` (s) as a numpy
+    array (Pa), by one compiled program per scene and shape (α_Π, β_Π
+    zeroed: the theory does not depend on them): op by op, its dozens of
+    operations would each compile for every new shape (for plots, files and
+    reports; inside a program call :func:`theory_pressure`)."""
+    return np.asarray(_theory_program(scene.replace(alpha=0.0, beta=0.0))(jnp.asarray(x), t))
 
 
 #: a pulse with more images than this sums them in a loop inside the program (a room's hundreds),

@@ -4,11 +4,14 @@ All functions take JAX or numpy arrays and are differentiable.
 """
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .absorbing import layer_depth
-from .analytic import images, initial_fields, theory_pressure
+from .analytic import images, initial_fields, theory_at, theory_pressure
 from .pairs import make_lattice
 from .scene import Scene
 from .sources import make_sources
@@ -114,10 +117,12 @@ def scene_error_mask(scene: Scene) -> np.ndarray:
     return error_mask(scene, x0, make_sources(scene, x0).is_source)
 
 
-def errors(scene: Scene, p, x, t, mask) -> dict:
+def errors(scene: Scene, p, x, t, mask, idx=None) -> dict:
     """ε_pre, RMS (Pa), relative L2 and L∞/P of the pressure ``p`` (N,) at
-    positions ``x`` (N, d) and time ``t`` against the theory, over ``mask``."""
-    idx = np.nonzero(np.asarray(mask))[0]
+    positions ``x`` (N, d) and time ``t`` against the theory, over ``mask``
+    (N,) bool, or the particles ``idx`` (n,) int."""
+    if idx is None:
+        idx = np.nonzero(np.asarray(mask))[0]
     pm = p[..., idx]
     pth = theory_pressure(scene, x[..., idx, :], t)
     return {
@@ -128,18 +133,39 @@ def errors(scene: Scene, p, x, t, mask) -> dict:
     }
 
 
+@functools.lru_cache(maxsize=64)
+def _evaluator(scene: Scene):
+    """The error mask's indices, the energy's weights and one compiled program
+    of :func:`errors`, the theory's RMS and :func:`acoustic_energy` for
+    ``scene`` (α_Π, β_Π zeroed: the theory does not depend on them).  One
+    program, not the thirty-odd small ones the same arithmetic compiles op by
+    op for every new particle count (about 1 s on XLA:CPU)."""
+    mask = scene_error_mask(scene)
+    idx = np.nonzero(mask)[0]
+    w = wall_weights(scene, make_lattice(scene).x0) if scene.walls else None
+
+    @jax.jit
+    def f(p, x, u, t, idx, w):
+        e = errors(scene, p, x, t, None, idx)
+        e["theory_rms"] = jnp.sqrt(jnp.mean(theory_pressure(scene, x[..., idx, :], t) ** 2))
+        e["energy"] = acoustic_energy(p, u, scene, w)
+        return e
+
+    return f, idx, w
+
+
 def evaluate(scene: Scene, result) -> dict:
     """ε_pre, RMS, L2, L∞ of a :class:`~jaxsph.solver.Result`'s final pressure
     against the theory, the final acoustic energy (walls: :func:`wall_weights`)
     and, with an absorbing layer, ``reflected_energy``, as Python floats."""
-    mask = scene_error_mask(scene)
-    out = {k: float(v) for k, v in errors(scene, result.final.p, result.final.x, result.t, mask).items()}
-    th = np.asarray(theory_pressure(scene, np.asarray(result.final.x)[mask], result.t))
-    if not np.sqrt(np.mean(th**2)) > 1e-9 * scene.error_P:  # the theory is silence (an absorber): no relative error
+    f, idx, w = _evaluator(scene.replace(alpha=0.0, beta=0.0))
+    e = {k: float(v) for k, v in f(result.final.p, result.final.x, result.final.u, result.t, idx, w).items()}
+    th_rms = e.pop("theory_rms")
+    out = {k: e[k] for k in ("eps_pre", "rms", "l2_rel", "linf")}
+    if not th_rms > 1e-9 * scene.error_P:  # the theory is silence (an absorber): no relative error
         out["l2_rel"] = None
-    w = wall_weights(scene, make_lattice(scene).x0) if scene.walls else None
-    out["energy"] = float(acoustic_energy(result.final.p, result.final.u, scene, w))
-    out["n_error"] = int(mask.sum())
+    out["energy"] = e["energy"]
+    out["n_error"] = int(len(idx))
     if scene.absorber is not None:
         out["reflected_energy"] = float(reflected_energy(scene, result))
     return out
@@ -153,7 +179,7 @@ def phase_speed_error(scene: Scene, result) -> float:
     p = np.asarray(result.final.p)
     t = float(result.t)
     shifts = np.linspace(-0.05, 0.05, 2001)
-    err = [np.sum((p - np.asarray(theory_pressure(scene, x - s, t))) ** 2) for s in shifts]
+    err = [np.sum((p - theory_at(scene, x - s, t)) ** 2) for s in shifts]
     k = int(np.argmin(err))
     if 0 < k < len(shifts) - 1:
         y0, y1, y2 = err[k - 1], err[k], err[k + 1]

@@ -7,7 +7,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .analytic import theory_pressure  # noqa: E402
+from .analytic import theory_at  # noqa: E402
 from .io import atomic_savefig  # noqa: E402
 from .scene import Scene  # noqa: E402
 
@@ -23,7 +23,7 @@ def _profile(scene: Scene, x, p, t):
         r = np.linalg.norm(x - c, axis=1)
         rs = np.linspace(0.0, r.max(), 2000)
         line = c[None, :] + rs[:, None] * np.eye(scene.dim)[0][None, :]
-        return r, p, rs, np.asarray(theory_pressure(scene, line, float(t))), "distance from the pulse's centre r (m)"
+        return r, p, rs, theory_at(scene, line, float(t)), "distance from the pulse's centre r (m)"
     mid = np.array([(lo + hi) / 2 for lo, hi in scene.domain])
     near = np.all(np.abs(x[:, 1:] - mid[1:]) <= 0.5 * scene.dx + 1e-9 * scene.dx, axis=1)
     if not near.any():
@@ -31,7 +31,7 @@ def _profile(scene: Scene, x, p, t):
     xs = np.linspace(scene.domain[0][0], scene.domain[0][1], 4000)
     line = np.repeat(x[near][:1], len(xs), axis=0)
     line[:, 0] = xs
-    return x[near, 0], p[near], xs, np.asarray(theory_pressure(scene, line, float(t))), "x (m), the middle row"
+    return x[near, 0], p[near], xs, theory_at(scene, line, float(t)), "x (m), the middle row"
 
 
 def plot_field_nd(scene: Scene, x0, shape, x, p, t, path):
@@ -41,7 +41,7 @@ def plot_field_nd(scene: Scene, x0, shape, x, p, t, path):
     radial pulse's centre (or along the middle row).  ``x0`` (N, d) lattice
     sites, ``shape`` sites per axis, ``x`` (N, d) positions, ``p`` (N,)."""
     x0, x, p = np.asarray(x0), np.asarray(x), np.asarray(p)
-    err = p - np.asarray(theory_pressure(scene, x, float(t)))
+    err = p - theory_at(scene, x, float(t))
     grid_p, grid_e = p.reshape(shape), err.reshape(shape)
     title = f"{scene.name}, t = {float(t):.4g} s"
     if scene.dim == 3:
@@ -86,8 +86,8 @@ def plot_field(scene: Scene, x, p, t, path, every: int = 20, label: str = "SPH",
     x = np.asarray(x)[:, 0]
     p = np.asarray(p)
     xs = np.linspace(x.min(), x.max(), 4000)
-    th = np.asarray(theory_pressure(scene, xs, float(t)))
-    err = p - np.asarray(theory_pressure(scene, x, float(t)))
+    th = theory_at(scene, xs, float(t))
+    err = p - theory_at(scene, x, float(t))
     ncol = 1 + len(zooms)
     fig, axes = plt.subplots(2, ncol, figsize=(7 + 3.5 * len(zooms), 5.6), squeeze=False, sharex="col",
                              gridspec_kw=dict(height_ratios=(2.2, 1)))

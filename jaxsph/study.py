@@ -87,7 +87,7 @@ def run_study(out_dir, quick: bool = False, progress=None) -> dict:
         res[name]["calibrated_eps"] = cal.eps_pre
 
     plt = _plt()
-    from .analytic import theory_pressure
+    from .analytic import theory_at
 
     # ---- field figures
     say("figures: fields")
@@ -97,7 +97,7 @@ def run_study(out_dir, quick: bool = False, progress=None) -> dict:
     r_vis = simulate(prop.replace(viscosity="monaghan", alpha=a_best, beta=0.5))
     fig, ax = plt.subplots(1, 3, figsize=(15, 4))
     xs = np.linspace(prop.domain[0][0], prop.domain[0][1], 5000)
-    th = np.asarray(theory_pressure(prop, xs, float(r_off.t)))
+    th = theory_at(prop, xs, float(r_off.t))
     wins = [None, (26 / shrink, 38 / shrink), (48 / shrink, 58 / shrink)]  # the first peak and a valley
     for k, win in enumerate(wins):
         sel = slice(None) if win is None else (xs >= win[0]) & (xs <= win[1])
@@ -123,7 +123,7 @@ def run_study(out_dir, quick: bool = False, progress=None) -> dict:
     fig, axs = plt.subplots(len(ts), 1, figsize=(8, 1.6 * len(ts)), sharex=True)
     xs = np.linspace(inter.domain[0][0], inter.domain[0][1], 5000)
     for k, t in enumerate(ts):
-        axs[k].plot(xs, np.asarray(theory_pressure(inter, xs, float(t))), "k-", lw=1)
+        axs[k].plot(xs, theory_at(inter, xs, float(t)), "k-", lw=1)
         x, p = np.asarray(ri.snapshots.x[k][:, 0]), np.asarray(ri.snapshots.p[k])
         axs[k].plot(x[::20], p[::20], "o", ms=2, mfc="none", color="C3")
         axs[k].set_ylabel(f"t={t:.3g}s")
@@ -134,7 +134,7 @@ def run_study(out_dir, quick: bool = False, progress=None) -> dict:
     atomic_savefig(fig, os.path.join(out_dir, "fig_interference_snapshots.png"), dpi=100)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(xs, np.asarray(theory_pressure(inter, xs, float(ri.t))), "k-", lw=1.2, label="theory")
+    ax.plot(xs, theory_at(inter, xs, float(ri.t)), "k-", lw=1.2, label="theory")
     ax.plot(np.asarray(ri.final.x[::20, 0]), np.asarray(ri.final.p[::20]), "o", ms=3, mfc="none", label="SPH")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("p (Pa)")

@@ -153,6 +153,34 @@ def test_second_run_with_other_alpha_beta_does_not_recompile():
     assert not np.allclose(np.asarray(r1.final.p), np.asarray(r2.final.p))
 
 
+def test_a_run_and_its_errors_compile_two_programs(caplog):
+    # op by op, the theory and the norms compiled some forty small programs (about 1 s) for every
+    # new particle count; the run is one program and its evaluation (errors, energy) one more
+    import logging
+
+    sc = js.Scene(domain=((0.0, 4.2), (0.0, 4.2)), periodic=True, dx=0.2, h=0.4, end_time=0.003,
+                  mode=js.StandingMode((2, 1), 1.0))  # 21 x 21 sites: a count no other test uses
+    small = js.pulse(end_time=0.001)
+    evaluate(small, js.simulate(small))  # what a process compiles once (its scalars' conversions)
+    jax.config.update("jax_log_compiles", True)
+    try:
+        with caplog.at_level(logging.WARNING, logger="jax"):
+            e = evaluate(sc, js.simulate(sc))
+    finally:
+        jax.config.update("jax_log_compiles", False)
+    compiles = [r.getMessage().split(" of ")[1].split(" in ")[0] for r in caplog.records
+                if "Finished XLA compilation" in r.getMessage()]
+    # the run, its evaluation and (once per kernel, h/dx and dimension) the stability analysis' kernel
+    assert {"jit(f)", "jit(run)"} <= set(compiles) <= {"jit(<lambda>)", "jit(f)", "jit(run)"}, compiles
+    assert len(compiles) <= 3, compiles
+    # the compiled evaluation gives the norms of the arrays themselves
+    r = js.simulate(sc)
+    p, x = np.asarray(r.final.p), np.asarray(r.final.x)
+    th = np.asarray(js.theory_pressure(sc, x, float(r.t)))
+    assert e["rms"] == pytest.approx(float(np.sqrt(np.mean((p - th) ** 2))), rel=1e-12)
+    assert e["eps_pre"] == pytest.approx(float(np.sqrt(np.sum(((p - th) / sc.error_P) ** 2)) / p.size), rel=1e-12)
+
+
 def test_alpha_beta_are_traced_and_differentiable():
     sc = js.pulse(alpha=0.05, beta=0.5, end_time=0.003, moving=False)
     run = js.make_run(sc)

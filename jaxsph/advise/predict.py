@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import scene as S
 from ..analysis import amplification, effective_wavenumber, effective_wavevector, stability_limit
-from ..analytic import source_distance, theory_pressure
+from ..analytic import source_distance, theory_at
 from ..cost import time_compiled
 from ..solver import compiled, default_params
 from .search import Candidate, Space, _liu_limit, _ratios
@@ -46,12 +46,12 @@ def prediction_basis(base: S.Scene, n_points: int = 512, resolution: float | Non
         lo, hi = base.error_region if base.error_region is not None else base.domain[0]
         x = np.linspace(lo, hi, n_points)
         x_nd = x[:, None] if base.dim == 1 else np.stack([x] + [np.full_like(x, a[0]) for a in base.domain[1:]], 1)
-        ms = float(np.mean(np.asarray(theory_pressure(base, x_nd, T)) ** 2))
+        ms = float(np.mean(theory_at(base, x_nd, T) ** 2))
         return Basis("sources", x_nd, tuple(np.asarray(source_distance(s, x)) for s in base.sources), None, None, ms)
     dxs = resolution or base.dx / 4
     axes = [np.arange(lo, hi, dxs) + 0.5 * dxs for lo, hi in base.domain]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-    p = np.asarray(theory_pressure(base, grid.reshape(-1, base.dim), T)).reshape(grid.shape[:-1])
+    p = theory_at(base, grid.reshape(-1, base.dim), T).reshape(grid.shape[:-1])
     spec = np.abs(np.fft.fftn(p)) ** 2 / p.size**2  # sums to mean(p^2) (Parseval)
     kk = np.meshgrid(*[2 * np.pi * np.fft.fftfreq(len(a), dxs) for a in axes], indexing="ij")
     kabs = np.sqrt(sum(q * q for q in kk)).ravel()

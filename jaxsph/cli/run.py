@@ -12,7 +12,7 @@ def cmd_run(args) -> int:
     import numpy as np
 
     from .. import __version__
-    from ..analytic import theory_pressure
+    from ..analytic import theory_at
     from ..io import atomic_save_vtu, atomic_savez, have_meshio
     from ..metrics import evaluate, pipe_resonances, scene_error_mask
     from ..sensors import sensor_sites
@@ -84,7 +84,7 @@ def cmd_run(args) -> int:
         },
     }
     if args.save and args.save.lower().endswith(".vtu"):
-        p_th = np.asarray(theory_pressure(scene, res.final.x, res.t))
+        p_th = theory_at(scene, res.final.x, res.t)
         atomic_save_vtu(args.save, np.asarray(res.final.x), p=np.asarray(res.final.p), p_theory=p_th,
                         error=np.asarray(res.final.p) - p_th, drho=np.asarray(res.final.drho),
                         u=np.asarray(res.final.u), error_region=scene_error_mask(scene).astype(np.float64))
@@ -93,7 +93,7 @@ def cmd_run(args) -> int:
             t=np.asarray(res.t), p=np.asarray(res.final.p), drho=np.asarray(res.final.drho),
             u=np.asarray(res.final.u), x=np.asarray(res.final.x), x0=model.lattice.x0,
             is_source=make_sources(scene, model.lattice.x0).is_source, error_mask=scene_error_mask(scene),
-            p_theory=np.asarray(theory_pressure(scene, res.final.x, res.t)),
+            p_theory=theory_at(scene, res.final.x, res.t),
         )
         if res.snapshots is not None:
             arrays.update(snapshot_times=np.asarray(res.snapshot_times), snapshot_p=np.asarray(res.snapshots.p),

@@ -361,7 +361,7 @@ def simulate_timed(scene: Scene, params: Params | None = None, *, effects=None, 
 def problems(scene: Scene, result: Result) -> list[str]:
     """Plain-language reasons why ``result`` should not be trusted (empty if none)."""
     return diagnose(scene, int(result.first_bad_step), float(result.max_displacement),
-                    bool(jnp.all(jnp.isfinite(result.final.p))))
+                    bool(np.isfinite(np.asarray(result.final.p)).all()))
 
 
 def status(scene: Scene, first_bad_step: int, max_displacement: float, finite: bool = True) -> str:
