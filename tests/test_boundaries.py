@@ -160,7 +160,7 @@ def test_absorber_profile_gradient_matches_finite_differences_and_optimises():
         return jnp.log(metrics.reflected_energy(sc, run(p0._replace(absorber=a))))
 
     a0 = p0.absorber
-    g = np.asarray(jax.grad(loss)(a0))
+    g = np.asarray(jax.jit(jax.grad(loss))(a0))
     eps = 1e-5
     for q in range(4):
         d = jnp.zeros(4).at[q].set(eps)

@@ -88,7 +88,7 @@ def test_forward_gradient_through_the_loop_equals_the_unrolled():
     vals = []
     for t in (UNROLLED, LOOP):
         loss = make_loss(sc, tuning=default_tuning(sc).replace(**t))
-        vals.append(jax.jvp(lambda a: loss(a, 0.5), (0.1,), (1.0,)))
+        vals.append(jax.jit(lambda a: jax.jvp(lambda z: loss(z, 0.5), (a,), (1.0,)))(0.1))
     assert vals[0][1] != 0
     np.testing.assert_allclose(np.array(vals[1]), np.array(vals[0]), rtol=1e-11)
 

@@ -186,10 +186,11 @@ def test_alpha_beta_are_traced_and_differentiable():
     run = js.make_run(sc)
     p = js.default_params(sc)
 
+    @jax.jit
     def loss(a):
         return jnp.sum(run(p._replace(alpha=a)).final.p ** 2)
 
-    g = jax.grad(loss)(p.alpha)
+    g = jax.jit(jax.grad(loss))(p.alpha)
     h = 1e-4
     fd = (loss(p.alpha + h) - loss(p.alpha - h)) / (2 * h)
     assert float(g) == pytest.approx(float(fd), rel=1e-5)

@@ -33,7 +33,7 @@ def finite_loss_gradient(sc):
         r = run(p._replace(alpha=a))
         return jnp.sqrt(jnp.mean((r.final.p - theory_pressure(sc, r.final.x[:, 0], r.t)) ** 2))
 
-    return np.isfinite(float(jax.grad(loss)(jnp.asarray(sc.alpha + 0.01))))
+    return np.isfinite(float(jax.jit(jax.grad(loss))(jnp.asarray(sc.alpha + 0.01))))  # one program, not op by op
 
 
 def test_analysis_matches_measured_phase_speed():
