@@ -233,7 +233,7 @@ def theory_at(scene: Scene, x, t) -> np.ndarray:
     zeroed: the theory does not depend on them): op by op, its dozens of
     operations would each compile for every new shape (for plots, files and
     reports; inside a program call :func:`theory_pressure`)."""
-    return np.asarray(_theory_program(scene.replace(alpha=0.0, beta=0.0))(jnp.asarray(x), t))
+    return np.asarray(_theory_program(scene.static_key())(jnp.asarray(x), t))
 
 
 #: a pulse with more images than this sums them in a loop inside the program (a room's hundreds),

@@ -123,8 +123,11 @@ def errors(scene: Scene, p, x, t, mask, idx=None) -> dict:
     (N,) bool, or the particles ``idx`` (n,) int."""
     if idx is None:
         idx = np.nonzero(np.asarray(mask))[0]
-    pm = p[..., idx]
-    pth = theory_pressure(scene, x[..., idx, :], t)
+    return _norms(scene, p[..., idx], theory_pressure(scene, x[..., idx, :], t))
+
+
+def _norms(scene: Scene, pm, pth) -> dict:
+    """The four error norms of the pressure ``pm`` against the theory ``pth``."""
     return {
         "eps_pre": eps_pre(pm, pth, scene.error_P),
         "rms": rms_error(pm, pth),
@@ -146,8 +149,9 @@ def _evaluator(scene: Scene):
 
     @jax.jit
     def f(p, x, u, t, idx, w):
-        e = errors(scene, p, x, t, None, idx)
-        e["theory_rms"] = jnp.sqrt(jnp.mean(theory_pressure(scene, x[..., idx, :], t) ** 2))
+        pth = theory_pressure(scene, x[..., idx, :], t)  # traced once: the norms and its RMS
+        e = _norms(scene, p[..., idx], pth)
+        e["theory_rms"] = jnp.sqrt(jnp.mean(pth ** 2))
         e["energy"] = acoustic_energy(p, u, scene, w)
         return e
 
@@ -158,7 +162,7 @@ def evaluate(scene: Scene, result) -> dict:
     """ε_pre, RMS, L2, L∞ of a :class:`~jaxsph.solver.Result`'s final pressure
     against the theory, the final acoustic energy (walls: :func:`wall_weights`)
     and, with an absorbing layer, ``reflected_energy``, as Python floats."""
-    f, idx, w = _evaluator(scene.replace(alpha=0.0, beta=0.0))
+    f, idx, w = _evaluator(scene.static_key())
     e = {k: float(v) for k, v in f(result.final.p, result.final.x, result.final.u, result.t, idx, w).items()}
     th_rms = e.pop("theory_rms")
     out = {k: e[k] for k in ("eps_pre", "rms", "l2_rel", "linf")}

@@ -174,20 +174,20 @@ def plot_calibration(history, path, landscape=None, title="", identifiability=()
 def plot_map(rows, path, law=None, title=""):
     """The viscosity map (:mod:`jaxsph.viscosity_map`): calibrated α_Π (with
     its uncertainty) and the gain ``1 - ε(α*)/ε(0)`` against particles per
-    wavelength, one column of panels per kernel, one series per scene and
-    h/Δx; the law's α as a line where ``law`` is given."""
+    wavelength, one column of panels per kernel, one series per scene,
+    h/Δx, Courant number, integrator, fixed/moving and dimension; the law's α as a line where ``law`` is given."""
     ok = [r for r in rows if r["status"] == "ok"]
     kernels = sorted({r["kernel"] for r in ok}) or ["-"]
     fig, axes = plt.subplots(2, len(kernels), figsize=(6.0 * len(kernels), 7.5), squeeze=False, sharex="col")
     for j, k in enumerate(kernels):
         rk = [r for r in ok if r["kernel"] == k]
         def key(r):
-            return r["scene"], round(r["h_ratio"], 6), r["courant"], r["integrator"], r["moving"]
+            return r["scene"], round(r["h_ratio"], 6), r["courant"], r["integrator"], r["moving"], r["dim"]
 
         for s in sorted({key(r) for r in rk}, key=str):
             rs = sorted((r for r in rk if key(r) == s), key=lambda r: r["ppw"])
             ppw = [r["ppw"] for r in rs]
-            lab = f"{s[0]}, h={s[1]:g}dx, C={s[2]:g}, {s[3]}, {'moving' if s[4] else 'fixed'}"
+            lab = f"{s[0]}, h={s[1]:g}dx, C={s[2]:g}, {s[3]}, {'moving' if s[4] else 'fixed'}, {s[5]}D"
             unc = [r["alpha_uncertainty"] or 0.0 for r in rs]
             ln = axes[0, j].errorbar(ppw, [r["alpha_star"] for r in rs], yerr=unc, marker="o", ms=4, capsize=2,
                                      label=lab)

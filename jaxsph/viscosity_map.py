@@ -1,7 +1,7 @@
 """The viscosity map: the calibrated α_Π over a grid of settings.
 
 At every point of a :class:`MapGrid` (spacing, h/Δx, kernel, Courant number,
-integrator, fixed or moving particles, jitter, source frequency) the scene is
+integrator, fixed or moving particles, jitter, source frequency, dimension) the scene is
 rebuilt at those settings (a preset adapts its box, as on the command line)
 and α_Π is calibrated by gradient with β_Π held:
 
@@ -44,14 +44,14 @@ import numpy as np
 from . import identify
 from .calibration import _append, _read_history
 from .gradients import courant_lanes, value_and_grad_lanes
-from .scene import PRESETS, Scene
+from .scene import PRESETS, Scene, extrude
 
 __all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavelength", "scene_kind",
            "calibrate_alpha", "calibrate_alpha_beta", "map_point", "viscosity_map", "MAP_COLUMNS", "map_points",
            "calibrate_alpha_courants", "read_journal", "NEWTON_STEP", "NEWTON_TOL", "ALPHA_MAX", "BETA_MAX"]
 
 #: the settings a map can vary, with the scene field each sets
-AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega")
+AXES = ("dx", "h_ratio", "kernel", "courant", "integrator", "moving", "jitter", "omega", "dim")
 _NUMERIC = frozenset({"dx", "h_ratio", "courant", "jitter", "omega"})
 
 #: Newton's finite-difference step for the curvature (1% of α's scale) and its stopping step
@@ -66,7 +66,7 @@ BETA_MAX = 10.0
 _BETA_SCALE = (identify.RANGES["beta"][1] - identify.RANGES["beta"][0]) / (identify.RANGES["alpha"][1]
                                                                           - identify.RANGES["alpha"][0])
 
-MAP_COLUMNS = ("scene", "kind", "dim", *AXES, "ppw", "n_particles", "n_steps", "beta", "alpha_star", "eps_star", "eps_zero",
+MAP_COLUMNS = ("scene", "kind", "dim", *(a for a in AXES if a != "dim"), "ppw", "n_particles", "n_steps", "beta", "alpha_star", "eps_star", "eps_zero",
                "gain", "alpha_uncertainty", "alpha_sensitivity", "beta_sensitivity", "beta_identifiable",
                "beta_free", "beta_uncertainty", "iterations", "status")
 
@@ -99,6 +99,10 @@ class MapGrid:
                 vals = tuple(float(v) for v in vals)
             if name == "moving" and not all(isinstance(v, bool) for v in vals):
                 raise ValueError(f"grid: moving = {vals!r}; expected true and/or false")
+            if name == "dim" and not all(not isinstance(v, bool) and v in (1, 2, 3) for v in vals):
+                raise ValueError(f"grid: dim = {vals!r}; expected 1, 2 and/or 3")
+            if name == "dim":
+                vals = tuple(int(v) for v in vals)
             out.append((name, vals))
         return cls(tuple(out))
 
@@ -126,7 +130,9 @@ def point_scene(base, setting: dict, beta: float) -> Scene:
     overrides)`` or a Scene) with the point's settings, Monaghan viscosity at
     α_Π = 0 and the given β_Π.  ``h_ratio`` sets h = h_ratio Δx (at the
     point's Δx); ``omega`` sets the first source's angular frequency (rad/s),
-    the others scaled with it."""
+    the others scaled with it; ``dim`` extends a 1D plane-wave scene to 2D or
+    3D (:func:`jaxsph.scene.extrude`: the same wave and theory, the kernel's
+    sums over a d-dimensional lattice)."""
     name, over, ref = _base(base)
     kw = {k: setting[k] for k in ("dx", "kernel", "courant", "integrator", "moving", "jitter") if k in setting}
     dx = kw.get("dx", ref.dx)
@@ -141,8 +147,10 @@ def point_scene(base, setting: dict, beta: float) -> Scene:
         kw["sources"] = tuple(dataclasses.replace(s, omega=s.omega * f) for s in ref.sources)
     kw.update(snapshots=(), sensors=())  # a map records neither (its preset would re-add its snapshots)
     if name is not None:
-        return PRESETS[name](alpha=0.0, beta=beta, **{**over, **kw})
-    return ref.replace(viscosity="monaghan", alpha=0.0, beta=beta, **kw)
+        sc = PRESETS[name](alpha=0.0, beta=beta, **{**over, **kw})
+    else:
+        sc = ref.replace(viscosity="monaghan", alpha=0.0, beta=beta, **kw)
+    return extrude(sc, setting["dim"]) if "dim" in setting else sc
 
 
 def wavelength(scene: Scene) -> float:

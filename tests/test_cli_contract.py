@@ -48,7 +48,7 @@ BAD = {
     "map": {"--dx": ["0.04,0", "x"], "--h-ratio": ["0.5", "x"], "--kernel": ["box"], "--courant": ["-0.1", "x"],
             "--integrator": ["euler"], "--moving": ["sideways"], "--jitter": ["-0.1", "0.9"], "--omega": ["0", "x"],
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
-            "--cluster": ["localhost:8786", "x"]},
+            "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"]},
 }
 FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "--force-free", "--free-beta",
          "-h", "--help"}
@@ -57,7 +57,7 @@ COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagat
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--start", "0,0.5"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--history", "h.jsonl"],
           ["sweep", "propagation", "--fixed", "--moving"], ["map", "propagation", "--resume"],
-          ["map", "pulse", "--omega", "50"],
+          ["map", "pulse", "--omega", "50"], ["map", "pulse2d", "--dim", "3"], ["map", "rigid_end", "--dim", "2"],
           ["calibrate", "propagation", "--also", "interference", "--starts", "0,0.5;0.1,1"],
           ["calibrate", "propagation", "--also", "interference", "--history", "h.jsonl"],
           ["calibrate", "pulse", "--omegas", "40,50"]]

@@ -318,3 +318,52 @@ def test_the_gradient_through_a_moving_radial_pulse_is_finite_and_matches_differ
                                                     free=("alpha",), strategy="sequential")[0]
     assert np.isfinite(float(g[0])) and float(g[0]) != 0.0
     assert float(g[0]) == pytest.approx((float(hi) - float(lo)) / (2 * d), rel=1e-5)
+
+
+# ---------------------------------------------------------------- a 1D scene in 2D and 3D
+@pytest.mark.parametrize("d", [2, pytest.param(3, marks=pytest.mark.slow)])
+def test_an_extruded_plane_wave_runs_on_the_d_dimensional_lattice_its_analysis_gives(d):
+    # a 1D standing mode (10 particles per wavelength) extruded to d dimensions: the wave stays
+    # uniform along the new axes, and its measured frequency is the d-dimensional dispersion
+    # analysis' for k along axis 0 (the kernel's sums over the d-dimensional lattice), not the 1D
+    # one: phase errors 1D -0.2342, 2D -0.2252, 3D -0.2141, apart by 100x the tolerance
+    from jaxsph.analysis import discrete_phase_error
+    from jaxsph.metrics import mode_phase_speed_error
+    from jaxsph.scene import extrude
+
+    L, dx, m = 4.0, 0.2, 2
+    k = 2 * np.pi * m / L
+    T = 2 * np.pi / (340.0 * k)
+    base = Scene(name="mode1d", domain=((0.0, L),), periodic=True, dx=dx, h=2 * dx, kernel="cubic", end_time=T,
+                 mode=StandingMode((m,), 1.0), error_P=1.0, moving=False, snapshots=tuple(np.linspace(0, T, 21)))
+    assert extrude(base, 1) is base
+    sc = extrude(base, d)
+    assert sc.dim == d and sc.periodic_axes == (True,) * d
+    # the narrowest strip with no pair counted twice: the kernel reaches 5 sites, so 11 sites
+    assert [round((hi - lo) / dx) for lo, hi in sc.domain[1:]] == [11] * (d - 1)
+    r = js.simulate(sc)
+    p = np.asarray(r.final.p).reshape([round((hi - lo) / dx) for lo, hi in sc.domain])
+    assert np.max(np.abs(p - p[(slice(None),) + (slice(0, 1),) * (d - 1)])) < 1e-12
+    measured = mode_phase_speed_error(sc, r)
+
+    def analysed(dim):
+        kv = np.zeros(dim)
+        kv[0] = k * dx
+        return float(discrete_phase_error("cubic", 2.0, "liu", sc.dt * sc.c0 / sc.h, kv)[0])
+
+    assert abs(measured - analysed(d)) < 2e-5 + 2e-4 * abs(analysed(d)), (d, measured, analysed(d))
+    assert abs(measured - analysed(1)) > 5e-3
+
+
+def test_extruding_the_propagation_scene_gives_the_2d_preset_and_bad_extensions_are_refused():
+    from jaxsph.scene import extrude
+
+    one = js.propagation(dx=0.2, h=0.4, moving=False)
+    two = extrude(one, 2)
+    assert two.replace(name="propagation2d") == js.propagation2d()
+    with pytest.raises(ValueError, match="dim: got 4; valid dimensions are 1, 2 and 3"):
+        extrude(one, 4)
+    with pytest.raises(ValueError, match="only a 1D scene"):
+        extrude(js.pulse2d(), 3)
+    with pytest.raises(ValueError, match="radial pulse"):
+        extrude(js.rigid_end(), 2)

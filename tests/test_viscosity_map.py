@@ -333,3 +333,27 @@ def test_a_free_beta_in_courant_lanes_gives_each_points_own_joint_minimum():
         assert r["beta_free"] and alone["beta_free"]
         for k in ("alpha_star", "beta", "eps_star"):
             assert r[k] == pytest.approx(alone[k], rel=1e-7, abs=1e-9), k
+
+
+@pytest.mark.slow
+def test_a_map_over_dimension_calibrates_the_plane_wave_in_a_periodic_strip():
+    # the same driven point in 1D and 2D (fixed particles): the 2D point is the scene extruded into
+    # the narrowest periodic strip (13 sites at h = 2.5 dx), its row its own runs' numbers, and its
+    # alpha* the 2D run's minimum (the exact gradient vanishes there)
+    base = ("propagation", {"end_time": 0.03, "domain": ((-10.0, 20.0),), "error_region": (0.0, 20.0)})
+    grid = vm.MapGrid.of(dx=(0.32,), h_ratio=(2.5,), moving=(False,), dim=(1, 2))
+    rows = vm.viscosity_map(base, grid)
+    assert [r["dim"] for r in rows] == [1, 2] and all(r["status"] == "ok" for r in rows)
+    assert rows[1]["n_particles"] == 13 * rows[0]["n_particles"]
+    sc = vm.point_scene(base, dict(dx=0.32, h_ratio=2.5, moving=False, dim=2), 0.5)
+    assert sc.dim == 2 and sc.domain[1] == (0.0, pytest.approx(13 * 0.32))
+    a = rows[1]["alpha_star"]
+    es, g = value_and_grad(sc, a, 0.5, free=("alpha",))
+    e0, g0 = value_and_grad(sc, 0.0, 0.5, free=("alpha",))
+    assert rows[1]["eps_zero"] == pytest.approx(float(e0), rel=1e-10)
+    assert rows[1]["eps_star"] == pytest.approx(float(es), rel=1e-10)
+    assert 0 < a and abs(float(g[0])) < 1e-3 * abs(float(g0[0]))
+    with pytest.raises(ValueError, match="dim"):
+        vm.MapGrid.of(dim=(4,))
+    with pytest.raises(ValueError, match="only a 1D scene"):
+        vm.viscosity_map("pulse2d", vm.MapGrid.of(dim=(3,)))

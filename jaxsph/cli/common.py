@@ -110,6 +110,19 @@ def _floats(name):
     return conv
 
 
+def _ints(name):
+    def conv(s):
+        try:
+            v = tuple(int(x) for x in s.split(",") if x.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated whole numbers, got {s!r}") from None
+        if not v:
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated whole numbers, got {s!r}")
+        return v
+
+    return conv
+
+
 def _alpha(s):
     """``--alpha``: a number, or ``law`` (the shipped viscosity law's α for the scene's settings)."""
     if s.strip().lower() == "law":

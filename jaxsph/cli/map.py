@@ -5,7 +5,8 @@ import json
 import os
 from types import MappingProxyType
 
-from .common import (EXIT_OK, Progress, _add_common, _float, _floats, _scene_help, _strs, _x64, check_output_dir)
+from .common import (EXIT_OK, Progress, _add_common, _float, _floats, _ints, _scene_help, _strs, _x64,
+                     check_output_dir)
 
 _BOOLS = MappingProxyType({"true": True, "moving": True, "false": False, "fixed": False})
 
@@ -53,7 +54,8 @@ def cmd_map(args) -> int:
     from ..viscosity_map import MAP_COLUMNS, MapGrid, point_scene, viscosity_map
 
     grid = MapGrid.of(dx=args.m_dx, h_ratio=args.h_ratio, kernel=args.m_kernel, courant=args.m_courant,
-                      integrator=args.m_integrator, moving=args.m_moving, jitter=args.m_jitter, omega=args.omega)
+                      integrator=args.m_integrator, moving=args.m_moving, jitter=args.m_jitter, omega=args.omega,
+                      dim=args.m_dim)
     base = _base(args)
     if not (args.beta >= 0):
         raise ValueError(f"--beta: got {args.beta!r}; expected a number >= 0")
@@ -96,15 +98,15 @@ def cmd_map(args) -> int:
     held = (f"beta_Pi = {args.beta:g} held where the scene cannot identify it, calibrated with alpha_Pi where it can"
             if args.free_beta else f"beta_Pi = {args.beta:g} held")
     print(f"{rows[0]['scene']}: {len(rows)} points, {held}")
-    print(f"  {'kernel':8s} {'dx':>6s} {'h/dx':>5s} {'C':>6s} {'ppw':>7s} {'alpha*':>8s} {'+-':>7s} "
+    print(f"  {'kernel':8s} {'d':>1s} {'dx':>6s} {'h/dx':>5s} {'C':>6s} {'ppw':>7s} {'alpha*':>8s} {'+-':>7s} "
           f"{'eps(alpha*)':>11s} {'eps(0)':>11s} {'gain':>6s} {'S_beta':>8s}" + (f" {'beta*':>6s}" if args.free_beta else ""))
     for r in rows:
         if r["status"] != "ok":
-            print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g}  "
+            print(f"  {r['kernel']:8s} {r['dim']:1d} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g}  "
                   f"{r['status']}")
             continue
         u = r["alpha_uncertainty"]
-        print(f"  {r['kernel']:8s} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g} "
+        print(f"  {r['kernel']:8s} {r['dim']:1d} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g} "
               f"{r['alpha_star']:8.4f} {(u if u is not None else float('nan')):7.4f} {r['eps_star']:11.5e} "
               f"{r['eps_zero']:11.5e} {100 * r['gain']:5.2f}% {r['beta_sensitivity'] or float('nan'):8.2g}"
               + ((f" {r['beta']:6.3g}" if r["beta_free"] else f" {'held':>6s}") if args.free_beta else ""))
@@ -135,6 +137,8 @@ def add_parser(sub):
     m.add_argument("--moving", dest="m_moving", type=_bools, help="moving and/or fixed (comma-separated)")
     m.add_argument("--jitter", dest="m_jitter", type=_floats("--jitter"), help="comma-separated jitters (fractions of dx)")
     m.add_argument("--omega", type=_floats("--omega"), help="comma-separated source angular frequencies (rad/s)")
+    m.add_argument("--dim", dest="m_dim", type=_ints("--dim"),
+                   help="comma-separated dimensions 1, 2, 3: a 1D plane-wave scene in a periodic strip")
     m.add_argument("--beta", type=_float("--beta"), default=0.5, help="beta_Pi, held (default 0.5)")
     m.add_argument("--free-beta", dest="free_beta", action="store_true",
                    help="calibrate beta_Pi with alpha_Pi at points whose beta_Pi is identifiable (held elsewhere)")

@@ -5,7 +5,7 @@ one field), :mod:`.core` (the Scene type and its validation), :mod:`.presets`
 and :mod:`.loading` (TOML files and tables).  Units are SI throughout:
 metres, seconds, kg/m^3, Pa, rad/s.
 """
-from .core import Scene
+from .core import Scene, extrude
 from .fields import RUNAWAY_FACTOR, WALL_KINDS, Absorber, Pulse, RadialPulse, Source, StandingMode
 from .loading import load_scene, scene_from_dict
 from .presets import (PRESETS, PresetAdjusted, absorber, convergence_pulse, interference, mode2d, pipe, propagation,
@@ -19,6 +19,7 @@ __all__ = [
     "Absorber",
     "WALL_KINDS",
     "Scene",
+    "extrude",
     "propagation",
     "interference",
     "pulse",

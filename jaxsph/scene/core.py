@@ -442,6 +442,11 @@ class Scene:
         """A new, validated scene with some fields changed."""
         return dataclasses.replace(self, **changes)
 
+    def static_key(self) -> "Scene":
+        """The scene with α_Π and β_Π zeroed: the part of it a compiled program
+        (a run, its evaluation, its theory) is keyed on; the two are traced."""
+        return dataclasses.replace(self, alpha=0.0, beta=0.0)
+
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["domain"] = [list(a) for a in self.domain]
@@ -459,3 +464,35 @@ def _from_table(cls, table: dict, where: str):
         return cls(**table)
     except TypeError as e:
         raise ValueError(f"{where}: {e}") from None
+
+
+def extrude(scene: Scene, dim: int) -> Scene:
+    """``scene``, a plane-wave scene along axis 0, in ``dim`` dimensions: the
+    same sources, pulse or mode, walls and error region on axis 0, and new
+    axes 1 .. dim-1 periodic, each the narrowest strip the lattice allows
+    (2K + 1 sites for a kernel reaching K sites: no pair counted twice).  The wave and its theory
+    are the scene's own (nothing varies along the new axes); what changes is
+    the kernel's sums, over a d-dimensional lattice of neighbours.  ``dim``
+    equal to the scene's: the scene.  A radial pulse (radial in its own
+    dimension) or a scene already in 2D/3D has no such extension."""
+    if isinstance(dim, bool) or not isinstance(dim, int) or dim not in (1, 2, 3):
+        raise _bad("dim", dim, "valid dimensions are 1, 2 and 3")
+    if dim == scene.dim:
+        return scene
+    if scene.dim != 1:
+        raise _bad("dim", dim, f"scene {scene.name!r} is {scene.dim}D: only a 1D scene extends to another dimension")
+    if scene.radial_pulses:
+        raise _bad("dim", dim, f"scene {scene.name!r} has a radial pulse (radial in 1D, not a plane wave in {dim}D)")
+    if scene.sensors:
+        raise _bad("dim", dim, "a scene with sensors (points on axis 0) does not extend; drop its sensors")
+    reach = math.floor(get_kernel(scene.kernel).radius(scene.h) / scene.dx * (1 + 1e-12)) + 1  # as the pairs count it
+    n = 2 * reach + 1  # sites along a new axis: no pair met twice around it
+    extra = dim - 1
+    per = scene.periodic_axes + (True,) * extra
+    changes = dict(domain=tuple(scene.domain) + ((0.0, n * scene.dx),) * extra,
+                   periodic=per if not all(per) else True)
+    if scene.walls:
+        changes["walls"] = tuple(scene.walls) + (("open", "open"),) * extra
+    if scene.mode is not None:
+        changes["mode"] = dataclasses.replace(scene.mode, numbers=tuple(scene.mode.numbers) + (0,) * extra)
+    return scene.replace(**changes)

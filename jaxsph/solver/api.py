@@ -214,8 +214,8 @@ def make_run(scene: Scene, effects=None, tuning: Tuning | None = None, *,
 
 
 def static_key(scene: Scene) -> Scene:
-    """The scene with its traced defaults (α_Π, β_Π) zeroed: the scene's part of the compile key."""
-    return scene.replace(alpha=0.0, beta=0.0)
+    """The scene's part of the compile key: :meth:`Scene.static_key`."""
+    return scene.static_key()
 
 
 class _Compiled(NamedTuple):
