@@ -4,7 +4,9 @@
 (:mod:`jaxsph.viscosity_map`), per kind of scene (``driven``: sources feed the
 wave through a kink at the strip's edge; ``smooth``: an initial pulse or
 mode), linear in log10(particles per wavelength), h/Δx and log10(C) and the
-categorical settings the map varied; the predicted α is clipped at 0.  A kind
+categorical settings the map varied, with the predicted α clipped at 0: the
+clipped form is what is fitted (a calibrated α* = 0 sits on the bound, so the
+law need only reach 0 there), and the gain is fitted where the law's α > 0.  A kind
 whose calibrated α* are all 0 gets the law α = 0.  The package ships the law
 fitted on the full map (``scripts/viscosity_map.py``).
 """
@@ -101,8 +103,26 @@ def _held_beta(rows) -> float:
     return next((r["beta"] for r in rows if not r.get("beta_free")), rows[0]["beta"])
 
 
+def _clipped_fit(X, y):
+    """The coefficients ``c`` that minimise ``sum((max(0, X c) - y)^2)``: the
+    law's own clipped form fitted, not the line.  A calibrated α* of 0 is an
+    optimum on the bound α >= 0 (the unconstrained one lies at or below it),
+    so it asks the law for ``X c <= 0`` there, not for ``X c = 0``; a plain
+    line through such points bends away from the ones where α* > 0.
+    Gauss-Newton (scipy's trust-region least squares) from the line's fit."""
+    from scipy.optimize import least_squares
+
+    c0 = np.linalg.lstsq(X, y, rcond=None)[0]
+    if np.all(y > 0):
+        return c0
+    res = least_squares(lambda c: np.maximum(0.0, X @ c) - y, c0, method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    lin, clip = np.maximum(0.0, X @ c0) - y, np.maximum(0.0, X @ res.x) - y
+    return res.x if clip @ clip <= lin @ lin else c0
+
+
 def fit_law(rows: list[dict]) -> Law:
-    """The least-squares law of the ``ok`` rows, per kind (module docstring):
+    """The least-squares law of the ``ok`` rows, per kind (module docstring;
+    α by :func:`_clipped_fit`):
     a numeric setting enters where the rows take more than one value of it,
     a categorical one (kernel, integrator, moving) where they take more than
     one level.  ``alpha_rms``/``gain_rms``: the fit's residuals."""
@@ -126,12 +146,15 @@ def fit_law(rows: list[dict]) -> Law:
         X = np.array([_features(r, spec) for r in rs])
         if X.shape[1] > len(rs):
             raise ValueError(f"law: {len(rs)} {kind} points cannot fit {X.shape[1]} coefficients; map more settings")
-        ca = np.linalg.lstsq(X, ys, rcond=None)[0]
+        ca = _clipped_fit(X, ys)
+        on = X @ ca > 0  # where the law's alpha is 0, so is its gain
         gs = np.array([r["gain"] for r in rs])
-        cg = np.linalg.lstsq(X, gs, rcond=None)[0]
+        cg = np.linalg.lstsq(X[on] if on.sum() >= X.shape[1] else X, gs[on] if on.sum() >= X.shape[1] else gs,
+                             rcond=None)[0]
         ra = np.maximum(0.0, X @ ca) - ys
+        rg = np.where(on, X @ cg, 0.0) - gs
         fits[kind] = dict(spec=spec, beta=_held_beta(rs), alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
-                          alpha_rms=float(np.sqrt(np.mean(ra**2))), gain_rms=float(np.sqrt(np.mean((X @ cg - gs)**2))),
+                          alpha_rms=float(np.sqrt(np.mean(ra**2))), gain_rms=float(np.sqrt(np.mean(rg**2))),
                           n=len(rs))
     return Law(fits)
 

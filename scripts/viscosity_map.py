@@ -1,13 +1,15 @@
 """The viscosity map of the study's two scenes (and the smooth controls), the
 law fitted on it, and the law tested on settings it was not fitted on.
 
-    python scripts/viscosity_map.py [--out viscosity_map] [--ship] [--quick] [--quiet]
+    python scripts/viscosity_map.py [--out viscosity_map] [--ship] [--quick | --refit] [--quiet]
 
 Writes OUT/map.csv, OUT/map.png, OUT/law.json, OUT/heldout.csv and
 OUT/viscosity_map.md (atomically).  ``--ship`` also writes the law and the
 rows it was fitted on into the package (jaxsph/data/law.json,
 jaxsph/data/viscosity_map.json), which ``--alpha law`` reads.  ``--quick``:
-two points per scene and one held-out point (the docs' test).
+two points per scene and one held-out point (the docs' test).  ``--refit``:
+no map run; the law refitted on the shipped rows and its held-out points
+rerun at the law's α (after a change to the fit, about a minute).
 Journals (OUT/<scene>.jsonl) let an interrupted run continue where it stopped.
 """
 from __future__ import annotations
@@ -69,15 +71,26 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="viscosity_map")
     ap.add_argument("--ship", action="store_true", help="write the law and its rows into jaxsph/data")
+    ap.add_argument("--refit", action="store_true",
+                    help="refit the law on the shipped rows and recheck its held-out points (no map run)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    rows = _run(QUICK_FIT if a.quick else FIT, out, a.quick, a.quiet, "fit")
+    if a.refit:
+        if a.quick:
+            ap.error("--refit reads the shipped rows; it takes no --quick")
+        shipped = json.loads((ROOT / "jaxsph" / "data" / "viscosity_map.json").read_text())
+        rows = shipped["rows"]
+        held_rows = [{k: v for k, v in r.items() if k not in ("alpha_law", "eps_law", "excess")}
+                     for r in shipped["held_out"]]
+    else:
+        rows = _run(QUICK_FIT if a.quick else FIT, out, a.quick, a.quiet, "fit")
     law = fit_law(rows)
-    held_rows = _run(QUICK_HELD_OUT if a.quick else HELD_OUT, out, a.quick, a.quiet, "heldout")
+    if not a.refit:
+        held_rows = _run(QUICK_HELD_OUT if a.quick else HELD_OUT, out, a.quick, a.quiet, "heldout")
     by_name = {}
     for r in held_rows:
         if r["status"] != "ok":
@@ -119,8 +132,9 @@ def main(argv=None):
                       f"{r['alpha_star']:.4f} | {r['alpha_law']:.4f} | {r['eps_star']:.4e} | {r['eps_law']:.4e} | "
                       f"{100 * r['excess']:.3f}% |")
     md += ["", f"{len(rows)} fitted and {len(held_rows)} held-out points "
-               f"(`python scripts/viscosity_map.py{' --quick' if a.quick else ''}`; this call {secs:.0f} s, "
-               "points already in the journals read, not rerun)."]
+               f"(`python scripts/viscosity_map.py{' --quick' if a.quick else ' --refit' if a.refit else ''}`; this call {secs:.0f} s, "
+               + ("the shipped rows refitted, the held-out points rerun at the law's alpha)." if a.refit else
+                  "points already in the journals read, not rerun).")]
     atomic_write_text(out / "viscosity_map.md", "\n".join(md) + "\n")
     if a.ship:
         atomic_write_text(ROOT / "jaxsph" / "data" / "law.json", json.dumps(law.to_dict(), indent=1) + "\n")

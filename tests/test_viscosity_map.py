@@ -159,6 +159,21 @@ def test_the_fit_recovers_a_known_law_and_says_where_it_extrapolates():
     assert vl.Law.from_dict(json.loads(json.dumps(law.to_dict()))).predict(q) == law.predict(q)
 
 
+def test_the_fit_recovers_a_law_that_reaches_zero_where_a_line_cannot():
+    # alpha* = max(0, 1.7 - 0.8 log10 ppw + 0.05 h/dx): 0 at the finest points (the optimum on the
+    # bound), as the smooth pulse's map; the clipped form fitted recovers the law, the line through
+    # the zeros does not (its residual here 0.052)
+    true = lambda p, hr, k: (max(0.0, 1.7 - 0.8 * math.log10(p) + 0.05 * hr), 0.0)  # noqa: E731
+    rows = [r for r in _rows(true, kind="smooth") if r["kernel"] == "cubic"]
+    assert sum(r["alpha_star"] == 0 for r in rows) == 4
+    f = vl.fit_law(rows).fits["smooth"]
+    assert f["alpha_coef"] == pytest.approx([1.7, -0.8, 0.05], abs=1e-8) and f["alpha_rms"] < 1e-9
+    X = np.array([[1.0, math.log10(r["ppw"]), r["h_ratio"]] for r in rows])
+    y = np.array([r["alpha_star"] for r in rows])
+    line = np.linalg.lstsq(X, y, rcond=None)[0]
+    assert np.sqrt(np.mean((np.maximum(0.0, X @ line) - y) ** 2)) > 0.01
+
+
 def test_the_shipped_law_is_the_fit_of_the_shipped_map_and_a_rerun_agrees():
     from importlib import resources
 
