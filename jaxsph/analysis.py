@@ -232,31 +232,34 @@ def courant_warning(scene) -> str | None:
     return None
 
 
-def viscous_damping_rate(kernel: str, h_over_dx: float, k_dx, *, alpha: float, c0: float, h: float):
-    """The amplitude decay rate (1/s) of a 1D sound wave of wavenumber k that
-    Monaghan's α_Π term causes, linearised about rest on a uniform lattice of
-    fixed particles (β_Π μ² is second order).
+def viscous_damping_rate(kernel: str, h_over_dx: float, k_dx, *, alpha: float, c0: float, h: float, dim: int = 1):
+    """The amplitude decay rate (1/s) of a plane sound wave of wavenumber k
+    along axis 0 that Monaghan's α_Π term causes, linearised about rest on a
+    uniform d-dimensional lattice of fixed particles (β_Π μ² is second order).
 
-    The α term adds ``du_i/dt = -α c0 h Σ_j Δx |W'(r_ij)| r_ij/(r_ij² + φ²) (u_i - u_j)``
+    The α term adds ``du_i/dt = -α c0 h Σ_j Δx^d |∇W(r_ij)| (u_ij·x_ij) x_ij / (r_ij (r_ij² + φ²))``
     (φ = 0.1 h) on the pairs that approach, ``u_ij · x_ij < 0``.  On
-    ``exp(i k x)`` the sum is a rate
+    ``u = e_0 exp(i k x_0)`` the sum is a rate
 
-        γ(k) = α c0 h Σ_{l>0} 2 Δx |W'(l Δx)| l Δx / ((l Δx)² + φ²) (1 - cos(k l Δx)),
+        γ(k) = α c0 h Σ_{l≠0} Δx^d |W'(|l| Δx)| (l_0 Δx)² / (|l| Δx ((|l| Δx)² + φ²)) (1 - cos(k l_0 Δx)),
 
-    ∝ k² at small k Δx and largest near the grid's cut-off.  The switch keeps
-    the pairs that approach, half of them at any time in a sound wave, so it
-    dissipates half the energy a full viscosity would; the damping acts on u
-    only, half the wave's energy: the amplitude falls as ``exp(-γ t / 4)``.
-    Returns γ/4 for each ``k dx`` (array)."""
-    kern = get_kernel(kernel)
+    over the lattice offsets ``l`` in the support (1D: twice the sum over
+    l > 0 of ``Δx |W'| lΔx / ((lΔx)² + φ²)``), ∝ k² at small k Δx and largest
+    near the grid's cut-off.  Off axis 0 a pair's share falls as ``(l_0/|l|)²``:
+    at the same α a 2D lattice damps the plane wave 1.32-1.40 times less than
+    a 1D one, a 3D lattice 1.64-1.80 times less (cubic, h/Δx 2.5-3.25, kΔx
+    up to 1).  The switch keeps the pairs that approach, half of them at any
+    time in a sound wave, so it dissipates half the energy a full viscosity
+    would; the damping acts on u only, half the wave's energy: the amplitude
+    falls as ``exp(-γ t / 4)``.  Returns γ/4 for each ``k dx`` (array)."""
     ratio = float(h_over_dx)
     dx = h / ratio
-    lmax = int(np.floor(kern.support * ratio))
-    l = np.arange(1, lmax + 1).astype(float)
-    r = l * dx
-    dW = np.abs(_dwdr(kernel, 1)(r, h))
+    l = lattice_offsets(kernel, ratio, dim).astype(float)
+    r = np.sqrt(np.sum(l * l, axis=1)) * dx
+    dW = np.abs(np.asarray(_dwdr(kernel, dim)(r, h)))
     phi2 = (0.1 * h) ** 2
+    x0 = l[:, 0] * dx
     kd = np.atleast_1d(np.asarray(k_dx, float))
-    gamma = alpha * c0 * h * np.sum((2 * dx * dW * r / (r * r + phi2))[None, :] * (1 - np.cos(kd[:, None] * l[None, :])),
-                                    axis=1)
+    w = dx**dim * dW * x0 * x0 / (r * (r * r + phi2))
+    gamma = alpha * c0 * h * np.sum(w[None, :] * (1 - np.cos(kd[:, None] * l[None, :, 0])), axis=1)
     return gamma / 4.0

@@ -302,6 +302,30 @@ def test_the_linear_damping_rate_of_alpha_matches_a_decaying_mode(m, alpha):
     assert abs(E_off / E0 - 1) < 0.05 * abs(E1 / E0 - 1)  # the loss is the viscosity's
 
 
+@pytest.mark.parametrize("d", [2, pytest.param(3, marks=pytest.mark.slow)])
+def test_on_a_d_dimensional_lattice_the_same_alpha_damps_a_plane_wave_less(d):
+    """The mode above in a periodic strip (jaxsph.scene.extrude): its damping is the d-dimensional
+    rate, 1.33 (2D) and 1.66 (3D) times below the 1D one at the same alpha (a pair's share falls
+    as the square of its direction's cosine to the wave): why the map's alpha* is larger in 2D."""
+    from jaxsph.analysis import viscous_damping_rate
+    from jaxsph.metrics import acoustic_energy
+    from jaxsph.scene import extrude
+
+    L, dx, h, m, alpha = 5.0, 0.2, 0.5, 2, 0.5
+    k = 2 * math.pi * m / L
+    T = 4 * 2 * math.pi / (340.0 * k)
+    sc = extrude(js.Scene(name="mode", domain=((0.0, L),), periodic=True, dx=dx, h=h, kernel="cubic", end_time=T,
+                          courant=0.05, mode=js.StandingMode((m,), 1.0), error_P=1.0, moving=False,
+                          viscosity="monaghan", alpha=alpha, beta=0.0, snapshots=(0.0, T)), d)
+    r = js.simulate(sc)
+    E0, E1 = (float(acoustic_energy(r.snapshots.p[i], r.snapshots.u[i], sc)) for i in (0, 1))
+    measured = -math.log(E1 / E0) / (2 * T)
+    rate = {n: float(viscous_damping_rate("cubic", h / dx, k * dx, alpha=alpha, c0=340.0, h=h, dim=n)[0])
+            for n in (1, d)}
+    assert measured == pytest.approx(rate[d], rel=0.05)
+    assert rate[1] / rate[d] > 1.25
+
+
 def test_advise_reports_what_the_laws_alpha_buys_at_its_winner():
     import argparse
     import types
