@@ -22,7 +22,7 @@ import numpy as np
 from .scene import Scene
 from .viscosity_map import AXES, particles_per_wavelength, point_scene, scene_kind
 
-__all__ = ["Law", "fit_law", "shipped_law", "law_alpha", "settings_row", "check_law_at"]
+__all__ = ["Law", "fit_law", "shipped_law", "law_alpha", "settings_row", "check_law_at", "dimension_factor"]
 
 _LOG_FEATURES = ("ppw", "courant")
 _CATEGORICAL = ("kernel", "integrator", "moving", "dim")
@@ -64,11 +64,19 @@ class Law:
         x = np.asarray(_features(row, fit["spec"]))
         a = max(0.0, float(x @ np.asarray(fit["alpha_coef"])))
         g = float(x @ np.asarray(fit["gain_coef"])) if a > 0 else 0.0
-        return a, g
+        return a * dimension_factor(row, fit["spec"]), g
 
     def extrapolation(self, row: dict) -> list[str]:
         """Where ``row`` lies outside what the law was fitted on: a numeric
-        setting beyond its range, a categorical one at a level the fit never saw."""
+        setting beyond its range, a categorical one at a level the fit never
+        saw (a dimension the fit held: with the factor its α was scaled by)."""
+        out = self._outside(row)
+        fit = self._fit(row["kind"])
+        f = dimension_factor(row, fit.get("spec") or {})
+        return [o + (f"; alpha scaled by the damping ratio {f:.3g}" if o.startswith("dim =") and f != 1.0 else "")
+                for o in out]
+
+    def _outside(self, row: dict) -> list[str]:
         fit = self._fit(row["kind"])
         spec = fit.get("spec") or fit.get("domain") or {}
         out = []
@@ -89,6 +97,25 @@ class Law:
     @classmethod
     def from_dict(cls, d: dict) -> "Law":
         return cls(dict(d["fits"]))
+
+
+def dimension_factor(row: dict, spec: dict) -> float:
+    """The factor a law fitted at one dimension (``spec["held"]["dim"]``)
+    scales its α by at the row's dimension: the ratio of the viscous damping
+    rates of a plane wave at the row's kΔx = 2π/ppw on the two lattices
+    (:func:`jaxsph.analysis.viscous_damping_rate`, which is independent of h
+    at a given h/Δx), so that the α delivers the damping the fit found best.
+    1 where the fit varied the dimension or the row's is the fit's."""
+    held = spec.get("held", {}) if spec else {}
+    if "dim" not in held or row.get("dim", held["dim"]) == held["dim"]:
+        return 1.0
+    from .analysis import viscous_damping_rate
+
+    k_dx = 2 * math.pi / float(row["ppw"])
+    kernel = row.get("kernel") or held.get("kernel", "cubic")
+    rate = [float(viscous_damping_rate(kernel, row["h_ratio"], k_dx, alpha=1.0, c0=1.0, h=1.0, dim=d)[0])
+            for d in (held["dim"], row["dim"])]
+    return rate[0] / rate[1]
 
 
 def settings_row(scene: Scene) -> dict:

@@ -156,6 +156,17 @@ def test_the_fit_recovers_a_known_law_and_says_where_it_extrapolates():
     notes = " ".join(law.extrapolation(far))
     assert "ppw" in notes and "integrator" in notes and "kernel" in notes
     assert law.predict(dict(q, kind="smooth")) == (0.0, 0.0)  # every smooth alpha* was 0
+    # fitted in 1D, the law's alpha in 2D/3D delivers the same damping: scaled by the ratio of the
+    # viscous damping rates of the two lattices at the row's k dx (1.32 / 1.65 here)
+    from jaxsph.analysis import viscous_damping_rate
+
+    for d, lo, hi in ((2, 1.25, 1.45), (3, 1.55, 1.8)):
+        rates = [viscous_damping_rate("quintic", 2.8, 2 * math.pi / 150.0, alpha=1.0, c0=340.0, h=0.3, dim=n)[0]
+                 for n in (1, d)]
+        assert lo < rates[0] / rates[1] < hi
+        assert law.predict(dict(q, dim=d))[0] == pytest.approx(law.predict(q)[0] * rates[0] / rates[1], rel=1e-12)
+        assert law.predict(dict(q, dim=d))[1] == law.predict(q)[1]
+        assert "damping ratio" in " ".join(law.extrapolation(dict(q, dim=d)))
     assert vl.Law.from_dict(json.loads(json.dumps(law.to_dict()))).predict(q) == law.predict(q)
 
 

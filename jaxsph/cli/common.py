@@ -97,30 +97,26 @@ def _float(name):
     return conv
 
 
-def _floats(name):
+def _numbers(name, kind, what):
+    """An argparse type: comma-separated ``kind`` values (at least one)."""
     def conv(s):
         try:
-            v = tuple(float(x) for x in s.split(",") if x.strip())
+            v = tuple(kind(x) for x in s.split(",") if x.strip())
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {s!r}") from None
+            v = ()
         if not v:
-            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {s!r}")
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated {what}, got {s!r}")
         return v
 
     return conv
+
+
+def _floats(name):
+    return _numbers(name, float, "numbers")
 
 
 def _ints(name):
-    def conv(s):
-        try:
-            v = tuple(int(x) for x in s.split(",") if x.strip())
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated whole numbers, got {s!r}") from None
-        if not v:
-            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated whole numbers, got {s!r}")
-        return v
-
-    return conv
+    return _numbers(name, int, "whole numbers")
 
 
 def _alpha(s):
