@@ -70,13 +70,6 @@ class Law:
         """Where ``row`` lies outside what the law was fitted on: a numeric
         setting beyond its range, a categorical one at a level the fit never
         saw (a dimension the fit held: with the factor its α was scaled by)."""
-        out = self._outside(row)
-        fit = self._fit(row["kind"])
-        f = dimension_factor(row, fit.get("spec") or {})
-        return [o + (f"; alpha scaled by the damping ratio {f:.3g}" if o.startswith("dim =") and f != 1.0 else "")
-                for o in out]
-
-    def _outside(self, row: dict) -> list[str]:
         fit = self._fit(row["kind"])
         spec = fit.get("spec") or fit.get("domain") or {}
         out = []
@@ -85,7 +78,8 @@ class Law:
                 out.append(f"{f} = {row[f]:.4g} outside the fitted {lo:.4g}-{hi:.4g}")
         for f, v in spec.get("held", {}).items():
             if row[f] != v:
-                out.append(f"{f} = {row[f]} (fitted at {v} only)")
+                scaled = f"; alpha scaled by the damping ratio {dimension_factor(row, spec):.3g}" if f == "dim" else ""
+                out.append(f"{f} = {row[f]} (fitted at {v} only){scaled}")
         for f, levels in spec.get("categorical", {}).items():
             if row[f] not in levels:
                 out.append(f"{f} = {row[f]} (fitted on {', '.join(map(str, levels))})")
@@ -112,8 +106,7 @@ def dimension_factor(row: dict, spec: dict) -> float:
     from .analysis import viscous_damping_rate
 
     k_dx = 2 * math.pi / float(row["ppw"])
-    kernel = row.get("kernel") or held.get("kernel", "cubic")
-    rate = [float(viscous_damping_rate(kernel, row["h_ratio"], k_dx, alpha=1.0, c0=1.0, h=1.0, dim=d)[0])
+    rate = [float(viscous_damping_rate(row["kernel"], row["h_ratio"], k_dx, alpha=1.0, c0=1.0, h=1.0, dim=d)[0])
             for d in (held["dim"], row["dim"])]
     return rate[0] / rate[1]
 
@@ -176,8 +169,8 @@ def fit_law(rows: list[dict]) -> Law:
         ca = _clipped_fit(X, ys)
         on = X @ ca > 0  # where the law's alpha is 0, so is its gain
         gs = np.array([r["gain"] for r in rs])
-        cg = np.linalg.lstsq(X[on] if on.sum() >= X.shape[1] else X, gs[on] if on.sum() >= X.shape[1] else gs,
-                             rcond=None)[0]
+        sel = on if on.sum() >= X.shape[1] else np.ones_like(on)  # too few such points: fit the gain on all
+        cg = np.linalg.lstsq(X[sel], gs[sel], rcond=None)[0]
         ra = np.maximum(0.0, X @ ca) - ys
         rg = np.where(on, X @ cg, 0.0) - gs
         fits[kind] = dict(spec=spec, beta=_held_beta(rs), alpha_coef=ca.tolist(), gain_coef=cg.tolist(),

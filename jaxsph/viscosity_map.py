@@ -99,9 +99,9 @@ class MapGrid:
                 vals = tuple(float(v) for v in vals)
             if name == "moving" and not all(isinstance(v, bool) for v in vals):
                 raise ValueError(f"grid: moving = {vals!r}; expected true and/or false")
-            if name == "dim" and not all(not isinstance(v, bool) and v in (1, 2, 3) for v in vals):
-                raise ValueError(f"grid: dim = {vals!r}; expected 1, 2 and/or 3")
             if name == "dim":
+                if not all(not isinstance(v, bool) and v in (1, 2, 3) for v in vals):
+                    raise ValueError(f"grid: dim = {vals!r}; expected 1, 2 and/or 3")
                 vals = tuple(int(v) for v in vals)
             out.append((name, vals))
         return cls(tuple(out))

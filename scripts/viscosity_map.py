@@ -88,9 +88,8 @@ def main(argv=None):
                      for r in shipped["held_out"]]
     else:
         rows = _run(QUICK_FIT if a.quick else FIT, out, a.quick, a.quiet, "fit")
-    law = fit_law(rows)
-    if not a.refit:
         held_rows = _run(QUICK_HELD_OUT if a.quick else HELD_OUT, out, a.quick, a.quiet, "heldout")
+    law = fit_law(rows)
     by_name = {}
     for r in held_rows:
         if r["status"] != "ok":
