@@ -29,9 +29,11 @@ def source_distance(src: Source, x):
     return src.direction * (x - src.edge)
 
 
-def plane_wave(src: Source, s, t, c0):
-    """``p = P_A sin(omega t - k s)``, ``k = omega/c0`` (Pa), without the front."""
-    return src.amplitude * jnp.sin(src.omega * t - (src.omega / c0) * s)
+def plane_wave(src: Source, s, t, c0, omega_scale=None):
+    """``p = P_A sin(omega t - k s)``, ``k = omega/c0`` (Pa), without the front;
+    ``omega_scale`` (traced, dimensionless): the wave at ``omega_scale * omega``."""
+    phase = src.omega * t - (src.omega / c0) * s
+    return src.amplitude * jnp.sin(phase if omega_scale is None else omega_scale * phase)
 
 
 def pulse_profile(pulse: Pulse, xi):
@@ -170,11 +172,13 @@ def _radial_extent(scene: Scene, rp: RadialPulse) -> float:
     return float(np.sqrt(sum(max(c - lo, hi - c) ** 2 for c, (lo, hi) in zip(rp.center, scene.domain))))
 
 
-def theory_pressure(scene: Scene, x, t):
+def theory_pressure(scene: Scene, x, t, omega_scale=None):
     """Theoretical pressure (Pa) at positions ``x`` (m, (..., d); (...,) in 1D)
     and time ``t`` (s): the sum of
 
-    - each source strip's travelling wave where ``s <= c0 t``, 0 ahead of its front;
+    - each source strip's travelling wave where ``s <= c0 t``, 0 ahead of its
+      front (at ``omega_scale`` times its frequency where that is given:
+      ``Params.omega_scale``);
     - a 1D pulse: ``(p0(x - c0 t) + p0(x + c0 t)) / 2`` for ``direction = 0``,
       ``p0(x ∓ c0 t)`` for ``direction = ±1``, wrapped (along axis 0);
     - each radial pulse (:func:`radial_pulse_pressure`) and its images
@@ -186,7 +190,7 @@ def theory_pressure(scene: Scene, x, t):
     p = jnp.zeros_like(x0 * 1.0)
     for src in scene.sources:
         s = source_distance(src, x0)
-        p = p + jnp.where(s <= scene.c0 * t, plane_wave(src, s, t, scene.c0), 0.0)
+        p = p + jnp.where(s <= scene.c0 * t, plane_wave(src, s, t, scene.c0, omega_scale), 0.0)
     if scene.pulse is not None:
         pl = scene.pulse
         lo, hi = scene.domain[0]

@@ -18,11 +18,11 @@ The optimiser works in scaled coordinates ``z = θ / scale`` (default scale
 """
 from __future__ import annotations
 
-from types import MappingProxyType
-
+import dataclasses
 import json
 import os
 from pathlib import Path
+from types import MappingProxyType
 from typing import Callable, NamedTuple
 
 import jax
@@ -38,7 +38,7 @@ from .solver import SimulationError
 
 __all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "calibrate",
            "calibrate_starts", "landscape", "Calibration",
-           "PARAMS", "DEFAULT_SCALE", "gradient_tuning", "CalibrationUnstable", "calibrate_robust",
+           "PARAMS", "DEFAULT_SCALE", "gradient_tuning", "CalibrationUnstable", "calibrate_robust", "frequency_bands",
            "RobustCalibration", "OBJECTIVES"]
 
 DEFAULT_SCALE = MappingProxyType({"alpha": 0.01, "beta": 0.5})
@@ -343,19 +343,54 @@ class RobustCalibration(NamedTuple):
 OBJECTIVES = ("mean", "worst")
 
 
+def frequency_bands(scenes) -> list:
+    """The scenes grouped into bands: scenes that differ only by one common
+    factor on all their sources' frequencies share a program (the factor
+    traced, ``Params.omega_scale``).  Returns ``[(reference scene, [(index,
+    factor), ...]), ...]`` in the order of first appearance; a scene alone,
+    or without sources, is a band of one with factor None."""
+    out: list = []
+    for i, sc in enumerate(scenes):
+        for ref, members in out:
+            f = _band_factor(ref, sc)
+            if f is not None:
+                members.append((i, f))
+                break
+        else:
+            out.append((sc, [(i, 1.0 if sc.sources else None)]))
+    return out
+
+
+def _band_factor(ref: Scene, sc: Scene):
+    """``sc``'s sources' frequencies over ``ref``'s where that ratio is common
+    (to 1e-12) and all else agrees, else None."""
+    if not ref.sources or len(sc.sources) != len(ref.sources):
+        return None
+    ratios = [s.omega / r.omega for s, r in zip(sc.sources, ref.sources)]
+    if max(ratios) - min(ratios) > 1e-12 * max(ratios):
+        return None
+    same = sc.replace(sources=tuple(dataclasses.replace(s, omega=r.omega) for s, r in zip(sc.sources, ref.sources)))
+    return ratios[0] if same.static_key() == ref.static_key() else None
+
+
 def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None, optimizer: str = "adam",
                      learning_rate: float = 2.0, iterations: int = 40, mode: str = "forward", scale=None,
-                     force_free: bool = False, callback: Callable | None = None) -> RobustCalibration:
+                     force_free: bool = False, callback: Callable | None = None,
+                     strategy: str = "auto") -> RobustCalibration:
     """One (α_Π, β_Π) for several scenes at once (several presets, or one
     scene over a band of source frequencies): minimise the ``"mean"`` or the
     ``"worst"`` (largest) of their ε_pre by gradient through every run.
 
-    Every iteration evaluates each scene's ε_pre and exact gradient
-    (:func:`value_and_grad`, each scene its own compiled program, run on a
-    thread per core); the objective's gradient is the mean of theirs, or, for
-    the worst, that of the scene with the largest ε_pre (a subgradient: the
-    cosine-decayed step settles on the crossing where two scenes tie).  The
-    rest is :func:`calibrate`'s: scaled coordinates, step weights from the
+    Every iteration evaluates each scene's ε_pre and exact gradient.  Scenes
+    that differ only in their sources' frequencies (:func:`frequency_bands`)
+    are the lanes of one program, the frequency factor traced
+    (:func:`value_and_grad_lanes` with ``omegas``, run by ``strategy``: a
+    thread per core, or vmapped); any other scene is its own program
+    (:func:`value_and_grad`), those run on a thread per core.  The
+    objective's gradient is the mean of theirs, or, for the worst, that of
+    the scene with the largest ε_pre (a subgradient: the cosine-decayed step
+    settles on the crossing where two scenes tie).  The rest is
+    :func:`calibrate`'s: scaled coordinates, step weights from the
     sensitivities (the largest over the scenes), projection onto >= 0.
     start: ``(alpha, beta)``, default the first scene's.
     """
@@ -371,14 +406,40 @@ def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None
     a0, b0 = (scenes[0].alpha, scenes[0].beta) if start is None else (float(start[0]), float(start[1]))
     free = _check_calibration(free, mode, iterations, learning_rate, [(a0, b0)])
     scale = dict(DEFAULT_SCALE if scale is None else scale)
-    measured = [identify.measure(sc, [(a0, b0)], free) for sc in scenes]
-    sens = {f: max(m[0][0][f] for m in measured) for f in free}
+    bands = frequency_bands(scenes)
+    lanes = [(ref, m) for ref, m in bands if len(m) > 1]
+    alone = [m[0][0] for _, m in bands if len(m) == 1]
+    e_start, rows = [0.0] * len(scenes), []
+    for ref, m in lanes:
+        r, e = identify.measure(ref, [(a0, b0)] * len(m), free, strategy=strategy, omegas=[f for _, f in m])
+        rows += r
+        for (i, _), v in zip(m, e):
+            e_start[i] = float(v)
+    for i in alone:
+        r, e = identify.measure(scenes[i], [(a0, b0)], free)
+        rows += r
+        e_start[i] = float(e[0])
+    sens = {f: max(r[f] for r in rows) for f in free}
     held = _held(free, [sens], force_free)
     active = tuple(f for f in free if f not in held)
-    e_start = tuple(float(m[1][0]) for m in measured)
+    e_start = tuple(e_start)
     combine = (lambda v: float(np.mean(v))) if objective == "mean" else (lambda v: float(np.max(v)))
     hist: list = []
-    pool = ThreadPoolExecutor(max_workers=max(1, min(len(scenes), host_cores())))
+    pool = ThreadPoolExecutor(max_workers=max(1, min(len(alone), host_cores()))) if alone else None
+
+    def evaluate(th):
+        vgs = [None] * len(scenes)
+        for ref, m in lanes:
+            out, _ = value_and_grad_lanes(ref, [th] * len(m), free=active, mode=mode, strategy=strategy,
+                                          omegas=[f for _, f in m])
+            for (i, _), vg in zip(m, out):
+                vgs[i] = vg
+        if alone:
+            for i, vg in zip(alone, pool.map(lambda i: value_and_grad(scenes[i], th[0], th[1], free=active,
+                                                                      mode=mode), alone)):
+                vgs[i] = vg
+        return vgs
+
     try:
         if active:
             sc_free = np.array([scale[f] for f in active])
@@ -388,9 +449,9 @@ def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None
             state = opt.init(jnp.asarray(theta[idx] / sc_free))
             weights = identify.step_weights(sens, active)
             for it in range(iterations):
-                th = tuple(theta)
+                th = tuple(float(v) for v in theta)
                 try:
-                    vgs = list(pool.map(lambda sc: value_and_grad(sc, th[0], th[1], free=active, mode=mode), scenes))
+                    vgs = evaluate(th)
                 except SimulationError as e:
                     raise CalibrationUnstable(f"calibration: a run of iteration {it} (alpha={th[0]:g}, "
                                               f"beta={th[1]:g}) cannot be trusted: {e}") from None
@@ -403,7 +464,8 @@ def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None
                 if callback is not None:
                     callback(rec)
     finally:
-        pool.shutdown()
+        if pool is not None:
+            pool.shutdown()
     if hist:
         best = min(hist, key=lambda r: r["eps_pre"])
         a, b, v, per = best["alpha"], best["beta"], best["eps_pre"], tuple(best["eps_pre_scenes"])

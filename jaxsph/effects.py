@@ -19,9 +19,9 @@ of four hooks, called while the step is built (never inside it):
   ``f`` is called with ``u = None`` for the continuity part and ``drho =
   None`` for the momentum part, and returns 0 for the part it was not given
   what it needs.  Fields are (n,) and (n, d) (spares must get 0).
-- ``drive(scene, lattice, tuning) -> f(drho, u, t) -> (drho, u)``: applied
-  after every update at the time ``t`` (s) each quantity lives at; either
-  field may be None (leave it alone).  Fields are (n,) and (n, d) with
+- ``drive(scene, lattice, tuning) -> f(drho, u, t, params) -> (drho, u)``:
+  applied after every update at the time ``t`` (s) each quantity lives at,
+  with the traced :class:`~jaxsph.Params`; either field may be None (leave it alone).  Fields are (n,) and (n, d) with
   ``n >= N`` (spare entries past the particles must stay as they are).
 - ``recorder(scene, lattice) -> Recorder``: values recorded every ``stride``
   steps; returned stacked in ``Result.records[name]``.

@@ -83,6 +83,10 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
     (traced): the form a ``vmap`` over lanes of different lengths takes.
     Theory target only.
 
+    ``omega_scale`` (keyword, traced): the sources' frequencies scaled in the
+    run and its theory (``Params.omega_scale``), so that a band of
+    frequencies shares one program.  Theory target only.
+
     ``with_monitors``: return ``(ε_pre, (first_bad_step, max_displacement,
     finite))`` instead, the run's own monitors (:func:`jaxsph.solver.diagnose`
     reads them), so that a differentiated run that blew up or left its pairs
@@ -117,21 +121,24 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
         if len(xs) != len(target.x) or np.max(np.abs(xs - target.x)) > scene.dx:
             raise ValueError(f"target: sensor positions {list(target.x)} do not match the scene's sensors {list(xs)}")
 
-    def loss(alpha, beta, dt=None, n=None, n_max=None):
+    def loss(alpha, beta, dt=None, n=None, n_max=None, omega_scale=None):
+        if omega_scale is not None and (target is not None or not scene.sources):
+            raise ValueError("omega_scale: scales the sources' frequencies in the run and its theory; this loss has "
+                             + ("a fixed target" if target is not None else "no sources"))
         if masked:
-            p = base._replace(alpha=alpha, beta=beta, dt=dt, n_active=n)
+            p = base._replace(alpha=alpha, beta=beta, dt=dt, n_active=n, omega_scale=omega_scale)
             r = run(p) if n_max is None else run(p, n_max)
         else:
-            r = run(base._replace(alpha=alpha, beta=beta))
-        e = _eps(r)
+            r = run(base._replace(alpha=alpha, beta=beta, omega_scale=omega_scale))
+        e = _eps(r, omega_scale)
         if not with_monitors:
             return e
         return e, (r.first_bad_step, r.max_displacement, jnp.all(jnp.isfinite(r.final.p)))
 
-    def _eps(r):
+    def _eps(r, omega_scale=None):
         if target is None:
             pm = r.final.p[mask]
-            return eps_pre(pm, theory_pressure(scene, r.final.x[mask], r.t), scene.error_P)
+            return eps_pre(pm, theory_pressure(scene, r.final.x[mask], r.t, omega_scale), scene.error_P)
         if target.kind == "field":
             xm = r.final.x[mask, 0]
             ref = jnp.interp(xm, jnp.asarray(target.x), jnp.asarray(target.p))
@@ -158,7 +165,8 @@ def _vg_batched(key: Scene, free: tuple, mode: str, target: Target | None, remat
 
 
 def _vg_fn(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
-    """``vg(theta_free, theta_all) -> (ε_pre, gradient, monitors)``.
+    """``vg(theta_free, theta_all, w=None) -> (ε_pre, gradient, monitors)``;
+    ``w``: the traced frequency factor (``Params.omega_scale``) or None.
     ``monitored``: the run's monitors (first bad step, largest displacement,
     finite) come out beside the gradient; without them they are
     dead code that XLA removes (measured cheaper with moving particles:
@@ -166,21 +174,21 @@ def _vg_fn(key: Scene, free: tuple, mode: str, target: Target | None, remat_bloc
     loss = make_loss(key, target, remat_block, gradient_tuning(key, mode), with_monitors=True)
     idx = [PARAMS.index(f) for f in free]
 
-    def f(theta_free, theta_all):
+    def f(theta_free, theta_all, w):
         th = theta_all.at[jnp.array(idx)].set(theta_free)
-        e, mons = loss(th[0], th[1])
+        e, mons = loss(th[0], th[1], omega_scale=w)
         return e, (mons if monitored else None)
 
     if mode == "forward":
-        def vg(theta_free, theta_all):
+        def vg(theta_free, theta_all, w=None):
             # one primal run, all tangents pushed through it together (vmap of jvp)
             basis = jnp.eye(len(idx), dtype=theta_free.dtype)
             vals, grads, mons = jax.vmap(
-                lambda v: jax.jvp(lambda z: f(z, theta_all), (theta_free,), (v,), has_aux=True))(basis)
+                lambda v: jax.jvp(lambda z: f(z, theta_all, w), (theta_free,), (v,), has_aux=True))(basis)
             return vals[0], grads, jax.tree.map(lambda m: m[0], mons)
     elif mode == "reverse":
-        def vg(theta_free, theta_all):
-            (v, mons), g = jax.value_and_grad(f, has_aux=True)(theta_free, theta_all)
+        def vg(theta_free, theta_all, w=None):
+            (v, mons), g = jax.value_and_grad(f, has_aux=True)(theta_free, theta_all, w)
             return v, g, mons
     else:
         raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
@@ -238,11 +246,28 @@ def _raise_if_bad(scene, alpha, beta, v, g, mons):
         raise SimulationError("; ".join(msgs))
 
 
+def _omega_lanes(scene: Scene, omegas, n: int, dtype) -> list:
+    """One traced frequency factor per lane (``omegas``: n floats > 0), or n Nones."""
+    if omegas is None:
+        return [None] * n
+    omegas = [float(w) for w in omegas]
+    if len(omegas) != n:
+        raise ValueError(f"omegas: {len(omegas)} frequency factors for {n} points")
+    if not scene.sources:
+        raise ValueError(f"omegas: scale the sources' frequencies, and the scene {scene.name!r} has no sources")
+    if not all(np.isfinite(w) and w > 0 for w in omegas):
+        raise ValueError(f"omegas: got {omegas}; expected factors > 0 of the sources' frequencies")
+    return [jnp.asarray(w, dtype) for w in omegas]
+
+
 def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", target: Target | None = None,
-                         strategy: str = "auto", check: bool = True) -> tuple[list, str]:
+                         strategy: str = "auto", check: bool = True, omegas=None) -> tuple[list, str]:
     """:func:`value_and_grad` at each ``(alpha, beta)`` of ``points``, the lanes of
     one program (:func:`jaxsph.solver.lanes.map_lanes`: sequential, a thread
-    per core, or vmapped); the same numbers as one by one.  Returns
+    per core, or vmapped); the same numbers as one by one.  ``omegas``: one
+    factor per point on the sources' frequencies (traced,
+    ``Params.omega_scale``): the lanes of a band of frequencies, each the
+    numbers of the scene at that frequency alone.  Returns
     ``([(ε_pre, gradient), ...], strategy used)``; with ``check`` a lane that
     went bad raises :class:`~jaxsph.SimulationError` naming its point."""
     from .solver.lanes import map_lanes
@@ -250,18 +275,20 @@ def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", t
     free = _check_free(free)
     _check_mode(mode)
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
+    ws = _omega_lanes(scene, omegas, len(points), dt)
     key = _vg_key(scene, free, mode, target, None, check)
     single, batched = _vg(*key), _vg_batched(*key)
     ix = jnp.array([PARAMS.index(f) for f in free])
-    lanes = [(th[ix], th) for th in (jnp.asarray([a, b], dt) for a, b in points)]
+    lanes = [(th[ix], th, w) for th, w in zip((jnp.asarray([a, b], dt) for a, b in points), ws)]
     out, used, _ = map_lanes(lambda lane: single(*lane), lambda st, _n: batched(*st), lanes,
                           [scene.n_steps] * len(lanes), strategy=strategy)
     if check:
-        for (a, b), (v, g, mons) in zip(points, out):
+        for q, ((a, b), (v, g, mons)) in enumerate(zip(points, out)):
             try:
                 _raise_if_bad(scene, a, b, v, g, mons)
             except SimulationError as e:
-                raise SimulationError(f"at alpha={a:g}, beta={b:g}: {e}") from None
+                at = "" if omegas is None else f", omega x{float(omegas[q]):g}"
+                raise SimulationError(f"at alpha={a:g}, beta={b:g}{at}: {e}") from None
     return [(v, g) for v, g, _ in out], used
 
 
@@ -329,16 +356,18 @@ def courant_lanes(scene: Scene, lanes, *, free=None, strategy: str = "auto", che
     return [(v, g) for v, g, _ in out]
 
 
-def loss_lanes(scene: Scene, points, target: Target | None = None, progress=None, strategy: str = "auto") -> list:
+def loss_lanes(scene: Scene, points, target: Target | None = None, progress=None, strategy: str = "auto",
+               omegas=None) -> list:
     """ε_pre at each ``(alpha, beta)`` of ``points`` (floats), the lanes of one
-    compiled loss (:func:`jaxsph.solver.lanes.map_lanes`; ``strategy`` as there)."""
+    compiled loss (:func:`jaxsph.solver.lanes.map_lanes`; ``strategy`` as
+    there); ``omegas`` as :func:`value_and_grad_lanes`'."""
     from .solver.lanes import map_lanes
 
     loss = make_loss(scene, target, tuning=default_tuning(scene))
-    single = jax.jit(lambda ab: loss(ab[0], ab[1]))
-    batched = jax.jit(jax.vmap(lambda ab: loss(ab[0], ab[1])))
+    single = jax.jit(lambda lane: loss(lane[0][0], lane[0][1], omega_scale=lane[1]))
+    batched = jax.jit(jax.vmap(lambda lane: loss(lane[0][0], lane[0][1], omega_scale=lane[1])))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
-    pts = [jnp.asarray([a, b], dt) for a, b in points]
+    pts = list(zip((jnp.asarray([a, b], dt) for a, b in points), _omega_lanes(scene, omegas, len(points), dt)))
     out, _, _ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,
                           progress=progress)
     return [float(v) for v in out]

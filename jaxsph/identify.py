@@ -89,16 +89,21 @@ def sensitivities(scene: Scene, starts, free=PARAMS, target: Target | None = Non
 
 
 def measure(scene: Scene, starts, free=PARAMS, target: Target | None = None, strategy: str = "auto",
-            courants=None):
+            courants=None, omegas=None):
     """:func:`sensitivities` and, from the same runs, ε_pre at each start:
     ``(rows, eps_at_starts)``.  ``courants``: one Courant number per start
     (the scene at each), all runs lanes of one program
-    (:func:`jaxsph.gradients.courant_lanes`)."""
+    (:func:`jaxsph.gradients.courant_lanes`); ``omegas``: instead, one factor
+    on the sources' frequencies per start (the lanes of a band,
+    :func:`jaxsph.gradients.loss_lanes`)."""
+    if courants is not None and omegas is not None:
+        raise ValueError("measure: lanes over Courant numbers or over frequencies, not both")
     plans = [_points(s, free) for s in starts]
     pts = [p for ps, _ in plans for p in ps]
     try:
         if courants is None:
-            vals = loss_lanes(scene, pts, target, strategy=strategy)
+            ws = None if omegas is None else [w for w, (ps, _) in zip(omegas, plans) for _ in ps]
+            vals = loss_lanes(scene, pts, target, strategy=strategy, omegas=ws)
         else:
             cs = [c for c, (ps, _) in zip(courants, plans) for _ in ps]
             vals = courant_lanes(scene, [(c, a, b) for c, (a, b) in zip(cs, pts)], strategy=strategy)

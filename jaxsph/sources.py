@@ -27,6 +27,7 @@ class _Strip:
     s: np.ndarray  # (n_strip,) distance from the inner edge (m)
     cos_ks: np.ndarray  # (n_strip,) P_A cos(k s)
     sin_ks: np.ndarray  # (n_strip,) P_A sin(k s)
+    ks: np.ndarray  # (n_strip,) k s (rad), for a traced frequency
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,9 +50,26 @@ class SourceDrive:
         wt = omega * t
         return jnp.sin(wt) * jnp.asarray(cos_ks, dtype) - jnp.cos(wt) * jnp.asarray(sin_ks, dtype)
 
-    def pressure(self, strip: _Strip, t):
-        """The strip's wave (n_strip,) at time ``t``."""
-        return self._wave(strip.src.omega, t, strip.cos_ks, strip.sin_ks)
+    @staticmethod
+    def _scaled(scale, omega, t, amplitude, ks):
+        """The same wave at the traced frequency ``scale * omega`` (``k`` scaled
+        with it), ``P_A sin(scale (omega t - k s))``, in the same split form
+        from the tabulated ``k s`` (rad): the factors ``P_A cos(scale k s)``,
+        ``P_A sin(scale k s)`` do not change from step to step, and XLA hoists
+        them out of the time loop (a band's lane costs 0.98-1.07x a single
+        frequency's run: ``python scripts/band_cost.py``)."""
+        dtype = jnp.result_type(t)
+        f = scale.astype(dtype)
+        a, ks = jnp.asarray(amplitude, dtype), f * jnp.asarray(ks, dtype)
+        wt = f * omega * t
+        return jnp.sin(wt) * (a * jnp.cos(ks)) - jnp.cos(wt) * (a * jnp.sin(ks))
+
+    def pressure(self, strip: _Strip, t, scale=None):
+        """The strip's wave (n_strip,) at time ``t``; ``scale``: the traced
+        frequency factor (``Params.omega_scale``) or None."""
+        if scale is None:
+            return self._wave(strip.src.omega, t, strip.cos_ks, strip.sin_ks)
+        return self._scaled(scale, strip.src.omega, t, strip.src.amplitude, strip.ks)
 
     def _put_all(self, f, vals):
         """Splice each strip's values into ``f``.  Contiguous strips go in with
@@ -75,21 +93,23 @@ class SourceDrive:
         return f
 
     def dense(self, n: int):
-        """(mask, [(strip, C, S)]) over ``n`` stored entries (numpy): the
-        strips' tabulated factors spread over the whole field, 0 elsewhere."""
+        """(mask, [(strip, C, S, K, A)]) over ``n`` stored entries (numpy): the
+        strips' tabulated factors, ``k s`` and amplitude spread over the whole
+        field, 0 elsewhere."""
         mask = np.zeros(n, bool)
         mask[: len(self.is_source)] = self.is_source
         tabs = []
         for st in self.strips:
-            C, S = np.zeros(n), np.zeros(n)
-            C[st.sel], S[st.sel] = st.cos_ks, st.sin_ks
-            tabs.append((st, C, S))
+            C, S, K, A = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+            C[st.sel], S[st.sel], K[st.sel], A[st.sel] = st.cos_ks, st.sin_ks, st.ks, st.src.amplitude
+            tabs.append((st, C, S, K, A))
         return mask, tabs
 
     def drive(self, dense_max: int = 0):
-        """``f(drho, u, t)``: set ``delta_rho`` (n,) and, with ``"pu"`` driving,
-        ``u`` (n, d) of every strip to the wave at time ``t``; either may be
-        None to leave it out.  Fields may carry spare entries past the N
+        """``f(drho, u, t, params)``: set ``delta_rho`` (n,) and, with ``"pu"``
+        driving, ``u`` (n, d) of every strip to the wave at time ``t`` (at the
+        frequencies ``params.omega_scale`` scales, where it is not None);
+        either field may be None to leave it out.  Fields may carry spare entries past the N
         particles (``n >= N``).  Up to ``dense_max`` particles the waves are
         evaluated over the whole field from tabulated factors and selected
         onto the strips (one elementwise loop that fuses into the update
@@ -97,14 +117,15 @@ class SourceDrive:
         if len(self.is_source) <= dense_max:
             tables = {}
 
-            def dense_drive(drho, u, t):
+            def dense_drive(drho, u, t, params=None):
                 n = (drho if drho is not None else u).shape[0]
                 if n not in tables:
                     tables[n] = self.dense(n)
                 mask, tabs = tables[n]
+                scale = None if params is None else params.omega_scale
                 p = ux = 0.0
-                for st, C, S in tabs:
-                    pq = self._wave(st.src.omega, t, C, S)
+                for st, C, S, K, A in tabs:
+                    pq = self._wave(st.src.omega, t, C, S) if scale is None else self._scaled(scale, st.src.omega, t, A, K)
                     p, ux = p + pq, ux + st.src.direction * pq
                 if drho is not None:
                     drho = jnp.where(mask, p / self.c0**2, drho)
@@ -115,8 +136,9 @@ class SourceDrive:
 
             return dense_drive
 
-        def splice_drive(drho, u, t):
-            ps = [self.pressure(st, t) for st in self.strips]
+        def splice_drive(drho, u, t, params=None):
+            scale = None if params is None else params.omega_scale
+            ps = [self.pressure(st, t, scale) for st in self.strips]
             if drho is not None:
                 drho = self._put_all(drho, [p / self.c0**2 for p in ps])
             if u is not None and self.drive_u:
@@ -145,7 +167,7 @@ def make_sources(scene: Scene, x0: np.ndarray) -> SourceDrive:
             sel = idx
         s = np.asarray(source_distance(src, x[idx]), np.float64)
         ks = (src.omega / scene.c0) * s
-        strips.append(_Strip(src, sel, s, src.amplitude * np.cos(ks), src.amplitude * np.sin(ks)))
+        strips.append(_Strip(src, sel, s, src.amplitude * np.cos(ks), src.amplitude * np.sin(ks), ks))
     return SourceDrive(tuple(strips), is_source, scene.c0, scene.rho0, scene.source_drive == "pu")
 
 

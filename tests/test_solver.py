@@ -1,5 +1,6 @@
 """The solver against physics: presets vs theory, convergence orders, fixed vs
 moving, float32 vs float64, the two pair paths, no recompilation."""
+import dataclasses
 import subprocess
 import sys
 
@@ -271,6 +272,14 @@ def test_dense_source_drive_equals_the_splice(dim):
     assert float(jnp.max(jnp.abs(a.final.p))) > 1.0  # both waves have entered
     for fa, fb in zip(a.final, b.final):
         np.testing.assert_allclose(np.asarray(fa), np.asarray(fb), rtol=1e-12, atol=1e-14 * float(jnp.max(jnp.abs(fa)) + 1e-300))
+    # a traced frequency factor (Params.omega_scale) in either form is the scene whose sources run 1.3x faster
+    fast = sc.replace(sources=tuple(dataclasses.replace(s, omega=1.3 * s.omega) for s in sc.sources))
+    ref = jax.jit(make_run(fast))(default_params(fast))
+    for tuning in (default_tuning(sc), default_tuning(sc).replace(dense_drive_max=0)):
+        c = jax.jit(make_run(sc, tuning=tuning))(p._replace(omega_scale=jnp.asarray(1.3)))
+        for fr, fc in zip(ref.final, c.final):
+            np.testing.assert_allclose(np.asarray(fc), np.asarray(fr), rtol=1e-10,
+                                       atol=1e-12 * float(jnp.max(jnp.abs(fr)) + 1e-300))
 
 
 @pytest.mark.slow

@@ -257,6 +257,40 @@ def _band():
     return [sc.replace(sources=tuple(dataclasses.replace(s, omega=w) for s in sc.sources)) for w in (40.0, 70.0)]
 
 
+def test_a_band_of_frequencies_is_the_lanes_of_one_program():
+    """Item 3: the scenes of a band differ only in their sources' frequency,
+    which is traced (Params.omega_scale): one compiled program gives each
+    scene's own ε_pre and gradient, whichever way its lanes run."""
+    import dataclasses
+
+    from jaxsph.calibration import calibrate_robust, frequency_bands
+    from jaxsph.gradients import _vg, _vg_key, value_and_grad_lanes
+
+    band = _band() + [_band()[0].replace(sources=tuple(dataclasses.replace(s, omega=55.0) for s in _band()[0].sources))]
+    other = band[0].replace(dx=0.2)
+    groups = frequency_bands(band + [other])
+    assert [[i for i, _ in m] for _, m in groups] == [[0, 1, 2], [3]]  # another spacing: another program
+    facs = [f for _, f in groups[0][1]]
+    assert facs == pytest.approx([1.0, 70 / 40, 55 / 40], rel=1e-14)
+    alone = [value_and_grad(sc, 0.05, 0.5, free=("alpha",)) for sc in band]
+    assert len({round(float(v), 12) for v, _ in alone}) == 3  # the frequencies give different errors
+    ref = groups[0][0]
+    program = _vg(*_vg_key(ref, ("alpha",), "forward", None, None, True))
+    before = program._cache_size()  # the reference's own run, its frequency tabulated
+    for strategy in ("sequential", "vmap"):
+        lanes, used = value_and_grad_lanes(ref, [(0.05, 0.5)] * 3, free=("alpha",), omegas=facs, strategy=strategy)
+        assert used == strategy
+        for (v, g), (v1, g1) in zip(lanes, alone):
+            assert float(v) == pytest.approx(float(v1), rel=1e-12)
+            assert float(g[0]) == pytest.approx(float(g1[0]), rel=1e-11)
+    assert program._cache_size() == before + 1  # the three frequencies: one more program
+    # the robust calibration evaluates the band so: its first iteration is each scene's own run
+    rob = calibrate_robust(band, free=("alpha",), start=(0.05, 0.5), iterations=1, strategy="vmap")
+    assert rob.history[0]["eps_pre_scenes"] == pytest.approx([float(v) for v, _ in alone], rel=1e-12)
+    with pytest.raises(ValueError, match="omegas: got"):
+        value_and_grad_lanes(ref, [(0.05, 0.5)], omegas=[0.0])
+
+
 @pytest.mark.slow
 def test_a_robust_alpha_minimises_the_mean_and_the_worst_of_a_band():
     from jaxsph.calibration import calibrate_robust

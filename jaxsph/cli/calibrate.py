@@ -240,7 +240,7 @@ def add_parser(sub):
     c.add_argument("--also", type=_strs("--also"), metavar="SCENES",
                    help="more scenes (comma-separated presets or TOML files, the same options): one alpha for all")
     c.add_argument("--omegas", type=_floats("--omegas"), metavar="W1,W2,...",
-                   help="a band of source angular frequencies (rad/s): one alpha for the scene at each")
+                   help="a band of source angular frequencies (rad/s), the lanes of one program: one alpha for the scene at each")
     c.add_argument("--robust", help="with --also/--omegas: minimise the mean (default) or the worst eps_pre")
     c.add_argument("--json", action="store_true")
     _add_common(c)

@@ -260,7 +260,8 @@ def _params(scene, params, alpha, beta, dt):
     p = default_params(scene) if params is None else params
     dtype = dtype_of(scene)
     return Params(*(jnp.asarray(v if o is None else o, dtype) for v, o in zip(p[:3], (alpha, beta, dt))),
-                  absorber=None if p.absorber is None else jnp.asarray(p.absorber, dtype))
+                  absorber=None if p.absorber is None else jnp.asarray(p.absorber, dtype),
+                  omega_scale=None if p.omega_scale is None else jnp.asarray(p.omega_scale, dtype))
 
 
 def _call(c: _Compiled, fn, p, progress, total: int):

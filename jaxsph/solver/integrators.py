@@ -87,7 +87,7 @@ def _sites(lattice, dx: float, dtype):
 
 
 def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning: Tuning = Tuning()) -> Integrator:
-    """The scene's integrator over ``rates``; ``drives``: ``(name, f(drho, u, t))``
+    """The scene's integrator over ``rates``; ``drives``: ``(name, f(drho, u, t, params))``
     of the drive effects, applied in order after every update."""
     dtype = dtype_of(scene)
     R = rates
@@ -110,10 +110,10 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
     def stored(a):
         return a if n_store == n_part else jnp.concatenate([a, jnp.zeros((n_store - n_part,) + a.shape[1:], a.dtype)])
 
-    def drive(drho, u, t):
+    def drive(drho, u, t, params):
         for name, d in drives:
             with jax.named_scope(name):
-                drho, u = d(drho, u, t)
+                drho, u = d(drho, u, t, params)
         return drho, u
 
     def monitor(mon: Monitor, drho, xi, n):
@@ -133,7 +133,7 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
     def start(params):
         p0, u0 = initial_fields(scene, x0() + (jnp.asarray(jit0, dtype) if moving and scene.jitter else 0.0))
         u = stored(u0.astype(dtype))
-        drho, u = drive(stored(p0 / scene.c0**2), u, 0.0 * params.dt)
+        drho, u = drive(stored(p0 / scene.c0**2), u, 0.0 * params.dt, params)
         xi = stored(jnp.asarray(jit0, dtype)) if moving else None
         mon = Monitor(jnp.abs(drho), jnp.full((n_store,), -1, jnp.int32),
                       jnp.zeros((n_store,), dtype) if moving else None)
@@ -167,9 +167,9 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
             else:
                 Drho, Du = R.rates(geom, s.drho, s.u, params, keep)
             f = first_factor(n, dt)
-            drho_h, u_h = drive(s.drho_h + f * Drho, s.u_h + f * Du, t + 0.5 * dt)
+            drho_h, u_h = drive(s.drho_h + f * Drho, s.u_h + f * Du, t + 0.5 * dt, params)
             xi = move(s.xi, dt, u_h)
-            drho, u = drive(drho_h + 0.5 * dt * Drho, u_h + 0.5 * dt * Du, t + dt)
+            drho, u = drive(drho_h + 0.5 * dt * Drho, u_h + 0.5 * dt * Du, t + dt, params)
             return LiuState(drho, u, drho_h, u_h, xi, monitor(s.mon, drho, xi, n + 1))
 
         def observe(s: LiuState, n: int, params) -> Fields:
@@ -185,13 +185,13 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
         dt = params.dt
         t = n.astype(dtype) * dt
         a = R.acceleration(R.geometry(s.xi), s.drho, s.u_h, params, n >= 0)
-        u_h = drive(None, s.u_h + first_factor(n, dt) * a, t + 0.5 * dt)[1]
+        u_h = drive(None, s.u_h + first_factor(n, dt) * a, t + 0.5 * dt, params)[1]
         if moving:
             xi = move(s.xi, dt, u_h)
             geom_mid = R.geometry(0.5 * (s.xi + xi))
         else:
             xi, geom_mid = None, R.geometry(None)
-        drho = drive(s.drho + dt * R.continuity(geom_mid, u_h, s.drho, params), None, t + dt)[0]
+        drho = drive(s.drho + dt * R.continuity(geom_mid, u_h, s.drho, params), None, t + dt, params)[0]
         return SymplecticState(drho, u_h, xi, monitor(s.mon, drho, xi, n + 1))
 
     def observe(s: SymplecticState, n: int, params) -> Fields:
@@ -199,7 +199,7 @@ def make_integrator(scene: Scene, model: Model, rates: Rates, drives=(), tuning:
             u = s.u_h
         else:
             a = R.acceleration(R.geometry(s.xi), s.drho, s.u_h, params)
-            u = drive(None, s.u_h + 0.5 * params.dt * a, jnp.asarray(n, dtype) * params.dt)[1]
+            u = drive(None, s.u_h + 0.5 * params.dt * a, jnp.asarray(n, dtype) * params.dt, params)[1]
         return fields(s.drho, u, s)
 
     return Integrator(init, step, observe, positions, density)

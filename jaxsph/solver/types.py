@@ -32,6 +32,11 @@ class Params(NamedTuple):
       ends at ``n_active * dt`` with the numbers it would have alone.
     absorber: the absorbing layer's profile coefficients ``(a_1, .., a_4)``
       (dimensionless, :class:`~jaxsph.scene.Absorber`), or None (the scene's).
+    omega_scale: every source's angular frequency as a multiple of the
+      scene's (dimensionless, ω = omega_scale · ω_scene, k = ω/c0), read by
+      the source strips and the theory; None: the scene's frequencies,
+      tabulated at build time (cheaper).  Traced, it makes the runs of a band
+      of frequencies lanes of one program.
     """
 
     alpha: jax.Array
@@ -39,6 +44,7 @@ class Params(NamedTuple):
     dt: jax.Array
     n_active: jax.Array | None = None
     absorber: jax.Array | None = None
+    omega_scale: jax.Array | None = None
 
 
 class Fields(NamedTuple):
