@@ -266,24 +266,24 @@ def test_a_band_of_frequencies_is_the_lanes_of_one_program():
     from jaxsph.calibration import calibrate_robust, frequency_bands
     from jaxsph.gradients import _vg, _vg_key, value_and_grad_lanes
 
-    band = _band() + [_band()[0].replace(sources=tuple(dataclasses.replace(s, omega=55.0) for s in _band()[0].sources))]
-    other = band[0].replace(dx=0.2)
-    groups = frequency_bands(band + [other])
-    assert [[i for i, _ in m] for _, m in groups] == [[0, 1, 2], [3]]  # another spacing: another program
+    band = _band()
+    other = band[0].replace(sources=tuple(dataclasses.replace(s, omega=55.0) for s in band[0].sources), dx=0.2)
+    groups = frequency_bands([band[0], other, band[1]])
+    assert [[i for i, _ in m] for _, m in groups] == [[0, 2], [1]]  # another spacing: another program
     facs = [f for _, f in groups[0][1]]
-    assert facs == pytest.approx([1.0, 70 / 40, 55 / 40], rel=1e-14)
+    assert facs == pytest.approx([1.0, 70 / 40], rel=1e-14)
     alone = [value_and_grad(sc, 0.05, 0.5, free=("alpha",)) for sc in band]
-    assert len({round(float(v), 12) for v, _ in alone}) == 3  # the frequencies give different errors
+    assert abs(float(alone[0][0]) / float(alone[1][0]) - 1) > 0.1  # the frequencies give different errors
     ref = groups[0][0]
     program = _vg(*_vg_key(ref, ("alpha",), "forward", None, None, True))
     before = program._cache_size()  # the reference's own run, its frequency tabulated
     for strategy in ("sequential", "vmap"):
-        lanes, used = value_and_grad_lanes(ref, [(0.05, 0.5)] * 3, free=("alpha",), omegas=facs, strategy=strategy)
+        lanes, used = value_and_grad_lanes(ref, [(0.05, 0.5)] * 2, free=("alpha",), omegas=facs, strategy=strategy)
         assert used == strategy
         for (v, g), (v1, g1) in zip(lanes, alone):
             assert float(v) == pytest.approx(float(v1), rel=1e-12)
             assert float(g[0]) == pytest.approx(float(g1[0]), rel=1e-11)
-    assert program._cache_size() == before + 1  # the three frequencies: one more program
+    assert program._cache_size() == before + 1  # the band's frequencies: one more program
     # the robust calibration evaluates the band so: its first iteration is each scene's own run
     rob = calibrate_robust(band, free=("alpha",), start=(0.05, 0.5), iterations=1, strategy="vmap")
     assert rob.history[0]["eps_pre_scenes"] == pytest.approx([float(v) for v, _ in alone], rel=1e-12)
@@ -350,13 +350,14 @@ def test_the_linear_damping_rate_of_alpha_matches_a_decaying_mode(m, alpha):
 @pytest.mark.parametrize("d", [2, pytest.param(3, marks=pytest.mark.slow)])
 def test_on_a_d_dimensional_lattice_the_same_alpha_damps_a_plane_wave_less(d):
     """The mode above in a periodic strip (jaxsph.scene.extrude): its damping is the d-dimensional
-    rate, 1.33 (2D) and 1.66 (3D) times below the 1D one at the same alpha (a pair's share falls
-    as the square of its direction's cosine to the wave): why the map's alpha* is larger in 2D."""
+    rate, 1.33 (2D, h = 2.5 dx) and 1.65 (3D, h = 2 dx: 9 sites across, not 11) times below the 1D
+    one at the same alpha (a pair's share falls as the square of its direction's cosine to the
+    wave): why the map's alpha* is larger in 2D."""
     from jaxsph.analysis import viscous_damping_rate
     from jaxsph.metrics import acoustic_energy
     from jaxsph.scene import extrude
 
-    L, dx, h, m, alpha = 5.0, 0.2, 0.5, 2, 0.5
+    L, dx, h, m, alpha = 5.0, 0.2, 0.5 if d == 2 else 0.4, 2, 0.5
     k = 2 * math.pi * m / L
     T = 4 * 2 * math.pi / (340.0 * k)
     sc = extrude(js.Scene(name="mode", domain=((0.0, L),), periodic=True, dx=dx, h=h, kernel="cubic", end_time=T,

@@ -35,8 +35,9 @@ class Params(NamedTuple):
     omega_scale: every source's angular frequency as a multiple of the
       scene's (dimensionless, ω = omega_scale · ω_scene, k = ω/c0), read by
       the source strips and the theory; None: the scene's frequencies,
-      tabulated at build time (cheaper).  Traced, it makes the runs of a band
-      of frequencies lanes of one program.
+      tabulated at build time.  Traced, it makes the runs of a band of
+      frequencies lanes of one program.  ``metrics.evaluate`` reads the
+      scene's own frequencies: evaluate a scaled run against the scaled scene.
     """
 
     alpha: jax.Array
