@@ -368,6 +368,17 @@ class Grid:
         return box[idx].reshape(lead + (self.n,))
 
 
+def check_slabs(n0: int, devices: int | None, name: str = "devices") -> None:
+    """``ValueError`` unless ``devices`` (None: one) share the lattice's ``n0``
+    sites along axis 0 in equal slabs, naming counts that would."""
+    if devices is None or n0 % devices == 0:
+        return
+    ok = [k for k in range(2, min(n0, 64) + 1) if n0 % k == 0][:6]
+    raise ValueError(f"{name}: got {devices}; the lattice's axis 0 has {n0} sites, which {devices} devices cannot "
+                     f"share in equal slabs (counts that would: {', '.join(map(str, ok)) or 'none'}; or a domain "
+                     f"whose axis 0 holds a multiple of {devices} sites)")
+
+
 class SlabGrid(Grid):
     """:class:`Grid` on one device's slab of the lattice's axis 0, inside
     ``shard_map`` over a mesh axis ``"slab"`` of ``slabs`` devices (axis 0's
@@ -384,8 +395,7 @@ class SlabGrid(Grid):
 
     def __init__(self, pairs: Pairs, slabs: int, mirrors=None):
         shape = tuple(int(n) for n in pairs.shape)
-        if shape[0] % slabs:
-            raise ValueError(f"slabs: axis 0 has {shape[0]} sites, which {slabs} slabs cannot share")
+        check_slabs(shape[0], slabs, "slabs")
         self.slabs = slabs
         super().__init__(dataclasses.replace(pairs, shape=(shape[0] // slabs, *shape[1:]), n=pairs.n // slabs), mirrors)
         if self.shape[0] < self.K[0] + 1:

@@ -26,6 +26,8 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .backends import check_slabs, uses_stencil
+
 __all__ = ["check_devices", "check_slabs", "slab_mesh", "constrain", "halo_form", "halo_rates"]
 
 
@@ -42,17 +44,6 @@ def check_devices(devices) -> int | None:
                          f"(on a CPU, XLA_FLAGS=--xla_force_host_platform_device_count={devices} makes that many "
                          f"host devices; across hosts, call jax.distributed.initialize() first)")
     return int(devices) if devices > 1 else None
-
-
-def check_slabs(n0: int, devices: int | None, name: str = "devices") -> None:
-    """``ValueError`` unless ``devices`` (None: one) share the lattice's ``n0``
-    sites along axis 0 in equal slabs, naming counts that would."""
-    if devices is None or n0 % devices == 0:
-        return
-    ok = [k for k in range(2, min(n0, 64) + 1) if n0 % k == 0][:6]
-    raise ValueError(f"{name}: got {devices}; the lattice's axis 0 has {n0} sites, which {devices} devices cannot "
-                     f"share in equal slabs (counts that would: {', '.join(map(str, ok)) or 'none'}; or a domain "
-                     f"whose axis 0 holds a multiple of {devices} sites)")
 
 
 def slab_mesh(devices: int) -> Mesh:
@@ -75,8 +66,6 @@ def halo_form(scene, effects) -> bool:
     """Whether ``scene``'s sharded run takes the halo-exchange form: a 2D or 3D
     lattice scene with no jitter and no effect with local rates (an
     absorbing layer) or a gradient correction (CSPM)."""
-    from .backends import uses_stencil
-
     return (scene.dim >= 2 and uses_stencil(scene) and not scene.jitter
             and not any(getattr(e, "local_rates", None) is not None or getattr(e, "gradient_correction", False)
                         for e in effects))
