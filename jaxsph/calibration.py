@@ -18,7 +18,6 @@ The optimiser works in scaled coordinates ``z = θ / scale`` (default scale
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 from pathlib import Path
@@ -31,8 +30,8 @@ import numpy as np
 import optax
 
 from . import identify
-from .gradients import (PARAMS, Target, _check_free, _check_mode, gradient_tuning, landscape, load_target, loss_lanes,
-                        make_loss, value_and_grad, value_and_grad_lanes)
+from .gradients import (PARAMS, Target, _check_free, _check_mode, frequency_bands, gradient_tuning, landscape,
+                        load_target, loss_lanes, make_loss, value_and_grad, value_and_grad_lanes)
 from .scene import Scene
 from .solver import SimulationError
 
@@ -341,36 +340,6 @@ class RobustCalibration(NamedTuple):
 
 
 OBJECTIVES = ("mean", "worst")
-
-
-def frequency_bands(scenes) -> list:
-    """The scenes grouped into bands: scenes that differ only by one common
-    factor on all their sources' frequencies share a program (the factor
-    traced, ``Params.omega_scale``).  Returns ``[(reference scene, [(index,
-    factor), ...]), ...]`` in the order of first appearance; a scene alone,
-    or without sources, is a band of one with factor None."""
-    out: list = []
-    for i, sc in enumerate(scenes):
-        for ref, members in out:
-            f = _band_factor(ref, sc)
-            if f is not None:
-                members.append((i, f))
-                break
-        else:
-            out.append((sc, [(i, 1.0 if sc.sources else None)]))
-    return out
-
-
-def _band_factor(ref: Scene, sc: Scene):
-    """``sc``'s sources' frequencies over ``ref``'s where that ratio is common
-    (to 1e-12) and all else agrees, else None."""
-    if not ref.sources or len(sc.sources) != len(ref.sources):
-        return None
-    ratios = [s.omega / r.omega for s, r in zip(sc.sources, ref.sources)]
-    if max(ratios) - min(ratios) > 1e-12 * max(ratios):
-        return None
-    same = sc.replace(sources=tuple(dataclasses.replace(s, omega=r.omega) for s, r in zip(sc.sources, ref.sources)))
-    return ratios[0] if same.static_key() == ref.static_key() else None
 
 
 def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None, optimizer: str = "adam",

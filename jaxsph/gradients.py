@@ -27,7 +27,7 @@ from .sensors import sensor_sites
 from .solver import SimulationError, Tuning, default_params, default_tuning, diagnose, make_model, make_run, static_key
 
 __all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "loss_lanes", "courant_lanes",
-           "landscape", "PARAMS", "gradient_tuning"]
+           "frequency_bands", "landscape", "PARAMS", "gradient_tuning"]
 
 PARAMS = ("alpha", "beta")
 
@@ -258,6 +258,36 @@ def _omega_lanes(scene: Scene, omegas, n: int, dtype) -> list:
     if not all(np.isfinite(w) and w > 0 for w in omegas):
         raise ValueError(f"omegas: got {omegas}; expected factors > 0 of the sources' frequencies")
     return [jnp.asarray(w, dtype) for w in omegas]
+
+
+def frequency_bands(scenes) -> list:
+    """The scenes grouped into bands: scenes that differ only by one common
+    factor on all their sources' frequencies share a program (the factor
+    traced, ``Params.omega_scale``).  Returns ``[(reference scene, [(index,
+    factor), ...]), ...]`` in the order of first appearance; a scene alone,
+    or without sources, is a band of one with factor None."""
+    out: list = []
+    for i, sc in enumerate(scenes):
+        for ref, members in out:
+            f = _band_factor(ref, sc)
+            if f is not None:
+                members.append((i, f))
+                break
+        else:
+            out.append((sc, [(i, 1.0 if sc.sources else None)]))
+    return out
+
+
+def _band_factor(ref: Scene, sc: Scene):
+    """``sc``'s sources' frequencies over ``ref``'s where that ratio is common
+    (to 1e-12) and all else agrees, else None."""
+    if not ref.sources or len(sc.sources) != len(ref.sources):
+        return None
+    ratios = [s.omega / r.omega for s, r in zip(sc.sources, ref.sources)]
+    if max(ratios) - min(ratios) > 1e-12 * max(ratios):
+        return None
+    same = sc.replace(sources=tuple(dataclasses.replace(s, omega=r.omega) for s, r in zip(sc.sources, ref.sources)))
+    return ratios[0] if same.static_key() == ref.static_key() else None
 
 
 def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", target: Target | None = None,

@@ -21,7 +21,8 @@ and α_Π is calibrated by gradient with β_Π held:
    by 0.1%).
 
 Points that differ only in Courant number share one program (the masked
-run: Δt and the step count traced), their runs its lanes.
+run: Δt and the step count traced), their runs its lanes; so do points that
+differ only in source frequency (``Params.omega_scale`` traced).
 A point's row: the settings, particles per wavelength, α*, ε_pre at α* and
 at α = 0, the gain ``1 - ε(α*)/ε(0)``, α*'s uncertainty, β's sensitivity.
 Points are independent: :func:`viscosity_map` runs them one after another,
@@ -43,7 +44,7 @@ import numpy as np
 
 from . import identify
 from .calibration import _append, _read_history
-from .gradients import courant_lanes, value_and_grad_lanes
+from .gradients import courant_lanes, frequency_bands, value_and_grad_lanes
 from .scene import PRESETS, Scene, extrude
 
 __all__ = ["AXES", "MapGrid", "point_scene", "wavelength", "particles_per_wavelength", "scene_kind",
@@ -255,9 +256,10 @@ def _shifts(k: int):
     return [tuple(0.0 for _ in range(k))] + [tuple(d[q] if p == q else 0.0 for p in range(k)) for q in range(k)]
 
 
-def _calibrate(scene: Scene, start, courants, strategy: str, max_iter: int) -> list[dict]:
-    """:func:`_newton` on the scene (one lane) or on the scene at each Courant
-    number (lanes of one program); ``start`` (α0,) holds β at the scene's."""
+def _calibrate(scene: Scene, start, courants, strategy: str, max_iter: int, omegas=None) -> list[dict]:
+    """:func:`_newton` on the scene (one lane), on the scene at each Courant
+    number, or at each factor ``omegas`` on its sources' frequencies (lanes of
+    one program); ``start`` (α0,) holds β at the scene's."""
     k, b = len(start), scene.beta
     free = ("alpha", "beta")[:k]
     sh = _shifts(k)
@@ -265,6 +267,14 @@ def _calibrate(scene: Scene, start, courants, strategy: str, max_iter: int) -> l
     def full(pt, s):
         return (pt[0] + s[0], pt[1] + s[1]) if k == 2 else (pt[0] + s[0], b)
 
+    if omegas is not None:
+        ws = [float(w) for w in omegas]
+
+        def vg(points, lanes):
+            flat = value_and_grad_lanes(scene, [full(pt, s) for pt in points for s in sh], free=free,
+                                        strategy=strategy, omegas=[ws[i] for i in lanes for _ in sh])[0]
+            return _unpack([flat[len(sh) * q: len(sh) * (q + 1)] for q in range(len(points))])
+        return _newton(vg, len(ws), start, max_iter)
     if courants is None:
         def vg(points, _lanes):
             return _unpack([value_and_grad_lanes(scene, [full(pt, s) for s in sh], free=free, strategy=strategy)[0]
@@ -333,7 +343,8 @@ def _row_result(row: dict, sens: dict, e0: float, cal: dict) -> dict:
 
 def map_points(base, settings, beta: float = 0.5, strategy: str = "auto", free_beta: bool = False) -> list[dict]:
     """The rows of points that share a program: one point, or points that
-    differ only in Courant number, whose runs (sensitivities, every Newton
+    differ only in Courant number or only in source frequency (traced,
+    ``Params.omega_scale``), whose runs (sensitivities, every Newton
     iteration) are lanes of one program.  ``free_beta``: where β_Π's
     sensitivity reaches :data:`jaxsph.identify.THRESHOLD`, α_Π and β_Π are
     calibrated together (:func:`calibrate_alpha_beta`, from (0, β)); elsewhere
@@ -345,16 +356,26 @@ def map_points(base, settings, beta: float = 0.5, strategy: str = "auto", free_b
     scenes = [point_scene(base, s, beta) for s in settings]
     rows = [_row_head(sc, beta) for sc in scenes]
     try:
+        cs = ws = None
         if len(scenes) == 1:
-            cs = None
             (sens,), (e0,) = identify.measure(scenes[0], [(0.0, beta)], ("alpha", "beta"), strategy=strategy)
             sens, e0 = [sens], [e0]
-        else:
+        elif all(sc.replace(courant=scenes[0].courant) == scenes[0] for sc in scenes):
             cs = [sc.courant for sc in scenes]
-            if any(sc.replace(courant=scenes[0].courant) != scenes[0] for sc in scenes):
-                raise ValueError("map_points: the points differ in more than the Courant number")
             sens, e0 = identify.measure(scenes[0], [(0.0, beta)] * len(cs), ("alpha", "beta"), strategy=strategy,
                                         courants=cs)
+        else:
+            if len({_key({k: v for k, v in st.items() if k != "omega"}) for st in settings}) > 1:
+                raise ValueError("map_points: the points differ in more than the Courant number or the source "
+                                 "frequency")
+            bands = frequency_bands(scenes)
+            if len(bands) > 1:  # the frequency changed more than the sources (a box, a region): apart
+                got = {i: r for _, m in bands
+                       for (i, _), r in zip(m, map_points(base, [settings[i] for i, _ in m], beta, strategy, free_beta))}
+                return [got[i] for i in range(len(settings))]
+            ws = [f for _, f in bands[0][1]]
+            sens, e0 = identify.measure(scenes[0], [(0.0, beta)] * len(ws), ("alpha", "beta"), strategy=strategy,
+                                        omegas=ws)
         both = [free_beta and s["beta"] >= identify.THRESHOLD for s in sens]
         cals: list = [None] * len(scenes)
         for joint in (False, True):
@@ -362,7 +383,7 @@ def map_points(base, settings, beta: float = 0.5, strategy: str = "auto", free_b
             if not idx:
                 continue
             got = _calibrate(scenes[0], (0.0, beta) if joint else (0.0,), None if cs is None else [cs[i] for i in idx],
-                             strategy, _MAX_ITER)
+                             strategy, _MAX_ITER, None if ws is None else [ws[i] for i in idx])
             for i, c in zip(idx, got):
                 cals[i] = c
     except SimulationError as e:
@@ -407,6 +428,23 @@ def read_journal(path) -> tuple[dict | None, list[dict]]:
     calibration's history: a torn last line, from an interruption, is dropped
     and truncated away)."""
     return _read_history(Path(path))
+
+
+def _shared_programs(settings) -> dict:
+    """The settings grouped into the points that share a program: those that
+    differ only in Courant number, then, of the points left alone, those that
+    differ only in source frequency."""
+    def by(items, axis):
+        out: dict[str, list] = {}
+        for s in items:
+            out.setdefault(axis + ":" + _key({k: v for k, v in s.items() if k != axis}), []).append(s)
+        return out
+
+    groups = by(settings, "courant")
+    alone = [g[0] for g in groups.values() if len(g) == 1]
+    out = {k: g for k, g in groups.items() if len(g) > 1}
+    out.update(by(alone, "omega"))
+    return out
 
 
 def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resume: bool = False,
@@ -455,9 +493,7 @@ def viscosity_map(base, grid: MapGrid, *, beta: float = 0.5, journal=None, resum
         if progress is not None:
             progress(n_done, total)
 
-    groups: dict[str, list] = {}  # points that differ only in Courant number share a program
-    for s in todo:
-        groups.setdefault(_key({k: v for k, v in s.items() if k != "courant"}), []).append(s)
+    groups = _shared_programs(todo)
     try:
         if client is None:
             for g in groups.values():

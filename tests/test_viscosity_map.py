@@ -405,8 +405,22 @@ def test_points_that_differ_in_courant_number_share_a_program_and_give_their_own
             assert r[k] == pytest.approx(alone[k], rel=1e-9), k
         assert r["alpha_star"] == pytest.approx(alone["alpha_star"], rel=1e-7, abs=1e-9)
     assert shared[0]["n_steps"] != shared[1]["n_steps"]
-    with pytest.raises(ValueError, match="more than the Courant number"):
+    with pytest.raises(ValueError, match="more than the Courant number or the source frequency"):
         vm.map_points(BASE, [dict(dx=0.24), dict(dx=0.32)], beta=0.5)
+
+
+def test_points_that_differ_in_source_frequency_share_a_program_and_give_their_own_rows():
+    # the frequency traced (Params.omega_scale): the two points' runs are lanes of one program
+    grid = vm.MapGrid.of(dx=(0.24,), h_ratio=(3.25,), omega=(40.0, 70.0))
+    assert len(vm._shared_programs(grid.points())) == 1
+    shared = vm.map_points(BASE, grid.points(), beta=0.5)
+    for setting, r in zip(grid.points(), shared):
+        alone = vm.map_point(BASE, setting, beta=0.5)
+        assert r["omega"] == setting["omega"] and r["ppw"] == pytest.approx(alone["ppw"], rel=1e-14)
+        for k in ("eps_zero", "eps_star", "beta_sensitivity"):
+            assert r[k] == pytest.approx(alone[k], rel=1e-9), k
+        assert r["alpha_star"] == pytest.approx(alone["alpha_star"], rel=1e-7, abs=1e-9)
+    assert abs(shared[0]["alpha_star"] - shared[1]["alpha_star"]) > 0.005  # the band's points want different alphas
 
 
 @pytest.mark.slow
