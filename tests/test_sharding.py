@@ -60,6 +60,11 @@ SCRIPT = textwrap.dedent('''
         temp[d], hlo[d] = exe.memory_analysis().temp_size_in_bytes, exe.as_text()
     assert "collective-permute" in hlo[4] and "all-gather" not in hlo[4]
     mem = temp[4] / temp[1]
+    # what a 2D rate evaluation sends (open faces, fixed, viscous): u, p/rho^2 and delta rho each
+    # way, 6 permutes; the open faces' indicator is the same on every slab and sends nothing
+    h2 = compiled(cases[0], devices=4).fn.lower(js.default_params(cases[0])).compile().as_text()
+    permutes = h2.count("collective-permute(") + h2.count("collective-permute-start(")
+    assert permutes == 6, permutes
     # the command line: a preset's open box widened to share in slabs, the one-device error
     import contextlib, io, json
     from jaxsph.cli import main

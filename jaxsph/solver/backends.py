@@ -260,16 +260,18 @@ class Grid:
             self._ind = True  # 1 at particles and their images: :meth:`_ind_of`
             self.valid = list(self.groups)  # per offset: built from the indicator in the traced program
 
-    def pad_np(self, f, vector=False):
+    def pad_np(self, f, vector=False, uniform=False):
         """The padded, flattened field of ``f`` (shape ``(..., n_0, .., n_{d-1})``;
-        ``vector``: the leading axis holds the d components) (numpy or jnp)."""
+        ``vector``: the leading axis holds the d components) (numpy or jnp);
+        ``uniform``: ``f`` is the same on every device (a neighbour's planes
+        are its own: :class:`SlabGrid` sends nothing)."""
         lead = f.ndim - self.d
         for a in range(self.d):
-            lo, hi = self._sides(f, a, lead, vector)
+            lo, hi = self._sides(f, a, lead, vector, uniform)
             f = (jnp if isinstance(f, jax.Array) else np).concatenate([lo, f, hi], axis=lead + a)
         return f.reshape(f.shape[:lead] + (self.Ltot,))
 
-    def _sides(self, f, a, lead, vector):
+    def _sides(self, f, a, lead, vector, uniform=False):
         """The padding below and above axis ``a`` of ``f`` (``w_a`` sites each):
         wrapped values on a periodic axis, zeros past a free face, the
         particles' mirror images (then zeros) past a wall."""
@@ -338,14 +340,15 @@ class Grid:
     def _ind_of(self, dtype):
         """The padded indicator, built in the traced program from a field of
         ones (as a folded constant, 10 MB at 1e6 particles in 3D)."""
-        return jnp.abs(self.pad(lax.broadcast(jnp.asarray(1.0, dtype), (self.n,))))
+        return jnp.abs(self.pad(lax.broadcast(jnp.asarray(1.0, dtype), (self.n,)), uniform=True))
 
-    def pad(self, f, vector=False):
-        """A field (n,) or (d, n) (``vector``) padded and flattened: (Ltot,) or (d, Ltot)."""
+    def pad(self, f, vector=False, uniform=False):
+        """A field (n,) or (d, n) (``vector``) padded and flattened: (Ltot,) or
+        (d, Ltot); ``uniform`` as :meth:`pad_np`."""
         if any(any(m) for m in self.mirrors):
             with jax.named_scope("walls"):
-                return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector)
-        return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector)
+                return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector, uniform)
+        return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector, uniform)
 
     def pick(self, g, fpad):
         return fpad[..., : self.L], _slice(fpad, _shift(self.ks, g), self.L)
@@ -391,7 +394,8 @@ class SlabGrid(Grid):
     periodic axis 0 is the ring itself).  Every other axis, the frame, the
     pair sums and their reading back are :class:`Grid`'s on the slab, so
     each device holds its slab's fields and ``K_0`` planes of halo each side,
-    never the whole box."""
+    never the whole box.  The indicator of the particles (open faces) is the
+    same on every slab: it is padded from the slab's own planes, unsent."""
 
     def __init__(self, pairs: Pairs, slabs: int, mirrors=None):
         shape = tuple(int(n) for n in pairs.shape)
@@ -402,15 +406,17 @@ class SlabGrid(Grid):
             raise ValueError(f"slabs: {slabs} slabs of {self.shape[0]} planes each; the kernel reaches "
                              f"{self.K[0]} planes along axis 0, so a slab needs at least {self.K[0] + 1}")
 
-    def _sides(self, f, a, lead, vector):
+    def _sides(self, f, a, lead, vector, uniform=False):
         if a > 0:
             return super()._sides(f, a, lead, vector)
         ax, K, w, N = lead, self.K[0], self.w[0], self.slabs
         n = f.shape[ax]
         up = [(i, (i + 1) % N) for i in range(N)]
         down = [(i, (i - 1) % N) for i in range(N)]
-        below = lax.ppermute(_take(f, ax, n - K, n), "slab", up)  # the previous slab's last K planes
-        above = lax.ppermute(_take(f, ax, 0, K), "slab", down)  # the next slab's first K planes
+        below, above = _take(f, ax, n - K, n), _take(f, ax, 0, K)
+        if not uniform:  # the indicator of the particles is the same on every slab: nothing to send
+            below = lax.ppermute(below, "slab", up)  # the previous slab's last K planes
+            above = lax.ppermute(above, "slab", down)  # the next slab's first K planes
         gap = jnp.zeros(f.shape[:ax] + (w - K,) + f.shape[ax + 1:], f.dtype)
         lo, hi = jnp.concatenate([gap, below], axis=ax), jnp.concatenate([above, gap], axis=ax)
         if self.periodic[0]:
