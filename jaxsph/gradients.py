@@ -264,8 +264,8 @@ def frequency_bands(scenes) -> list:
     """The scenes grouped into bands: scenes that differ only by one common
     factor on all their sources' frequencies share a program (the factor
     traced, ``Params.omega_scale``).  Returns ``[(reference scene, [(index,
-    factor), ...]), ...]`` in the order of first appearance; a scene alone,
-    or without sources, is a band of one with factor None."""
+    factor), ...]), ...]`` in the order of first appearance, the reference's
+    factor 1.0; a scene without sources is a band of one with factor None."""
     out: list = []
     for i, sc in enumerate(scenes):
         for ref, members in out:
