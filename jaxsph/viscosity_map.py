@@ -270,23 +270,24 @@ def _calibrate(scene: Scene, start, courants, strategy: str, max_iter: int, omeg
     if omegas is not None:
         ws = [float(w) for w in omegas]
 
-        def vg(points, lanes):
-            flat = value_and_grad_lanes(scene, [full(pt, s) for pt in points for s in sh], free=free,
-                                        strategy=strategy, omegas=[ws[i] for i in lanes for _ in sh])[0]
-            return _unpack([flat[len(sh) * q: len(sh) * (q + 1)] for q in range(len(points))])
-        return _newton(vg, len(ws), start, max_iter)
-    if courants is None:
-        def vg(points, _lanes):
-            return _unpack([value_and_grad_lanes(scene, [full(pt, s) for s in sh], free=free, strategy=strategy)[0]
-                            for pt in points])
-        return _newton(vg, 1, start, max_iter)
-    cs = [float(c) for c in courants]
+        def runs(pts, idx):
+            return value_and_grad_lanes(scene, pts, free=free, strategy=strategy, omegas=[ws[i] for i in idx])[0]
+        n_lanes = len(ws)
+    elif courants is not None:
+        cs = [float(c) for c in courants]
+
+        def runs(pts, idx):
+            return courant_lanes(scene, [(cs[i], *p) for i, p in zip(idx, pts)], free=free, strategy=strategy)
+        n_lanes = len(cs)
+    else:
+        def runs(pts, _idx):
+            return value_and_grad_lanes(scene, pts, free=free, strategy=strategy)[0]
+        n_lanes = 1
 
     def vg(points, lanes):
-        flat = courant_lanes(scene, [(cs[i], *full(pt, s)) for i, pt in zip(lanes, points) for s in sh], free=free,
-                             strategy=strategy)
+        flat = runs([full(pt, s) for pt in points for s in sh], [i for i in lanes for _ in sh])
         return _unpack([flat[len(sh) * q: len(sh) * (q + 1)] for q in range(len(points))])
-    return _newton(vg, len(cs), start, max_iter)
+    return _newton(vg, n_lanes, start, max_iter)
 
 
 def calibrate_alpha(scene: Scene, *, start: float = 0.0, strategy: str = "auto", max_iter: int = _MAX_ITER) -> dict:
