@@ -1,17 +1,20 @@
 """Peak memory of real runs against the scene's own estimate
 (``Scene.memory_estimate``), in 1D, 2D and 3D.
 
-    python scripts/memory.py [--quick] [--out memory]
+    python scripts/memory.py [--quick] [--repeats N] [--out memory]
 
 Exits 1 if an estimate is off by more than 1.5x either way (for runs that
 peak above 100 MiB: below it the allocator's own spread decides the ratio).
 Each case runs in a fresh process (compile and run, float64, fixed particles
 as the presets are, progress off).  The process first imports jax and jaxsph
-and runs a tiny scene; its resident memory then (``VmRSS``) is subtracted
-from the process's peak (``ru_maxrss``) after the case.  Subtracting within
-one process, not a separate baseline process's peak, keeps the number free
-of the spread between processes (up to 50 MiB when other work shares the
-machine).  Writes OUT/memory.md and memory.json.
+and runs a tiny scene, then hands the heap it freed back to the system
+(``malloc_trim``); its resident memory then (``VmRSS``, the live memory of
+the imports) is subtracted from the process's peak (``ru_maxrss``) after the
+case.  Without the trim the case reuses whatever the tiny run left freed in
+the heap, and how much that is depends on what else runs on the machine (the
+2D pulse at dx = 0.05 measured 101-155 MiB; with it 177-183 MiB).  With
+``--repeats N`` each case runs in N processes and the median is kept.
+Writes OUT/memory.md and memory.json.
 """
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 NOISE_FLOOR = 100 * 2**20
 CHILD = r"""
-import json, resource, sys, warnings
+import ctypes, ctypes.util, gc, json, resource, sys, warnings
 import jax
 jax.config.update("jax_enable_x64", True)
 import jaxsph as js
@@ -35,6 +38,9 @@ def rss():
         return next(int(l.split()[1]) * 1024 for l in f if l.startswith("VmRSS:"))
 tiny = js.simulate(js.PRESETS["pulse"](end_time=0.001, moving=False), check=False)
 jax.block_until_ready(tiny.final.p)
+del tiny
+gc.collect()
+ctypes.CDLL(ctypes.util.find_library("c")).malloc_trim(0)  # hand freed heap back: "before" is live memory
 before = rss()
 name, kw = sys.argv[1], json.loads(sys.argv[2])
 sc = js.PRESETS[name](**kw)
@@ -76,13 +82,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default="memory")
+    ap.add_argument("--repeats", type=int, default=1, help="processes per case; the median is kept")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
+    if a.repeats < 1:
+        ap.error(f"--repeats: got {a.repeats}; expected an integer >= 1")
     os.makedirs(a.out, exist_ok=True)
     rows = []
     for label, name, kw in cases(a.quick):
-        m = measure(name, kw)
-        m.update(label=label, kw=kw, measured=m["peak"] - m["before"])
+        runs = sorted((measure(name, kw) for _ in range(a.repeats)), key=lambda r: r["peak"] - r["before"])
+        m = runs[len(runs) // 2]
+        m.update(label=label, kw=kw, measured=m["peak"] - m["before"], all_measured=[r["peak"] - r["before"] for r in runs])
         rows.append(m)
         if not a.quiet:
             print(f"{label} {kw}: {m['n']} particles, {m['pairs']} pairs, measured {m['measured'] / 2**20:.0f} MiB, "

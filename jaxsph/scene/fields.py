@@ -36,7 +36,7 @@ MAX_RUN_BYTES = 16 * 2**30
 #: the solver unrolls at most this many lattice offsets in 2D/3D (``jaxsph.solver.tuning``: beyond,
 #: one loop in the program, whose memory is :data:`MEMORY_MODEL_LOOP`'s)
 MAX_UNROLLED_OFFSETS = 48
-MEMORY_MODEL = MappingProxyType({1: (35 * 2**20, 51.0, 0.0), 2: (81 * 2**20, 28.0, 0.0),
+MEMORY_MODEL = MappingProxyType({1: (47 * 2**20, 105.0, 0.0), 2: (103 * 2**20, 25.0, 0.0),
                                  3: (0.0, 30.0, 0.0313 * 2**20)})
 #: (fixed bytes, bytes per pair, bytes per offset²) of 3D programs whose offsets are a loop: fitted to
 #: six fresh-process peaks, 91k-1M particles at 61 and 128 offsets, within 7% (scripts/memory.py,
