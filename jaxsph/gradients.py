@@ -181,11 +181,7 @@ def _vg_fn(key: Scene, free: tuple, mode: str, target: Target | None, remat_bloc
 
     if mode == "forward":
         def vg(theta_free, theta_all, w=None):
-            # one primal run, all tangents pushed through it together (vmap of jvp)
-            basis = jnp.eye(len(idx), dtype=theta_free.dtype)
-            vals, grads, mons = jax.vmap(
-                lambda v: jax.jvp(lambda z: f(z, theta_all, w), (theta_free,), (v,), has_aux=True))(basis)
-            return vals[0], grads, jax.tree.map(lambda m: m[0], mons)
+            return _forward(lambda z: f(z, theta_all, w), theta_free)
     elif mode == "reverse":
         def vg(theta_free, theta_all, w=None):
             (v, mons), g = jax.value_and_grad(f, has_aux=True)(theta_free, theta_all, w)
@@ -193,6 +189,19 @@ def _vg_fn(key: Scene, free: tuple, mode: str, target: Target | None, remat_bloc
     else:
         raise ValueError(f"mode: got {mode!r}; valid modes are 'forward' and 'reverse'")
     return vg
+
+
+def _forward(f, z):
+    """``(value, gradient (k,), aux)`` of ``value, aux = f(z)`` in forward mode
+    at ``z`` (k,): one primal run, the k tangents pushed through it together
+    (a vmap of jvp); for one parameter a plain jvp, whose trace is a third
+    shorter (no batching of the scan) and whose numbers are the same."""
+    if z.shape == (1,):
+        v, g, aux = jax.jvp(f, (z,), (jnp.ones_like(z),), has_aux=True)
+        return v, jnp.reshape(g, (1,)), aux
+    basis = jnp.eye(z.shape[0], dtype=z.dtype)
+    vals, grads, aux = jax.vmap(lambda v: jax.jvp(f, (z,), (v,), has_aux=True))(basis)
+    return vals[0], grads, jax.tree.map(lambda m: m[0], aux)
 
 
 def _check_mode(mode):
@@ -342,9 +351,7 @@ def _courant_programs(key: Scene, free: tuple | None):
                 t = th.at[idx].set(z)
                 return loss(t[0], t[1], dt, n, n_max)
 
-            basis = jnp.eye(len(free), dtype=th.dtype)
-            vals, grads, mons = jax.vmap(lambda v: jax.jvp(f, (th[idx],), (v,), has_aux=True))(basis)
-            return vals[0], grads, jax.tree.map(lambda m: m[0], mons)
+            return _forward(f, th[idx])
 
     single = jax.jit(lambda lane: one(*lane))
     batched = jax.jit(jax.vmap(lambda lane, n_max: one(*lane, n_max), in_axes=(0, None)))

@@ -51,8 +51,10 @@ def old_programs(old):
     the redesign (29b8f39 and later) or the one module before it (bed3897)."""
     sol = importlib.import_module("jaxsph_old.solver")
     if hasattr(sol, "compiled"):
-        cal = importlib.import_module("jaxsph_old.calibration")
-        vg = cal._vg.__wrapped__
+        try:  # the gradient programs moved from calibration to gradients
+            vg = importlib.import_module("jaxsph_old.gradients")._vg.__wrapped__
+        except (ImportError, AttributeError):
+            vg = importlib.import_module("jaxsph_old.calibration")._vg.__wrapped__
         return (lambda sc: sol.compiled(sc).fn), (lambda *a: vg(*a, False)), sol.static_key
     cal = importlib.import_module("jaxsph_old.calibrate")
     return (lambda sc: sol._compiled(sol.static_key(sc), False)), cal._vg.__wrapped__, sol.static_key

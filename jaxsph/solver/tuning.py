@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
+from jax.extend.core import jaxpr_as_fun
 
 from ..scene.fields import MAX_UNROLLED_OFFSETS
 
@@ -200,8 +201,17 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
 # ---------------------------------------------------------------- storing
 def _kept(keep, f, operand):
     """``f(operand)`` in the true branch of a conditional on ``keep`` (always
-    true, traced); zeros of its shape in the other, which never runs."""
-    return lax.cond(keep, f, lambda a: jax.tree.map(jnp.zeros_like, jax.eval_shape(f, a)), operand)
+    true, traced); zeros of its shape in the other, which never runs.  ``f``
+    is traced once, to a jaxpr that gives both the branch and the zeros'
+    shapes (tracing it again for its shapes doubled the trace of a rates
+    evaluation)."""
+    closed, shapes = jax.make_jaxpr(f, return_shape=True)(operand)
+    tree = jax.tree.structure(shapes)
+
+    def branch(a):
+        return jax.tree.unflatten(tree, jaxpr_as_fun(closed)(*jax.tree.leaves(a)))
+
+    return lax.cond(keep, branch, lambda a: jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes), operand)
 
 
 def _through(tree, keep):
