@@ -182,6 +182,51 @@ def test_a_run_and_its_errors_compile_two_programs(caplog):
     assert e["eps_pre"] == pytest.approx(float(np.sqrt(np.sum(((p - th) / sc.error_P) ** 2)) / p.size), rel=1e-12)
 
 
+def test_building_a_program_traces_its_pair_sums_as_few_times_as_it_needs(monkeypatch):
+    # a storing conditional traced its branch twice (once more for the zeros' shapes) and one free
+    # parameter went through a vmap of jvp: the forward run traced the rates twice, the gradient
+    # five to six times; now once for the run, and three times for the gradient (the primal, the
+    # primal again in the storing conditional's jvp rule, its tangent), with the same numbers
+    from jaxsph.gradients import _forward, _vg, gradient_tuning
+    from jaxsph.solver import api, default_effects, default_tuning, make_run, static_key
+
+    calls = [0]
+    make_rates = api.make_rates
+
+    def counting(*a, **kw):
+        R = make_rates(*a, **kw)
+
+        def rates(*ra, **rkw):
+            calls[0] += 1
+            return R.rates(*ra, **rkw)
+
+        return R._replace(rates=rates)
+
+    monkeypatch.setattr(api, "make_rates", counting)
+    sc = js.propagation(alpha=0.03, beta=0.5, end_time=0.002, moving=False)
+    key = static_key(sc)
+    jax.jit(make_run(key, default_effects(key), default_tuning(key))).trace(js.default_params(sc))
+    assert calls[0] == 1
+    # on XLA:CPU the gradient computes its rates inside a storing conditional with its own jvp rule;
+    # without that device (Tuning.plain(), a GPU's default) the scan's jvp re-reads the jaxpr: once
+    in_branch = gradient_tuning(key, "forward").in_branch
+    th = jnp.asarray([0.03, 0.5])
+    for free in (("alpha",), ("alpha", "beta")):
+        calls[0] = 0
+        _vg.__wrapped__(key, free, "forward", None, None, True).trace(th[: len(free)], th)
+        assert calls[0] == (3 if in_branch else 1), free
+
+    # one parameter by a plain jvp: the numbers of the vmap of jvp it replaced
+    def f(z):
+        return jnp.sum(jnp.sin(z * jnp.arange(1.0, 4.0)) ** 2), z[0] ** 3
+
+    v, g, aux = _forward(f, jnp.array([0.7]))
+    vv, gv, auxv = jax.vmap(lambda t: jax.jvp(f, (jnp.array([0.7]),), (t,), has_aux=True))(jnp.eye(1))
+    assert g.shape == (1,) and float(v) == float(vv[0]) and float(g[0]) == float(gv[0]) and float(aux) == float(auxv[0])
+    fd = (f(jnp.array([0.7 + 1e-6]))[0] - f(jnp.array([0.7 - 1e-6]))[0]) / 2e-6
+    assert float(g[0]) == pytest.approx(float(fd), rel=1e-7)
+
+
 def test_alpha_beta_are_traced_and_differentiable():
     sc = js.pulse(alpha=0.05, beta=0.5, end_time=0.003, moving=False)
     run = js.make_run(sc)

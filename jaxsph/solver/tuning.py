@@ -24,7 +24,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jax.extend.core import jaxpr_as_fun
+
+try:
+    from jax.extend.core import jaxpr_as_fun
+except ImportError:  # jax before jax.extend.core named it
+    from jax.core import jaxpr_as_fun
 
 from ..scene.fields import MAX_UNROLLED_OFFSETS
 
