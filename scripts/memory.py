@@ -12,7 +12,8 @@ and runs a tiny scene, then hands the heap it freed back to the system
 the imports) is subtracted from the process's peak (``ru_maxrss``) after the
 case.  Without the trim the case reuses whatever the tiny run left freed in
 the heap, and how much that is depends on what else runs on the machine (the
-2D pulse at dx = 0.05 measured 101-155 MiB; with it 177-183 MiB).  With
+2D pulse at dx = 0.05 measured 101-155 MiB; with it 178-193 MiB over five
+runs, alone and beside a busy core).  With
 ``--repeats N`` each case runs in N processes and the median is kept.
 Writes OUT/memory.md and memory.json.
 """
