@@ -2,7 +2,16 @@ import os
 import shutil
 import tempfile
 
-import jax
+# XLA:CPU's loop emitters instead of its fusion emitters, for the tests only: they compile the
+# same programs 15-40% faster (docs/performance.md, "The suite's own time"), and compiling is most
+# of a test's time; the numbers are the default pipeline's to the last digit, which
+# tests/test_suite_flags.py checks against a fresh process with XLA's defaults.
+# JAXSPH_TEST_XLA_DEFAULT=1 runs the suite with XLA's defaults.
+SUITE_XLA_FLAG = "--xla_cpu_use_fusion_emitters=false"
+if os.environ.get("JAXSPH_TEST_XLA_DEFAULT") != "1" and SUITE_XLA_FLAG not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + SUITE_XLA_FLAG).strip()
+
+import jax  # noqa: E402  (after XLA_FLAGS: read when the backend starts)
 
 jax.config.update("jax_enable_x64", True)
 

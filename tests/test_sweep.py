@@ -52,7 +52,7 @@ def test_bad_values_fail_before_compiling():
 
 def _on_two_devices(code: str):
     """Run ``code`` in a fresh process with two forced host devices; its last stdout line, as JSON."""
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip())
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -1,0 +1,64 @@
+"""The suite compiles with XLA:CPU's loop emitters (``conftest.SUITE_XLA_FLAG``)
+because they compile faster; what every other test asserts holds for XLA's
+default pipeline only if both give the same numbers.  Here they do: runs in
+1D (fixed and moving particles) and 2D, a sensor's record and a forward-mode
+value and gradient, computed in this process and in a fresh one with XLA's
+defaults, agree to 1e-13 (measured: bit for bit, but for one gradient
+component 1e-20 apart)."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+from conftest import SUITE_XLA_FLAG
+
+CODE = textwrap.dedent('''
+    import json
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import jaxsph as js
+
+    out = {}
+    cases = {"propagation fixed": js.propagation(end_time=0.01, moving=False, sensors=(5.0,)),
+             "propagation moving": js.propagation(end_time=0.01, moving=True),
+             "pulse2d": js.pulse2d(end_time=0.2 / 340, alpha=0.1, beta=0.5)}
+    for name, sc in cases.items():
+        r = js.simulate(sc)
+        out[name] = [np.asarray(r.final.p).ravel().tolist(), np.asarray(r.final.u).ravel().tolist()]
+        if sc.sensors:
+            out[name].append(np.asarray(r.records["sensors"]).ravel().tolist())
+    v, g = js.value_and_grad(cases["propagation moving"], 0.03, 0.5)
+    out["gradient"] = [[float(v)], np.asarray(g).ravel().tolist()]
+    print(json.dumps(out))
+''')
+
+
+def _here():
+    ns = {}
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        exec(CODE, ns)
+    return json.loads(buf.getvalue().strip().splitlines()[-1])
+
+
+def test_the_suites_compile_flag_changes_no_number():
+    assert SUITE_XLA_FLAG in os.environ.get("XLA_FLAGS", "") or os.environ.get("JAXSPH_TEST_XLA_DEFAULT") == "1"
+    flags = os.environ.get("XLA_FLAGS", "").replace(SUITE_XLA_FLAG, "").strip()
+    env = dict(os.environ, XLA_FLAGS=flags)
+    res = subprocess.run([sys.executable, "-c", CODE], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    default = json.loads(res.stdout.strip().splitlines()[-1])
+    here = _here()
+    assert set(default) == set(here)
+    for name in default:
+        for a, b in zip(here[name], default[name]):
+            a, b = np.asarray(a), np.asarray(b)
+            assert a.shape == b.shape and a.size > 0
+            scale = max(float(np.max(np.abs(b))), 1e-300)
+            assert float(np.max(np.abs(a - b))) <= 1e-13 * scale, name
