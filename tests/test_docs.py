@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import SUITE_XLA_FLAG
 
 ROOT = Path(__file__).parent.parent
 PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
@@ -101,10 +102,18 @@ def test_cli_examples_run(cmd, tmp_path, monkeypatch):
     assert main(argv) == 0, cmd
 
 
+# scripts that check a model fitted to XLA's default pipeline run with it, not with the suite's
+# loop emitters (conftest.SUITE_XLA_FLAG): those take 45% less memory for a 2D pulse, so the
+# memory estimate's check would measure another program than a user's
+DEFAULT_PIPELINE = ("scripts/memory.py",)
+
+
 @pytest.mark.parametrize("cmd", list(_cases("script")))
 def test_script_examples_run(cmd, tmp_path):
     argv = [str(ROOT / a) if (ROOT / a).exists() and not a.startswith("-") else a for a in shlex.split(cmd)]
     env = dict(os.environ, MPLBACKEND="Agg")
+    if any(a.endswith(DEFAULT_PIPELINE) for a in argv):
+        env["XLA_FLAGS"] = env.get("XLA_FLAGS", "").replace(SUITE_XLA_FLAG, "").strip()
     out = subprocess.run([sys.executable] + argv[1:], cwd=tmp_path, capture_output=True, text=True, env=env,
                          timeout=1800)
     assert out.returncode == 0, out.stderr[-3000:]
