@@ -3,13 +3,20 @@ import shutil
 import tempfile
 
 # XLA:CPU's loop emitters instead of its fusion emitters, for the tests only: they compile the
-# same programs 15-40% faster (docs/performance.md, "The suite's own time"), and compiling is most
-# of a test's time; the numbers are the default pipeline's to the last digit, which
+# same programs in 0.55-0.75 of the time (docs/performance.md, "The suite's own time"), and
+# compiling is most of a test's time; the numbers are the default pipeline's to 1e-20, which
 # tests/test_suite_flags.py checks against a fresh process with XLA's defaults.
 # JAXSPH_TEST_XLA_DEFAULT=1 runs the suite with XLA's defaults.
 SUITE_XLA_FLAG = "--xla_cpu_use_fusion_emitters=false"
 if os.environ.get("JAXSPH_TEST_XLA_DEFAULT") != "1" and SUITE_XLA_FLAG not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + SUITE_XLA_FLAG).strip()
+
+
+
+def without_suite_flag(flags: str) -> str:
+    """``flags`` (an ``XLA_FLAGS`` value) without :data:`SUITE_XLA_FLAG`: XLA's default pipeline."""
+    return flags.replace(SUITE_XLA_FLAG, "").strip()
+
 
 import jax  # noqa: E402  (after XLA_FLAGS: read when the backend starts)
 

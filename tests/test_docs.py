@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import SUITE_XLA_FLAG
+from conftest import without_suite_flag
 
 ROOT = Path(__file__).parent.parent
 PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
@@ -113,7 +113,7 @@ def test_script_examples_run(cmd, tmp_path):
     argv = [str(ROOT / a) if (ROOT / a).exists() and not a.startswith("-") else a for a in shlex.split(cmd)]
     env = dict(os.environ, MPLBACKEND="Agg")
     if any(a.endswith(DEFAULT_PIPELINE) for a in argv):
-        env["XLA_FLAGS"] = env.get("XLA_FLAGS", "").replace(SUITE_XLA_FLAG, "").strip()
+        env["XLA_FLAGS"] = without_suite_flag(env.get("XLA_FLAGS", ""))
     out = subprocess.run([sys.executable] + argv[1:], cwd=tmp_path, capture_output=True, text=True, env=env,
                          timeout=1800)
     assert out.returncode == 0, out.stderr[-3000:]

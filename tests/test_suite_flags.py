@@ -12,7 +12,7 @@ import sys
 import textwrap
 
 import numpy as np
-from conftest import SUITE_XLA_FLAG
+from conftest import SUITE_XLA_FLAG, without_suite_flag
 
 CODE = textwrap.dedent('''
     import json
@@ -49,8 +49,7 @@ def _here():
 
 def test_the_suites_compile_flag_changes_no_number():
     assert SUITE_XLA_FLAG in os.environ.get("XLA_FLAGS", "") or os.environ.get("JAXSPH_TEST_XLA_DEFAULT") == "1"
-    flags = os.environ.get("XLA_FLAGS", "").replace(SUITE_XLA_FLAG, "").strip()
-    env = dict(os.environ, XLA_FLAGS=flags)
+    env = dict(os.environ, XLA_FLAGS=without_suite_flag(os.environ.get("XLA_FLAGS", "")))
     res = subprocess.run([sys.executable, "-c", CODE], capture_output=True, text=True, env=env, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     default = json.loads(res.stdout.strip().splitlines()[-1])
