@@ -319,7 +319,7 @@ def value_and_grad_lanes(scene: Scene, points, *, free=PARAMS, mode="forward", t
     single, batched = _vg(*key), _vg_batched(*key)
     ix = jnp.array([PARAMS.index(f) for f in free])
     lanes = [(th[ix], th, w) for th, w in zip((jnp.asarray([a, b], dt) for a, b in points), ws)]
-    out, used, _ = map_lanes(lambda lane: single(*lane), lambda st, _n: batched(*st), lanes,
+    out, used, *_ = map_lanes(lambda lane: single(*lane), lambda st, _n: batched(*st), lanes,
                           [scene.n_steps] * len(lanes), strategy=strategy)
     if check:
         for q, ((a, b), (v, g, mons)) in enumerate(zip(points, out)):
@@ -381,7 +381,7 @@ def courant_lanes(scene: Scene, lanes, *, free=None, strategy: str = "auto", che
         ins.append((jnp.asarray([a, b], dt), jnp.asarray(sc.end_time / n, dt), jnp.asarray(n, jnp.int32)))
         counts.append(n)
         scs.append(sc.replace(alpha=float(a), beta=float(b)))
-    out, _, _ = map_lanes(single, batched, ins, counts, strategy=strategy)
+    out, *_ = map_lanes(single, batched, ins, counts, strategy=strategy)
     if free is None:
         return [float(v) for v in out]
     if check:
@@ -405,7 +405,7 @@ def loss_lanes(scene: Scene, points, target: Target | None = None, progress=None
     batched = jax.jit(jax.vmap(lambda lane: loss(lane[0][0], lane[0][1], omega_scale=lane[1])))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     pts = list(zip((jnp.asarray([a, b], dt) for a, b in points), _omega_lanes(scene, omegas, len(points), dt)))
-    out, _, _ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,
+    out, *_ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,
                           progress=progress)
     return [float(v) for v in out]
 

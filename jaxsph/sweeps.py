@@ -21,12 +21,12 @@ import jax.numpy as jnp
 from .metrics import errors, scene_error_mask
 from .scene import Scene
 from .solver import Params, diagnose, make_model, make_run, static_key, status
-from .solver.lanes import STRATEGIES, map_lanes
+from .solver.lanes import STRATEGIES, Program, map_lanes
 
 __all__ = ["sweep", "lane_programs", "SWEEP_COLUMNS", "ERROR_COLUMNS"]
 
 SWEEP_COLUMNS = ("scene", "kernel", "dx", "h", "integrator", "courant", "alpha", "beta", "viscosity", "n_steps", "dt",
-                 "n_particles", "status", "problem", "eps_pre", "rms", "l2_rel", "linf", "run_s", "strategy")
+                 "n_particles", "status", "problem", "eps_pre", "rms", "l2_rel", "linf", "run_s", "compile_s", "strategy")
 ERROR_COLUMNS = ("eps_pre", "rms", "l2_rel", "linf")
 
 
@@ -49,7 +49,9 @@ def lane_programs(key: Scene):
     reads: the errors against the theory (:func:`jaxsph.metrics.errors`, in the
     program, so that they are computed on the lane's own thread too), the first
     bad step, the largest displacement and whether the pressure is finite
-    (cached like :func:`jaxsph.simulate`)."""
+    (cached like :func:`jaxsph.simulate`).  Both are
+    :class:`~jaxsph.solver.lanes.Program`: compiled ahead of the first lane,
+    so that a lane's time is its run's."""
     run = make_run(key, masked=True)
     mask = scene_error_mask(key)
 
@@ -57,8 +59,8 @@ def lane_programs(key: Scene):
         e = errors(key, r.final.p, r.final.x, r.t, mask)
         return e, r.first_bad_step, r.max_displacement, jnp.all(jnp.isfinite(r.final.p))
 
-    single = jax.jit(lambda p: reduced(run(p)))
-    batched = jax.jit(jax.vmap(lambda p, n: reduced(run(p, n)), in_axes=(0, None)))
+    single = Program(jax.jit(lambda p: reduced(run(p))))
+    batched = Program(jax.jit(jax.vmap(lambda p, n: reduced(run(p, n)), in_axes=(0, None))))
     return single, batched
 
 
@@ -79,9 +81,10 @@ def sweep(scene: Scene, *, courant=None, alpha=None, beta=None, dx=None, kernel=
     Each row carries ``status``: ``"ok"``, ``"unstable"`` or ``"left pairs"``
     (:func:`jaxsph.solver.status`) and, when not ok, ``problem`` (what went
     wrong, at which step) and no error numbers (None): a blown-up lane is
-    never reported as a result.  ``run_s``: the lane's own run (on its
-    thread; in a batch, the batch's time shared by its lanes); ``strategy``:
-    the one used.
+    never reported as a result.  ``run_s``: the lane's own run, the
+    compiled call's time (on its thread; in a batch, the batch's time shared
+    by its lanes); ``compile_s``: its group's compilation, measured apart
+    (0 where the program was compiled before); ``strategy``: the one used.
     """
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy: got {strategy!r}; valid strategies are {', '.join(map(repr, STRATEGIES))}")
@@ -109,12 +112,12 @@ def sweep(scene: Scene, *, courant=None, alpha=None, beta=None, dx=None, kernel=
         params, counts = lane_params(g, lanes, dtype)
         single, batched = lane_programs(static_key(g))
         base = gi * len(lanes)
-        res, used, secs = map_lanes(single, batched, params, counts, strategy=strategy,
-                                    progress=(lambda dn, _n: progress(base + dn, total)) if progress else None)
+        res, used, secs, comp = map_lanes(single, batched, params, counts, strategy=strategy,
+                                          progress=(lambda dn, _n: progress(base + dn, total)) if progress else None)
         for (c, a, b), n, (e, bad, md, finite), el in zip(lanes, counts, res, secs):
             sc = g.replace(courant=c, alpha=a, beta=b)
             diag = (int(bad), float(md), bool(finite))
-            rows.append(_row(sc, c, a, b, n, float(sc.end_time / n), n_part, e, el, used, diag))
+            rows.append(_row(sc, c, a, b, n, float(sc.end_time / n), n_part, e, el, used, diag) | {"compile_s": comp})
     return rows
 
 

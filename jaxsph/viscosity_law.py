@@ -22,7 +22,7 @@ import numpy as np
 from .scene import Scene
 from .viscosity_map import AXES, particles_per_wavelength, point_scene, scene_kind
 
-__all__ = ["Law", "fit_law", "shipped_law", "law_alpha", "settings_row", "check_law_at", "dimension_factor"]
+__all__ = ["Law", "fit_law", "clipped_fit_condition", "identified", "shipped_law", "law_alpha", "settings_row", "check_law_at", "dimension_factor"]
 
 _LOG_FEATURES = ("ppw", "courant")
 _CATEGORICAL = ("kernel", "integrator", "moving", "dim")
@@ -123,21 +123,70 @@ def _held_beta(rows) -> float:
     return next((r["beta"] for r in rows if not r.get("beta_free")), rows[0]["beta"])
 
 
+_RCOND = 1e-10  # singular values below this fraction of the largest: a direction the active rows leave free
+
+
+def identified(rows: list[dict], law: "Law", kind: str) -> bool:
+    """Whether the active rows of a kind's α fit determine every coefficient."""
+    fit = law.fits[kind]
+    rs = [r for r in rows if r["status"] == "ok" and r["kind"] == kind]
+    X = np.array([_features(r, fit["spec"]) for r in rs])
+    on = X @ np.asarray(fit["alpha_coef"]) > 0
+    return bool(np.linalg.matrix_rank(X[on], tol=None) == X.shape[1])
+
+
 def _clipped_fit(X, y):
     """The coefficients ``c`` that minimise ``sum((max(0, X c) - y)^2)``: the
     law's own clipped form fitted, not the line.  A calibrated α* of 0 is an
     optimum on the bound α >= 0 (the unconstrained one lies at or below it),
     so it asks the law for ``X c <= 0`` there, not for ``X c = 0``; a plain
     line through such points bends away from the ones where α* > 0.
-    Gauss-Newton (scipy's trust-region least squares) from the line's fit."""
+
+    The objective is piecewise quadratic: on the rows where ``X c > 0`` (the
+    active set A) it is the linear least squares of ``X_A c = y_A``, elsewhere
+    a constant.  Scipy's trust-region least squares, from the line's fit,
+    finds the active set; the coefficients are then the exact linear least
+    squares on it (SVD), re-solved until the set is self-consistent
+    (``X c > 0`` on A, ``<= 0`` off it).  So the result is exact to round-off
+    (``cond(X_A)`` times the machine epsilon), not to an iteration's
+    tolerance, and a refit on another machine agrees to that.  Where the
+    active rows do not determine every coefficient (a setting constant on
+    them), the law's values on them are still exact; its component along
+    the direction they leave free is the iterate's and is not identified."""
     from scipy.optimize import least_squares
 
     c0 = np.linalg.lstsq(X, y, rcond=None)[0]
     if np.all(y > 0):
         return c0
     res = least_squares(lambda c: np.maximum(0.0, X @ c) - y, c0, method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15)
-    lin, clip = np.maximum(0.0, X @ c0) - y, np.maximum(0.0, X @ res.x) - y
-    return res.x if clip @ clip <= lin @ lin else c0
+    c = res.x
+    for _ in range(len(y)):
+        on = X @ c > 0
+        if not on.any():
+            break
+        # the exact least squares on the active rows, reached from the iterate: where the rows leave a direction
+        # free, the iterate's component along it is kept (the minimum-norm correction adds none)
+        c_new = c + np.linalg.lstsq(X[on], y[on] - X[on] @ c, rcond=_RCOND)[0]
+        if np.array_equal(X @ c_new > 0, on):
+            c = c_new
+            break
+        c = c_new
+    lin, clip = np.maximum(0.0, X @ c0) - y, np.maximum(0.0, X @ c) - y
+    return c if clip @ clip <= lin @ lin else c0
+
+
+def clipped_fit_condition(rows: list[dict], law: "Law", kind: str) -> float:
+    """The condition number of the rows a kind's clipped α fit solved exactly
+    (those where the law's α > 0): the refit's round-off is this times the
+    machine epsilon, relative to the coefficients (:func:`_clipped_fit`),
+    over the directions they determine."""
+    fit = law.fits[kind]
+    rs = [r for r in rows if r["status"] == "ok" and r["kind"] == kind]
+    X = np.array([_features(r, fit["spec"]) for r in rs])
+    on = X @ np.asarray(fit["alpha_coef"]) > 0
+    sv = np.linalg.svd(X[on], compute_uv=False)
+    kept = sv[sv > _RCOND * sv[0]]
+    return float(kept[0] / kept[-1])
 
 
 def fit_law(rows: list[dict]) -> Law:

@@ -13,6 +13,17 @@ if os.environ.get("JAXSPH_TEST_XLA_DEFAULT") != "1" and SUITE_XLA_FLAG not in os
 
 
 
+def roundoff_tol(n_steps: int, dtype: str = "float64", margin: float = 4.0) -> float:
+    """The relative difference two programs of the same run may show when they are not the same
+    program on the same machine (another process's pipeline, another instruction set, another
+    device count): each step rounds once in a different order, and a stable linear run carries
+    those errors on without growth, so at most ``n_steps`` roundings of ``eps`` each, times a margin.
+    Within one process and machine the same program is bit for bit, and tests say so exactly."""
+    import numpy as np
+
+    return margin * n_steps * float(np.finfo(dtype).eps)
+
+
 def without_suite_flag(flags: str) -> str:
     """``flags`` (an ``XLA_FLAGS`` value) without :data:`SUITE_XLA_FLAG`: XLA's default pipeline."""
     return flags.replace(SUITE_XLA_FLAG, "").strip()

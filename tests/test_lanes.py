@@ -11,7 +11,7 @@ import jaxsph as js
 from jaxsph.calibration import calibrate, calibrate_starts, value_and_grad, value_and_grad_lanes
 from jaxsph.metrics import evaluate
 from jaxsph.solver import NO_BAD_STEP, Params, make_run, simulate
-from jaxsph.solver.lanes import LaneCost, batches, choose, estimate, makespan, map_lanes
+from jaxsph.solver.lanes import LaneCost, Program, batches, choose, estimate, makespan, map_lanes
 from jaxsph.sweeps import lane_params, lane_programs
 
 SC = js.propagation(end_time=0.02, moving=False)
@@ -32,7 +32,7 @@ def test_batched_lanes_of_different_lengths_end_where_each_would_alone():
     courants = [0.02, 0.03, 0.05]
     params, counts = lane_params(SC, [(c, 0.0, 0.0) for c in courants], jnp.float64)
     single, batched = lane_programs(SC)
-    out, used, secs = map_lanes(single, batched, params, counts, strategy="vmap")
+    out, used, secs, _ = map_lanes(single, batched, params, counts, strategy="vmap")
     assert len(secs) == 3 and all(t > 0 for t in secs)
     assert used == "vmap"
     for c, (e, bad, md, finite) in zip(courants, out):
@@ -140,3 +140,36 @@ def test_cli_calibrates_several_starts_and_reports_the_best(capsys):
         alone = calibrate(sc, start=tuple(s["start"]), iterations=3)
         assert s["eps_pre"] == pytest.approx(alone.eps_pre, rel=1e-12)
         assert s["alpha"] == pytest.approx(alone.alpha, rel=1e-11, abs=1e-15)
+
+
+@pytest.mark.parametrize("strategy", ["sequential", "parallel", "vmap"])
+def test_a_lanes_time_is_its_compiled_call_and_the_compilation_is_apart(strategy, monkeypatch):
+    """Each program is compiled before any lane is timed (so a lane's run_s is the compiled call's,
+    as `run` reports it), once per signature; a second sweep of the same group compiles nothing."""
+    events = []
+    compile0, call0 = Program.compile, Program.__call__
+
+    def compile_(self, *a):
+        t = compile0(self, *a)
+        events.append(("compile", t > 0))
+        return t
+
+    def call_(self, *a):
+        events.append(("call", bool(self._exe)))  # whether the executable was there when the lane started
+        return call0(self, *a)
+
+    lane_programs.cache_clear()  # fresh programs (another strategy's test may have compiled them)
+    monkeypatch.setattr(Program, "compile", compile_)
+    monkeypatch.setattr(Program, "__call__", call_)
+    sc = js.pulse(end_time=0.002, moving=False)
+    rows = js.sweep(sc, courant=[0.04, 0.02], alpha=[0.0, 0.1], strategy=strategy)
+    calls = [e for e in events if e[0] == "call"]
+    assert calls and all(ready for _, ready in calls)  # no lane's call compiled
+    first_call = events.index(calls[0])
+    assert any(e == ("compile", True) for e in events[:first_call])  # compiled before the first timed call
+    assert all(r["compile_s"] > 0 for r in rows) and len({r["compile_s"] for r in rows}) == 1
+    events.clear()
+    again = js.sweep(sc, courant=[0.04, 0.02], alpha=[0.0, 0.1], strategy=strategy)
+    assert all(r["compile_s"] == 0.0 for r in again)  # the group's program was compiled before
+    assert not any(e == ("compile", True) for e in events)
+    assert [r["eps_pre"] for r in again] == [r["eps_pre"] for r in rows]  # the same program, bit for bit

@@ -3,8 +3,9 @@ because they compile faster; what every other test asserts holds for XLA's
 default pipeline only if both give the same numbers.  Here they do: runs in
 1D (fixed and moving particles) and 2D, a sensor's record and a forward-mode
 value and gradient, computed in this process and in a fresh one with XLA's
-defaults, agree to 1e-13 (measured: bit for bit, but for one gradient
-component 1e-20 apart)."""
+defaults, agree to the round-off their steps allow (``conftest.roundoff_tol``:
+two pipelines order a step's sums differently; measured here: bit for bit,
+but for one gradient component 1e-20 apart)."""
 import json
 import os
 import subprocess
@@ -12,7 +13,7 @@ import sys
 import textwrap
 
 import numpy as np
-from conftest import SUITE_XLA_FLAG, without_suite_flag
+from conftest import SUITE_XLA_FLAG, roundoff_tol, without_suite_flag
 
 CODE = textwrap.dedent('''
     import json
@@ -32,6 +33,7 @@ CODE = textwrap.dedent('''
             out[name].append(np.asarray(r.records["sensors"]).ravel().tolist())
     v, g = js.value_and_grad(cases["propagation moving"], 0.03, 0.5)
     out["gradient"] = [[float(v)], np.asarray(g).ravel().tolist()]
+    out["n_steps"] = [[max(sc.n_steps for sc in cases.values())]]
     print(json.dumps(out))
 ''')
 
@@ -55,9 +57,11 @@ def test_the_suites_compile_flag_changes_no_number():
     default = json.loads(res.stdout.strip().splitlines()[-1])
     here = _here()
     assert set(default) == set(here)
+    tol = roundoff_tol(int(default.pop("n_steps")[0][0]))
+    here.pop("n_steps")
     for name in default:
         for a, b in zip(here[name], default[name]):
             a, b = np.asarray(a), np.asarray(b)
             assert a.shape == b.shape and a.size > 0
             scale = max(float(np.max(np.abs(b))), 1e-300)
-            assert float(np.max(np.abs(a - b))) <= 1e-13 * scale, name
+            assert float(np.max(np.abs(a - b))) <= tol * scale, name

@@ -67,7 +67,10 @@ def test_sharded_over_two_devices_gives_one_devices_numbers():
     )
     sharded = _on_two_devices(code)
     one = [r["eps_pre"] for r in sweep(SC, courant=[0.02, 0.05, 0.06, 0.08], strategy="sequential")]
-    np.testing.assert_allclose(sharded, one, rtol=1e-12)
+    # another process and device count: round-off of the longest lane's steps (conftest.roundoff_tol)
+    from conftest import roundoff_tol
+
+    np.testing.assert_allclose(sharded, one, rtol=roundoff_tol(SC.replace(courant=0.02).n_steps))
 
 
 def test_cli_sweep_writes_csv_and_json(tmp_path, capsys):

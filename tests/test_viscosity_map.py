@@ -191,12 +191,23 @@ def test_the_shipped_law_is_the_fit_of_the_shipped_map_and_a_rerun_agrees():
     shipped = json.loads(resources.files("jaxsph").joinpath("data/viscosity_map.json").read_text())
     law = vl.shipped_law()
     refit = vl.fit_law(shipped["rows"])
+    eps = np.finfo(float).eps
     for kind, f in law.fits.items():
         g = refit.fits[kind]
         if f["alpha_coef"] is None:
             assert g["alpha_coef"] is None
-        else:
-            assert g["alpha_coef"] == pytest.approx(f["alpha_coef"], rel=1e-12, abs=1e-15)
+            continue
+        # the clipped fit is an exact least squares on its active rows (viscosity_law._clipped_fit), so a refit
+        # on another machine agrees to round-off: cond(X_A) eps, times a margin of 100 for the SVD's own steps
+        cond = vl.clipped_fit_condition(shipped["rows"], law, kind)
+        rows = [dict(r) for r in shipped["rows"] + shipped["held_out"] if r["status"] == "ok" and r["kind"] == kind]
+        pred = np.array([law.predict(r)[0] for r in rows])
+        again = np.array([refit.predict(r)[0] for r in rows])
+        assert cond < 1e4
+        tol = 100 * cond * eps
+        if vl.identified(shipped["rows"], law, kind):  # else a setting constant on the active rows leaves one free
+            assert np.max(np.abs(np.subtract(g["alpha_coef"], f["alpha_coef"]))) <= tol * np.max(np.abs(f["alpha_coef"]))
+        assert again == pytest.approx(pred, rel=tol, abs=tol * np.max(pred))
     # the cheapest shipped point, rerun here, gives its row
     ok = [r for r in shipped["rows"] if r["status"] == "ok"]
     r0 = min(ok, key=lambda r: r["n_particles"] * r["n_steps"])

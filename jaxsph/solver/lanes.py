@@ -22,6 +22,7 @@ compiled (a run, or a value and gradient).
 from __future__ import annotations
 
 import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, NamedTuple, Sequence
@@ -32,7 +33,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 __all__ = ["STRATEGIES", "MASKED_WASTE", "LANE_COST", "LaneCost", "host_cores", "batches", "makespan", "estimate",
-           "choose", "map_lanes"]
+           "choose", "map_lanes", "Program", "Lanes"]
 
 STRATEGIES = ("auto", "sequential", "parallel", "vmap")
 
@@ -129,6 +130,53 @@ def choose(counts: Sequence[int], **kw) -> str:
     return min(est, key=est.get)
 
 
+def _signature(args):
+    """What a compiled program is specialised on: the inputs' tree, shapes, dtypes, weak types, shardings."""
+    leaves, tree = jax.tree.flatten(args)
+    return tree, tuple((np.shape(x), x.dtype if hasattr(x, "dtype") else np.result_type(x),
+                        getattr(x, "weak_type", False), getattr(x, "sharding", None)) for x in leaves)
+
+
+class Program:
+    """A jitted function compiled ahead of its first call (``lower().compile()``),
+    once per input signature, so that the time of a call is its run's and the
+    compilation is measured apart (:meth:`compile` returns its seconds; 0 when
+    that signature was compiled before).  Calls run the stored executable."""
+
+    def __init__(self, fn: Callable):
+        self._jit = fn if hasattr(fn, "lower") else jax.jit(fn)
+        self._exe: dict = {}
+        self._lock = threading.Lock()
+
+    def compile(self, *args) -> float:
+        key = _signature(args)
+        with self._lock:
+            if key in self._exe:
+                return 0.0
+            t0 = time.perf_counter()
+            self._exe[key] = self._jit.lower(*args).compile()
+            return time.perf_counter() - t0
+
+    def __call__(self, *args):
+        exe = self._exe.get(_signature(args))
+        if exe is None:
+            self.compile(*args)
+            exe = self._exe[_signature(args)]
+        return exe(*args)
+
+
+class Lanes(NamedTuple):
+    """What :func:`map_lanes` returns: the outputs (host numpy pytrees, in the
+    lanes' order), the strategy used, each lane's run seconds (the compiled
+    call's; a batch's shared by its lanes) and the seconds spent compiling
+    (the programs given as :class:`Program`, before any lane is timed)."""
+
+    out: list
+    strategy: str
+    run_s: list
+    compile_s: float
+
+
 def _stack(lanes):
     return jax.tree.map(lambda *a: jnp.stack(a), *lanes)
 
@@ -149,9 +197,12 @@ def _shard(stacked, n: int):
 def map_lanes(single: Callable, batched: Callable | None, lanes: Sequence, counts: Sequence[int], *,
               strategy: str = "auto", workers: int | None = None,
               progress: Callable[[int, int], None] | None = None) -> tuple[list, str, list]:
-    """``[single(lane) for lane in lanes]`` by ``strategy``; returns the outputs
-    (host numpy pytrees, in the lanes' order), the strategy used and each
-    lane's seconds (its own run, on its thread; a batch's time shared by its lanes).
+    """``[single(lane) for lane in lanes]`` by ``strategy``; returns :class:`Lanes`:
+    the outputs (host numpy pytrees, in the lanes' order), the strategy used,
+    each lane's seconds (its own run, on its thread; a batch's time shared by
+    its lanes) and the compile seconds.  A program given as :class:`Program` is
+    compiled before its first lane is timed, so a lane's seconds are its run's
+    alone; another callable's first call includes whatever it compiles.
 
     ``batched(stacked, n_steps)``: the lanes' program vmapped (lane axis 0),
     ``n_steps`` the batch's longest count (int32); None: no vmap.
@@ -172,19 +223,23 @@ def map_lanes(single: Callable, batched: Callable | None, lanes: Sequence, count
     total, done = len(lanes), 0
     out: list = [None] * total
     secs: list = [0.0] * total
+    compile_s = 0.0
 
     def host(f, *args):
         t0 = time.perf_counter()
         y = jax.tree.map(np.asarray, jax.block_until_ready(f(*args)))
         return y, time.perf_counter() - t0
 
+    if strategy != "vmap" and isinstance(single, Program):
+        for lane in lanes:  # one signature for lanes of one group; compiled once, before any lane runs
+            compile_s += single.compile(lane)
     if strategy == "sequential" or (strategy == "parallel" and (workers < 2 or total < 2)):
         for i, lane in enumerate(lanes):
             out[i], secs[i] = host(single, lane)
             done += 1
             if progress:
                 progress(done, total)
-        return out, strategy, secs
+        return Lanes(out, strategy, secs, compile_s)
     if strategy == "parallel":
         order = sorted(range(total), key=lambda i: -counts[i])
         with ThreadPoolExecutor(max_workers=min(workers, total)) as pool:
@@ -194,14 +249,17 @@ def map_lanes(single: Callable, batched: Callable | None, lanes: Sequence, count
                 done += 1
                 if progress:
                     progress(done, total)
-        return out, "parallel", secs
+        return Lanes(out, "parallel", secs, compile_s)
     for b in batches(counts):
         stacked = _shard(_stack([lanes[i] for i in b]), len(b))
-        res, t = host(batched, stacked, jnp.asarray(counts[b[0]], jnp.int32))
+        n_b = jnp.asarray(counts[b[0]], jnp.int32)
+        if isinstance(batched, Program):
+            compile_s += batched.compile(stacked, n_b)
+        res, t = host(batched, stacked, n_b)
         for q, i in enumerate(b):
             out[i] = jax.tree.map(lambda a: a[q], res)
             secs[i] = t / len(b)
         done += len(b)
         if progress:
             progress(done, total)
-    return out, "vmap", secs
+    return Lanes(out, "vmap", secs, compile_s)
