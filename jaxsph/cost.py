@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from types import MappingProxyType
 
 import jax
 import numpy as np
@@ -22,7 +23,7 @@ from .analysis import amplification, stability_limit
 from .metrics import evaluate
 from .solver import compiled, default_params, make_model
 
-__all__ = ["time_compiled", "time_run", "variants", "measure", "pareto", "headline", "scaling", "liu_courant_limit",
+__all__ = ["time_compiled", "time_run", "variants", "measure", "check_preset", "COST_PRESETS", "pareto", "headline", "scaling", "liu_courant_limit",
            "accuracy_cost", "calibrated_alpha", "fdtd_front"]
 
 
@@ -113,6 +114,33 @@ def calibrated_alpha(scene, iterations: int = 30, repeats: int = 3) -> dict:
         ts.append(time.perf_counter() - t0)
     return dict(alpha=cal.alpha, eps_pre=cal.eps_pre, iterations=iterations, calibration_s=whole,
                 gradient_s=statistics.median(ts))
+
+
+#: the presets whose every variant (:func:`variants`) is a valid scene: "full" at the preset's end
+#: time and with ``quick``, "quick" with ``quick`` only (the full end time's wave reaches the box's
+#: edge); tests/test_cli_contract.py checks this table against :func:`check_preset` on every preset
+COST_PRESETS = MappingProxyType({"propagation": "full", "interference": "full", "rigid_end": "full",
+                                 "soft_end": "full", "pulse2d": "quick", "pulses2d": "quick"})
+
+
+def check_preset(preset: str, quick: bool = False) -> None:
+    """``ValueError`` naming the first variant of ``preset`` that is not a valid
+    scene (a spacing whose lattice misses a wall, a box the longer run's wave
+    leaves, ...), before anything is compiled; None when all are."""
+    if preset not in S.PRESETS:
+        raise ValueError(f"preset: got {preset!r}; valid presets are {', '.join(S.PRESETS)}")
+    base = S.PRESETS[preset](snapshots=())
+    label = None
+    try:
+        if quick:
+            base = base.replace(end_time=base.end_time / 10)
+        for _factor, label, sc in variants(base, quick, 0.04):
+            make_model(sc)
+    except ValueError as e:
+        ok = ", ".join(p for p, m in COST_PRESETS.items() if m == "full" or quick)
+        which = f"its variant {label!r} is" if label else "one of its variants is"
+        raise ValueError(f"cost {preset}{' --quick' if quick else ''}: {which} not a valid scene ({e}); cost runs on "
+                         f"{ok}" + ("" if quick else " (and with --quick on " + ", ".join(COST_PRESETS) + ")")) from None
 
 
 def measure(preset: str, quick: bool = False, repeats: int = 3, alpha_cal: float | None = None, progress=None):

@@ -46,10 +46,12 @@ class Law:
     ``fits[kind] = dict(spec, alpha_coef, gain_coef, alpha_rms, gain_rms, n)``."""
 
     fits: dict
+    unfitted: dict = dataclasses.field(default_factory=dict)  # kind -> why the map gave it no law
 
     def _fit(self, kind: str) -> dict:
         if kind not in self.fits:
-            raise ValueError(f"law: it was fitted on {sorted(self.fits)} scenes, not on {kind!r} ones")
+            why = f" ({self.unfitted[kind]})" if kind in self.unfitted else ""
+            raise ValueError(f"law: it was fitted on {sorted(self.fits)} scenes, not on {kind!r} ones{why}")
         return self.fits[kind]
 
     def beta(self, kind: str) -> float:
@@ -86,11 +88,11 @@ class Law:
         return out
 
     def to_dict(self) -> dict:
-        return {"fits": self.fits}
+        return {"fits": self.fits, **({"unfitted": self.unfitted} if self.unfitted else {})}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Law":
-        return cls(dict(d["fits"]))
+        return cls(dict(d["fits"]), dict(d.get("unfitted", {})))
 
 
 def dimension_factor(row: dict, spec: dict) -> float:
@@ -194,12 +196,21 @@ def fit_law(rows: list[dict]) -> Law:
     α by :func:`_clipped_fit`):
     a numeric setting enters where the rows take more than one value of it,
     a categorical one (kernel, integrator, moving) where they take more than
-    one level.  ``alpha_rms``/``gain_rms``: the fit's residuals."""
-    fits = {}
+    one level.  ``alpha_rms``/``gain_rms``: the fit's residuals.
+
+    A kind gets a law only where its points over-determine it: more points
+    than coefficients (so that the residual measures something), and at
+    least two where every α* is 0; otherwise it is listed in
+    ``Law.unfitted`` with the reason, and :class:`ValueError` if no kind has
+    a law."""
+    fits, unfitted = {}, {}
     ok = [r for r in rows if r["status"] == "ok"]
     for kind in sorted({r["kind"] for r in ok}):
         rs = [r for r in ok if r["kind"] == kind]
         ys = np.array([r["alpha_star"] for r in rs])
+        if len(rs) < 2:
+            unfitted[kind] = f"{len(rs)} point: a law needs at least two, more than its coefficients"
+            continue
         if np.all(ys == 0):
             fits[kind] = dict(spec=None, alpha_coef=None, gain_coef=None, alpha_rms=0.0, gain_rms=0.0, n=len(rs),
                               note="every calibrated alpha is 0: viscosity only adds error", beta=_held_beta(rs),
@@ -213,8 +224,10 @@ def fit_law(rows: list[dict]) -> Law:
         ranges = {f: [min(r[f] for r in rs), max(r[f] for r in rs)] for f in ("ppw", "h_ratio", "courant")}
         spec = dict(numeric=numeric, categorical=categorical, held=held, ranges=ranges)
         X = np.array([_features(r, spec) for r in rs])
-        if X.shape[1] > len(rs):
-            raise ValueError(f"law: {len(rs)} {kind} points cannot fit {X.shape[1]} coefficients; map more settings")
+        if X.shape[1] >= len(rs):
+            unfitted[kind] = (f"{len(rs)} points for {X.shape[1]} coefficients (settings varied: "
+                              f"{', '.join(numeric + list(categorical)) or 'none'}): map more settings")
+            continue
         ca = _clipped_fit(X, ys)
         on = X @ ca > 0  # where the law's alpha is 0, so is its gain
         gs = np.array([r["gain"] for r in rs])
@@ -225,7 +238,10 @@ def fit_law(rows: list[dict]) -> Law:
         fits[kind] = dict(spec=spec, beta=_held_beta(rs), alpha_coef=ca.tolist(), gain_coef=cg.tolist(),
                           alpha_rms=float(np.sqrt(np.mean(ra**2))), gain_rms=float(np.sqrt(np.mean(rg**2))),
                           n=len(rs))
-    return Law(fits)
+    if not fits:
+        raise ValueError("law: no kind of scene has the points for one: " +
+                         "; ".join(f"{k}: {v}" for k, v in unfitted.items()))
+    return Law(fits, unfitted)
 
 
 def shipped_law() -> Law:

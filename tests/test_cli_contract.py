@@ -253,16 +253,48 @@ def test_every_choice_a_help_offers_is_accepted():
             _accepts(sub, opt, v)
 
 
-def test_every_subcommand_with_a_scene_lists_every_preset_and_takes_each():
+def test_every_subcommand_offers_the_presets_it_takes_and_only_those():
+    """run, calibrate, sweep and map take every preset; cost offers those whose variants are all valid
+    scenes (checked before any work: the table against cost.check_preset on every preset); advise
+    those it can advise on (advise.refusal)."""
     from jaxsph import cli
+    from jaxsph.advise import refusal
+    from jaxsph.cost import COST_PRESETS, check_preset
     from jaxsph.scene import PRESETS
 
+    offers = {"cost": set(COST_PRESETS), "advise": {p for p, f in PRESETS.items() if refusal(f()) is None}}
+    assert "absorber" not in offers["advise"] and "pipe" not in offers["cost"]
     for name, sp in _subparsers().items():
         if name == "study":
             continue  # the study's scenes are its own
-        text = " ".join(sp.format_help().split())
-        missing = [p for p in PRESETS if p not in text]
-        assert not missing, f"{name} --help does not name {missing}"
+        text = " ".join(sp.format_help().split()).replace(",", " ").replace(")", " ").replace("(", " ").split()
+        want = offers.get(name, set(PRESETS))
+        assert want <= set(text), f"{name} --help does not name {want - set(text)}"
+        assert not (set(PRESETS) - want) & set(text), f"{name} --help offers {(set(PRESETS) - want) & set(text)}"
     for p in PRESETS:
         cli.build_scene(make_parser().parse_args(["run", p]))
-        make_parser().parse_args(["cost", p])  # a choice of cost's
+        for quick in (False, True):
+            works = COST_PRESETS.get(p) == "full" or (quick and COST_PRESETS.get(p) == "quick")
+            if works:
+                check_preset(p, quick)
+            else:
+                with pytest.raises(ValueError, match="not a valid scene"):
+                    check_preset(p, quick)
+
+
+def test_cost_refuses_a_preset_before_any_work(tmp_path, capsys, monkeypatch):
+    import jaxsph.cost as cost
+
+    monkeypatch.setattr(cost, "calibrated_alpha", lambda *a, **k: pytest.fail("calibrated before the check"))
+    assert main(["cost", "pulse2d", "--repeats", "1", "--quiet", "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert "pulse2d" in err and "not a valid scene" in err and not (tmp_path / "c").exists()
+
+
+def test_a_map_with_an_unstable_point_writes_its_row_and_exits_3(tmp_path, capsys):
+    out = tmp_path / "m"
+    assert main(["map", "pulse", "--end-time", "0.01", "--dx", "0.08", "--courant", "4", "--quiet",
+                 "--out", str(out)]) == 3
+    rows = list(csv.DictReader(open(out / "map.csv")))
+    assert len(rows) == 1 and rows[0]["status"].startswith("unstable") and "step 3" in rows[0]["status"]
+    assert "1 of 1 map points cannot be trusted" in capsys.readouterr().err

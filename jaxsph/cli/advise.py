@@ -5,7 +5,7 @@ import argparse
 import json
 import sys
 
-from .common import (EXIT_OK, EXIT_UNSTABLE, Progress, _add_common, _float, _floats, _int, _scene_help,
+from .common import (EXIT_OK, EXIT_UNSTABLE, Progress, _add_common, _float, _floats, _int,
                      _SCENE_FIELDS, _strs, _x64, build_scene, check_output_file)
 
 
@@ -127,7 +127,12 @@ def _law_at_winner(adv, top, args) -> dict:
 def add_parser(sub):
     """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
     ad = sub.add_parser("advise", help="the cheapest settings that reach an accuracy (RMS or eps_pre)")
-    ad.add_argument("scene", help=_scene_help())
+    from .. import scene as S
+    from ..advise import refusal
+
+    ok = [p for p, f in S.PRESETS.items() if refusal(f()) is None]  # what advise can advise on
+    ad.add_argument("scene", help=f"a preset ({', '.join(ok)}) or a TOML file (no absorbing layer, jitter or CSPM: "
+                    "the prediction is the lattice's dispersion)")
     ad.add_argument("--rms", type=_float("--rms"), help="the largest RMS pressure error wanted (Pa)")
     ad.add_argument("--eps-pre", dest="eps_pre", type=_float("--eps-pre"), help="the largest eps_pre wanted")
     ad.add_argument("--end-time", dest="end_time", type=_float("--end-time"), help="end time T (s)")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 
-from .common import (EXIT_OK, Progress, _add_common, _int, _preset_names, _x64, check_output_dir)
+from .common import (EXIT_OK, Progress, _add_common, _int, _x64, check_output_dir)
 
 
 def cmd_cost(args) -> int:
@@ -23,13 +23,17 @@ def cmd_cost(args) -> int:
 
     if args.repeats < 1:
         raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 1 (runs timed per setting)")
+    presets = [args.scene] if args.scene != "all" else ["propagation", "interference"]
+    from ..cost import check_preset
+
+    for preset in presets:
+        check_preset(preset, args.quick)  # every variant a valid scene, before anything is compiled
     check_output_dir("--out", args.out)
     prog = Progress(args.quiet, delay=0.0)
 
     def show(k, n, label):
         prog.update(k, n, "settings", label)
 
-    presets = [args.scene] if args.scene != "all" else ["propagation", "interference"]
     allrows, gridrows, md = [], [], []
     for preset in presets:
         prog.close()
@@ -151,8 +155,13 @@ def cmd_cost(args) -> int:
 def add_parser(sub):
     """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
     co = sub.add_parser("cost", help="what accuracy costs in time (error against run time, Pareto front)")
-    co.add_argument("scene", nargs="?", default="all", choices=["all", *_preset_names()],
-                    help=f"a preset ({', '.join(_preset_names())}), or all (default: propagation and interference)")
+    from ..cost import COST_PRESETS
+
+    full = [p for p, m in COST_PRESETS.items() if m == "full"]
+    quick = [p for p, m in COST_PRESETS.items() if m == "quick"]
+    co.add_argument("scene", nargs="?", default="all", choices=["all", *COST_PRESETS],
+                    help=f"a preset ({', '.join(full)}; with --quick also {', '.join(quick)}), or all (the default: "
+                         "propagation and interference, the study's scenes)")
     co.add_argument("--quick", action="store_true", help="end time / 10 and fewer variants")
     co.add_argument("--repeats", type=_int("--repeats"), default=3)
     co.add_argument("--out", default="cost", metavar="DIR")

@@ -5,7 +5,7 @@ import json
 import os
 from types import MappingProxyType
 
-from .common import (EXIT_OK, Progress, _add_common, _float, _floats, _ints, _scene_help, _strs, _x64,
+from .common import (EXIT_OK, Progress, Unstable, _add_common, _float, _floats, _ints, _scene_help, _strs, _x64,
                      check_output_dir)
 
 _BOOLS = MappingProxyType({"true": True, "moving": True, "false": False, "fixed": False})
@@ -92,9 +92,10 @@ def cmd_map(args) -> int:
         from ..plotting import plot_map
 
         plot_map(rows, os.path.join(args.out, "map.png"), law=law, title=f"viscosity map: {rows[0]['scene']}")
+    bad = [r for r in rows if r["status"].startswith("unstable")]
     if args.json:
         print(json.dumps(dict(rows=rows, law=None if law is None else law.to_dict(), law_error=law_error)))
-        return EXIT_OK
+        return _unstable(bad, len(rows))
     held = (f"beta_Pi = {args.beta:g} held where the scene cannot identify it, calibrated with alpha_Pi where it can"
             if args.free_beta else f"beta_Pi = {args.beta:g} held")
     print(f"{rows[0]['scene']}: {len(rows)} points, {held}")
@@ -119,9 +120,19 @@ def cmd_map(args) -> int:
             else:
                 print(f"  law ({kind}): {len(f['alpha_coef'])} coefficients over {f['n']} points, alpha residual "
                       f"RMS {f['alpha_rms']:.4f}, gain residual RMS {100 * f['gain_rms']:.2f}%")
+        for kind, why in law.unfitted.items():
+            print(f"  no law ({kind}): {why}")
     if args.out:
         print(f"  written {os.path.join(args.out, 'map.csv')}, map.png" + (", law.json" if law else "")
               + " (points.jsonl: the journal --resume reads)")
+    return _unstable(bad, len(rows))
+
+
+def _unstable(bad, n) -> int:
+    """Exit 3 when some point went unstable (its row written, with its status), as every subcommand."""
+    if bad:
+        which = "; ".join(f"dx={r['dx']:g} h/dx={r['h_ratio']:g} C={r['courant']:g}: {r['status']}" for r in bad)
+        raise Unstable(f"{len(bad)} of {n} map points cannot be trusted (their rows say so): {which}")
     return EXIT_OK
 
 
