@@ -220,10 +220,20 @@ def calibrate_starts(scene: Scene, starts, *, free=PARAMS, optimizer: str = "ada
             for h, s, e, row in zip(hists, starts, e_starts, sens)]
 
 
+def check_history(history, resume: bool, overwrite: bool) -> None:
+    """A history file is continued (``resume``), replaced (``overwrite``) or new:
+    ``ValueError`` for an existing one with neither, or for both asked."""
+    if resume and overwrite:
+        raise ValueError("history: resume continues the file and overwrite replaces it; ask for one")
+    if history is not None and not resume and not overwrite and Path(history).exists():
+        raise ValueError(f"history: {str(history)!r} exists; resume to continue it, or overwrite to replace it "
+                         f"(--resume / --overwrite)")
+
+
 def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam", learning_rate: float = 2.0,
               iterations: int = 40, mode: str = "forward", target: Target | None = None, scale=None,
               history=None, resume: bool = False, force_free: bool = False,
-              callback: Callable | None = None) -> Calibration:
+              callback: Callable | None = None, overwrite: bool = False) -> Calibration:
     """Minimise ε_pre over the ``free`` parameters with optax.
 
     start: ``(alpha, beta)``; default the scene's (α_Π, β_Π).  learning_rate is
@@ -237,9 +247,12 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
     history: a JSON-lines file; every iteration (α_Π, β_Π, ε_pre, gradient,
     the optimiser state after its update) is appended, flushed and fsynced
     before the next one (the sensitivities are in its header).  resume:
-    continue exactly after the last complete line of ``history``.
+    continue exactly after the last complete line of ``history``.  An
+    existing ``history`` is never replaced unless ``overwrite`` (without
+    ``resume``): ``ValueError`` before anything runs.
     callback(record) is called after every iteration.
     """
+    check_history(history, resume, overwrite)
     a0, b0 = (scene.alpha, scene.beta) if start is None else (float(start[0]), float(start[1]))
     free = _check_calibration(free, mode, iterations, learning_rate, [(a0, b0)])  # before the history is written
     if scene.viscosity != "monaghan":

@@ -76,6 +76,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
+    if a.ship and a.quick:
+        ap.error("--ship writes the package's law, fitted on the full map; a --quick map of a few points would "
+                 "replace it: drop --quick (or --ship)")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

@@ -98,6 +98,26 @@ def test_resume_refuses_another_calibration(tmp_path):
         calibrate(sc, history=tmp_path / "h.jsonl", iterations=2, learning_rate=0.1, resume=True)
 
 
+def test_an_existing_history_is_never_replaced_unasked(tmp_path, capsys):
+    from jaxsph.cli import main
+
+    sc = js.pulse(moving=False, end_time=0.004, alpha=0.05)
+    h = tmp_path / "h.jsonl"
+    h.write_text("what the user wrote\n")
+    with pytest.raises(ValueError, match="exists; resume to continue it, or overwrite"):
+        calibrate(sc, history=h, iterations=1)
+    assert h.read_text() == "what the user wrote\n"
+    argv = ["calibrate", "pulse", "--fixed", "--end-time", "0.004", "--alpha", "0.05", "--iterations", "1",
+            "--free", "alpha", "--history", str(h), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--history" in err and "--resume" in err and "--overwrite" in err
+    assert h.read_text() == "what the user wrote\n"
+    assert main(argv + ["--resume", "--overwrite"]) == 2
+    assert main(argv + ["--overwrite"]) == 0
+    assert "header" in json.loads(h.read_text().splitlines()[0])
+
+
 def test_bad_calibration_input():
     sc = js.pulse(end_time=0.004)
     for kw, field in ((dict(free=("gamma",)), "free"), (dict(iterations=0), "iterations"),

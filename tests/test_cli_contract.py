@@ -50,9 +50,10 @@ BAD = {
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
             "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"]},
 }
-FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--quick", "--force-free", "--free-beta",
+FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--overwrite", "--quick", "--force-free", "--free-beta",
          "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
+          ["calibrate", "propagation", "--overwrite"],
           ["run", "propagation", "--walls", "open,absorbing"], ["run", "propagation", "--absorber", "2.4,8"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--start", "0,0.5"],
           ["calibrate", "propagation", "--starts", "0,0.5;0.1,1", "--history", "h.jsonl"],

@@ -467,3 +467,16 @@ def test_a_map_over_dimension_calibrates_the_plane_wave_in_a_periodic_strip():
         vm.MapGrid.of(dim=(4,))
     with pytest.raises(ValueError, match="only a 1D scene"):
         vm.viscosity_map("pulse2d", vm.MapGrid.of(dim=(3,)))
+
+
+def test_the_map_script_refuses_to_ship_a_quick_law(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    law = (root / "jaxsph" / "data" / "law.json").read_bytes()
+    r = subprocess.run([sys.executable, str(root / "scripts" / "viscosity_map.py"), "--quick", "--ship", "--quiet",
+                        "--out", str(tmp_path / "m")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "--ship" in r.stderr and "--quick" in r.stderr
+    assert (root / "jaxsph" / "data" / "law.json").read_bytes() == law and not (tmp_path / "m").exists()

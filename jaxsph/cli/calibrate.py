@@ -59,8 +59,16 @@ def cmd_calibrate(args) -> int:
     _check_mode(args.mode)
     if args.resume and not args.history:
         raise ValueError("--resume: needs --history FILE (the history to continue)")
+    if args.overwrite and not args.history:
+        raise ValueError("--overwrite: replaces the --history FILE; give --history")
     if args.history:
+        from ..calibration import check_history
+
         check_output_file("--history", args.history)
+        try:
+            check_history(args.history, args.resume, args.overwrite)
+        except ValueError as e:
+            raise ValueError("--" + str(e)) from None
     grid = _grid(args.landscape_grid)
     if args.plot:
         check_output_file("--plot", args.plot, ".png")
@@ -88,7 +96,7 @@ def cmd_calibrate(args) -> int:
     else:
         cal = calibrate(scene, free=free, start=start, optimizer=args.optimizer, learning_rate=args.lr,
                         iterations=args.iterations, mode=args.mode, target=target, history=args.history,
-                        resume=args.resume, force_free=args.force_free, callback=show)
+                        resume=args.resume, force_free=args.force_free, callback=show, overwrite=args.overwrite)
     prog.close()
 
     def summary(c):
@@ -233,8 +241,10 @@ def add_parser(sub):
     c.add_argument("--target", metavar="FILE.npz", help="fit a reference (jaxsph run --save output) instead of theory")
     c.add_argument("--force-free", dest="force_free", action="store_true",
                    help="keep free a parameter the scene cannot identify (default: held at its start)")
-    c.add_argument("--history", metavar="FILE.jsonl", help="append every iteration, synced, to this file")
+    c.add_argument("--history", metavar="FILE.jsonl", help="write every iteration, synced, to this new file "
+                   "(an existing one: --resume continues it, --overwrite replaces it)")
     c.add_argument("--resume", action="store_true", help="continue after the last complete line of --history")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing --history file")
     c.add_argument("--plot", metavar="FILE.png", help="eps_pre and parameters per iteration, path over the landscape")
     c.add_argument("--landscape-grid", dest="landscape_grid", default="9x5", help="landscape grid for --plot, AxB")
     c.add_argument("--also", type=_strs("--also"), metavar="SCENES",
