@@ -19,6 +19,7 @@ The optimiser works in scaled coordinates ``z = θ / scale`` (default scale
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from types import MappingProxyType
@@ -61,11 +62,46 @@ class Calibration(NamedTuple):
     free: tuple  # the parameters asked to be free
     resumed_from: int | None
     identifiability: tuple = ()  # an :class:`~jaxsph.identify.Identifiability` per parameter of ``free``
+    converged: bool = False  # the stopping rule (:func:`convergence`) was met
+    stop: str = ""  # why the iteration stopped: the rule met, or the iterations spent and how far it still moved
 
     @property
     def calibrated(self) -> tuple:
         """The parameters the optimiser moved (``free`` less those held)."""
         return tuple(i.name for i in self.identifiability if not i.held) or self.free
+
+
+#: the stopping rule's tolerance, in the scaled coordinates (α_Π/0.01, β_Π/0.5): α within 1e-4, β within 5e-3
+CONVERGE_XTOL = 0.01
+
+
+def convergence(hist: list, active: tuple, scale: dict, xtol: float = CONVERGE_XTOL) -> tuple[bool, str]:
+    """The stopping rule of a calibration, from its last two iterations: along
+    each calibrated parameter the secant of the gradient,
+    ``c = (g_k - g_{k-1}) / (θ_k - θ_{k-1})``, estimates the curvature, and
+    ``|g_k / c|`` the distance from the last iterate to the minimum; the rule
+    is met when every such distance is under ``xtol`` times the parameter's
+    scale (a parameter on its bound 0 with the gradient pointing out of the
+    range counts as there).  A curvature <= 0, or a parameter that did not
+    move, is not converged.  Returns ``(converged, what it found)``."""
+    if not active:
+        return True, "converged: nothing free to move"
+    if len(hist) < 2:
+        return False, f"not converged: {len(hist)} iteration, the rule needs two"
+    r0, r1 = hist[-2], hist[-1]
+    dist = {}
+    for f in active:
+        x0, x1, g0, g1 = r0[f], r1[f], r0["grad"][f], r1["grad"][f]
+        if x1 <= 0.0 and g1 >= 0.0:
+            dist[f] = 0.0
+        elif x1 == x0 or not (g1 - g0) / (x1 - x0) > 0:
+            dist[f] = math.inf
+        else:
+            dist[f] = abs(g1 / ((g1 - g0) / (x1 - x0)))
+    ok = all(dist[f] <= xtol * scale[f] for f in active)
+    est = ", ".join(f"{f} {dist[f]:.2g} from its minimum (tolerance {xtol * scale[f]:.2g})" for f in active)
+    return ok, (f"converged after {len(hist)} iterations: " if ok else
+                f"not converged after {len(hist)} iterations: the last iterate is ") + est
 
 
 def _optimizer(name: str, lr: float, iterations: int):
@@ -173,7 +209,9 @@ def _result(scene, hist, free, start, resumed_from, sens, held, active, scale, m
     unc = identify.uncertainties(scene, (a, b), e, active, scale, mode=mode, target=target,
                                  strategy=strategy) if active and hist else {}
     e0 = hist[0]["eps_pre"] if hist else e
-    return Calibration(a, b, e, e0, len(hist), hist, free, resumed_from, identify.report(free, sens, held, unc))
+    ok, why = convergence(hist, active, scale)
+    return Calibration(a, b, e, e0, len(hist), hist, free, resumed_from, identify.report(free, sens, held, unc),
+                       ok, why)
 
 
 def calibrate_starts(scene: Scene, starts, *, free=PARAMS, optimizer: str = "adam", learning_rate: float = 2.0,
@@ -205,17 +243,21 @@ def calibrate_starts(scene: Scene, starts, *, free=PARAMS, optimizer: str = "ada
         thetas = [np.array(s, np.float64) for s in starts]
         states = [opt.init(jnp.asarray(th[idx] / sc_free)) for th in thetas]
         weights = [identify.step_weights(row, active) for row in sens]
+        going = list(range(len(starts)))  # the starts whose rule is not met yet
         for it in range(iterations):
+            if not going:
+                break
             try:
-                vgs, _ = value_and_grad_lanes(scene, [tuple(th) for th in thetas], free=active, mode=mode,
+                vgs, _ = value_and_grad_lanes(scene, [tuple(thetas[k]) for k in going], free=active, mode=mode,
                                               target=target, strategy=strategy)
             except SimulationError as e:
                 raise CalibrationUnstable(f"calibration: a run of iteration {it} cannot be trusted: {e}") from None
-            for k, (v, g) in enumerate(vgs):
+            for k, (v, g) in zip(going, vgs):
                 thetas[k], states[k], rec = _update(opt, states[k], thetas[k], v, g, active, sc_free, it, weights[k])
                 hists[k].append(rec)
                 if callback is not None:
                     callback(k, rec)
+            going = [k for k in going if not convergence(hists[k], active, scale)[0]]
     return [_result(scene, h, free, (*s, e), None, row, held, active, scale, mode, target, strategy)
             for h, s, e, row in zip(hists, starts, e_starts, sens)]
 
@@ -323,6 +365,8 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
             if callback is not None:
                 callback(rec)
             theta = new
+            if convergence(hist, active, scale)[0]:
+                break  # the stopping rule is met: the result says so
     finally:
         if fh is not None:
             fh.close()
@@ -346,6 +390,8 @@ class RobustCalibration(NamedTuple):
     history: list
     free: tuple
     identifiability: tuple
+    converged: bool = False
+    stop: str = ""
 
     @property
     def calibrated(self) -> tuple:
@@ -445,6 +491,8 @@ def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None
                 hist.append(rec)
                 if callback is not None:
                     callback(rec)
+                if convergence(hist, active, scale)[0]:
+                    break
     finally:
         if pool is not None:
             pool.shutdown()
@@ -455,4 +503,5 @@ def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None
         a, b, per = a0, b0, e_start
         v = combine(per)
     ident = identify.report(free, sens, held)
-    return RobustCalibration(a, b, objective, v, combine(e_start), per, e_start, len(hist), hist, free, ident)
+    ok, why = convergence(hist, active, scale)
+    return RobustCalibration(a, b, objective, v, combine(e_start), per, e_start, len(hist), hist, free, ident, ok, why)

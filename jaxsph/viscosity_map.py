@@ -69,7 +69,7 @@ _BETA_SCALE = (identify.RANGES["beta"][1] - identify.RANGES["beta"][0]) / (ident
 
 MAP_COLUMNS = ("scene", "kind", "dim", *(a for a in AXES if a != "dim"), "ppw", "n_particles", "n_steps", "beta", "alpha_star", "eps_star", "eps_zero",
                "gain", "alpha_uncertainty", "alpha_sensitivity", "beta_sensitivity", "beta_identifiable",
-               "beta_free", "beta_uncertainty", "iterations", "status")
+               "beta_free", "beta_uncertainty", "iterations", "converged", "stop", "status")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -203,13 +203,18 @@ def _newton(vg, n_lanes: int, start, max_iter: int) -> list[dict]:
     Newton runs on the rest (where its Hessian is not positive definite, a
     fixed step downhill); each component's step is capped.  β's step, cap
     and tolerance are α's times the ratio of their ranges (20).  A lane
-    leaves the iteration when no component moves by its tolerance."""
+    leaves the iteration when no component moves by its tolerance, or on a
+    bound with the gradient pointing out: ``converged`` True and ``stop``
+    saying which; a lane still moving after ``max_iter`` is ``converged``
+    False."""
     k = len(start)
     scale = np.array([1.0, _BETA_SCALE][:k])
     d, cap, fall, tol = (v * scale for v in (NEWTON_STEP, _MAX_STEP, _FALLBACK_STEP, NEWTON_TOL))
     hi = np.array([ALPHA_MAX, BETA_MAX][:k])
     x = [np.clip(np.asarray(start, np.float64), 0.0, hi) for _ in range(n_lanes)]
     hist: list[list] = [[] for _ in range(n_lanes)]
+    stop = [f"not converged: {max_iter} iterations, the last still moving by its tolerance" for _ in range(n_lanes)]
+    done = [False] * n_lanes
     active = list(range(n_lanes))
     for _ in range(max_iter):
         if not active:
@@ -222,22 +227,25 @@ def _newton(vg, n_lanes: int, start, max_iter: int) -> list[dict]:
                                 hessian=H.tolist()))
             free = [q for q in range(k) if not ((x[i][q] <= 0.0 and g0[q] >= 0) or (x[i][q] >= hi[q] and g0[q] <= 0))]
             if not free:
+                done[i], stop[i] = True, "converged: on a bound of the box, the gradient pointing out of it"
                 continue  # on a bound, uphill into the interior
             Hf, gf = H[np.ix_(free, free)], g0[free]
             step = np.zeros(k)
             step[free] = -np.linalg.solve(Hf, gf) if np.all(np.linalg.eigvalsh(Hf) > 0) else -np.sign(gf) * fall[free]
             new = np.clip(x[i] + np.clip(step, -cap, cap), 0.0, hi)
             if np.all(np.abs(new - x[i]) < tol):
+                done[i], stop[i] = True, f"converged: the Newton step moves each parameter by under its tolerance " \
+                                         f"(alpha {tol[0]:g})"
                 continue
             x[i] = new
             still.append(i)
         active = still
     out = []
-    for h in hist:
+    for h, ok, why in zip(hist, done, stop):
         best = min(h, key=lambda r: r["eps_pre"])
         g, H, e = best["grad"], best["hessian"], best["eps_pre"]
         r = dict(alpha=best["alpha"], eps=e, grad=g[0], curvature=H[0][0], uncertainty=_uncertainty(g[0], H[0][0], e),
-                 iterations=len(h), history=h)
+                 iterations=len(h), history=h, converged=ok, stop=why)
         if k == 2:
             r.update(beta=best["beta"], beta_uncertainty=_uncertainty(g[1], H[1][1], e))
         out.append(r)
@@ -336,6 +344,7 @@ def _row_result(row: dict, sens: dict, e0: float, cal: dict) -> dict:
                alpha_uncertainty=cal["uncertainty"], alpha_sensitivity=_finite(sens["alpha"]),
                beta_sensitivity=_finite(sens["beta"]), beta_identifiable=bool(sens["beta"] >= identify.THRESHOLD),
                beta_free=freed, beta_uncertainty=cal.get("beta_uncertainty"), iterations=cal["iterations"],
+               converged=cal["converged"], stop=cal["stop"],
                status="ok" if cal["alpha"] < ALPHA_MAX else f"alpha at the search's bound {ALPHA_MAX:g}")
     if freed:
         row["beta"] = cal["beta"]  # the calibrated beta*; eps_zero stays the run at (0, the map's beta)

@@ -182,3 +182,27 @@ def test_forward_and_reverse_mode_agree_on_the_full_presets(preset, moving):
     assert float(vr) == pytest.approx(float(vf), rel=1e-12)
     np.testing.assert_allclose(np.asarray(gr), np.asarray(gf), rtol=1e-8)
     assert abs(float(gf[0])) > 1e-8  # a real gradient, not a vanishing one
+
+
+def test_a_calibration_says_whether_it_converged_and_stops_when_it_has(capsys):
+    """The stopping rule (calibration.convergence): the secant's distance to the minimum under 1e-4 in
+    alpha. Met: it stops before its iterations are spent, and eps_pre 2e-4 either side is no lower;
+    cut short: it says so, in the result, the JSON and the text."""
+    from jaxsph.calibration import CONVERGE_XTOL, DEFAULT_SCALE
+    from jaxsph.cli import main
+
+    sc = js.propagation(end_time=0.02, moving=False, alpha=0.0, beta=0.5)
+    cal = calibrate(sc, free=("alpha",), iterations=40)
+    assert cal.converged and cal.iterations < 40 and cal.stop.startswith("converged after")
+    tol = CONVERGE_XTOL * DEFAULT_SCALE["alpha"]
+    e = landscape(sc, [cal.alpha - 2 * tol, cal.alpha, cal.alpha + 2 * tol], [0.5])[:, 0]
+    assert e[1] <= min(e[0], e[2])
+    short = calibrate(sc, free=("alpha",), iterations=3)
+    assert not short.converged and short.iterations == 3 and short.stop.startswith("not converged after 3")
+    argv = ["calibrate", "propagation", "--end-time", "0.02", "--fixed", "--free", "alpha", "--alpha", "0",
+            "--beta", "0.5", "--iterations", "3", "--quiet"]
+    assert main(argv + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["converged"] is False and out["stop"] == short.stop
+    assert main(argv) == 0
+    assert "not converged after 3 iterations" in capsys.readouterr().out

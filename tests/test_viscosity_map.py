@@ -28,6 +28,7 @@ def test_newton_finds_the_minimum_of_a_brute_scan(row):
     sc = vm.point_scene(BASE, SETTING, 0.5)
     a = row["alpha_star"]
     assert row["status"] == "ok" and 0.01 < a < 0.5, row
+    assert row["converged"] is True and row["stop"].startswith("converged: the Newton step")
     # the exact gradient vanishes there (relative to its size at alpha = 0)
     _, g = value_and_grad(sc, a, 0.5, free=("alpha",))
     _, g0 = value_and_grad(sc, 0.0, 0.5, free=("alpha",))
@@ -245,11 +246,11 @@ def test_the_map_command_writes_its_files(tmp_path, capsys):
     out = tmp_path / "m"
     assert main(["map", "pulse", "--end-time", "0.01", "--dx", "0.08,0.16", "--out", str(out), "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "law (smooth)" in text
-    for f in ("map.csv", "map.png", "law.json", "points.jsonl"):
+    # two points cannot test a law of two coefficients (an intercept and log ppw): none is fitted, and it says so
+    assert "no law: " in text and "smooth: 2 points for 2 coefficients" in text and "2 of 2 points converged" in text
+    for f in ("map.csv", "map.png", "points.jsonl"):
         assert (out / f).stat().st_size > 0
-    law = vl.Law.from_dict(json.loads((out / "law.json").read_text()))
-    assert set(law.fits) == {"smooth"}
+    assert not (out / "law.json").exists()
     # resumed with nothing left to do: the same rows, no point rerun
     assert main(["map", "pulse", "--end-time", "0.01", "--dx", "0.08,0.16", "--out", str(out), "--resume",
                  "--json"]) == 0
@@ -480,3 +481,8 @@ def test_the_map_script_refuses_to_ship_a_quick_law(tmp_path):
                         "--out", str(tmp_path / "m")], capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "--ship" in r.stderr and "--quick" in r.stderr
     assert (root / "jaxsph" / "data" / "law.json").read_bytes() == law and not (tmp_path / "m").exists()
+
+
+def test_a_point_whose_newton_is_cut_short_says_it_did_not_converge():
+    cal = vm.calibrate_alpha(vm.point_scene(BASE, SETTING, 0.5), max_iter=1)
+    assert cal["converged"] is False and cal["stop"].startswith("not converged: 1 iterations")

@@ -101,7 +101,8 @@ def cmd_calibrate(args) -> int:
 
     def summary(c):
         return dict(alpha=c.alpha, beta=c.beta, eps_pre=c.eps_pre, eps_pre_start=c.eps_pre_start,
-                    iterations=c.iterations, free=list(c.free), calibrated=list(c.calibrated),
+                    iterations=c.iterations, converged=c.converged, stop=c.stop, free=list(c.free),
+                    calibrated=list(c.calibrated),
                     identifiability={i.name: i.as_dict() for i in c.identifiability}, resumed_from=c.resumed_from,
                     history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad")} for r in c.history])
 
@@ -130,11 +131,12 @@ def cmd_calibrate(args) -> int:
         if cals is not None:
             for s0, c in zip(starts, cals):
                 print(f"  from ({s0[0]:g}, {s0[1]:g}): alpha_Pi {c.alpha:.5f}   beta_Pi {c.beta:.4f}   "
-                      f"eps_pre {c.eps_pre:.6e}")
+                      f"eps_pre {c.eps_pre:.6e}   {'converged' if c.converged else 'not converged'}")
             print("  best:")
         print(f"  alpha_Pi {cal.alpha:.5f}   beta_Pi {cal.beta:.4f}")
         print(f"  eps_pre  {cal.eps_pre:.6e}  (start {cal.eps_pre_start:.6e}, "
               f"{100 * (1 - cal.eps_pre / cal.eps_pre_start):.2f}% lower)")
+        print(f"  {cal.stop}")
         if args.history:
             print(f"  history  {args.history}")
         if args.plot:
@@ -192,8 +194,8 @@ def _robust(scenes, free, start, args, prog, show) -> int:
     out = dict(alpha=cal.alpha, beta=cal.beta, objective=cal.objective, value=cal.value, value_start=cal.value_start,
                scenes=[dict(scene=label(sc), eps_pre=e, eps_pre_start=e0)
                        for sc, e, e0 in zip(scenes, cal.eps_pre, cal.eps_pre_start)],
-               iterations=cal.iterations, free=list(cal.free), calibrated=list(cal.calibrated),
-               identifiability={i.name: i.as_dict() for i in cal.identifiability},
+               iterations=cal.iterations, converged=cal.converged, stop=cal.stop, free=list(cal.free),
+               calibrated=list(cal.calibrated), identifiability={i.name: i.as_dict() for i in cal.identifiability},
                history=[{k: r[k] for k in ("iteration", "alpha", "beta", "eps_pre", "grad", "eps_pre_scenes")}
                         for r in cal.history])
     if getattr(args, "law", None):
@@ -209,6 +211,7 @@ def _robust(scenes, free, start, args, prog, show) -> int:
           f"(start {cal.value_start:.6e})")
     for sc, e, e0 in zip(scenes, cal.eps_pre, cal.eps_pre_start):
         print(f"  {label(sc):40s} eps_pre {e:.6e}  (start {e0:.6e}, {100 * (1 - e / e0):+.2f}%)")
+    print(f"  {cal.stop}")
     return EXIT_OK
 
 
@@ -236,7 +239,9 @@ def add_parser(sub):
                                     "program; reports each and the best (no --history)")
     c.add_argument("--optimizer", default="adam", help="adam (default), sgd, adabelief, rmsprop, lion")
     c.add_argument("--lr", type=_float("--lr"), default=2.0, help="learning rate in scaled units (alpha/0.01, beta/0.5)")
-    c.add_argument("--iterations", type=_int("--iterations"), default=40)
+    c.add_argument("--iterations", type=_int("--iterations"), default=40,
+                   help="at most this many (default 40); it stops early when the secant's estimate of the distance "
+                        "to the minimum is under 1e-4 in alpha_Pi and 5e-3 in beta_Pi, and says whether it converged")
     c.add_argument("--mode", default="forward", help="gradient mode: forward (default) or reverse")
     c.add_argument("--target", metavar="FILE.npz", help="fit a reference (jaxsph run --save output) instead of theory")
     c.add_argument("--force-free", dest="force_free", action="store_true",

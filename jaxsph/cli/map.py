@@ -111,6 +111,11 @@ def cmd_map(args) -> int:
               f"{r['alpha_star']:8.4f} {(u if u is not None else float('nan')):7.4f} {r['eps_star']:11.5e} "
               f"{r['eps_zero']:11.5e} {100 * r['gain']:5.2f}% {r['beta_sensitivity'] or float('nan'):8.2g}"
               + ((f" {r['beta']:6.3g}" if r["beta_free"] else f" {'held':>6s}") if args.free_beta else ""))
+    ok_rows = [r for r in rows if r["status"] == "ok"]
+    loose = [r for r in ok_rows if r.get("converged") is False]
+    if ok_rows:
+        print(f"  {len(ok_rows) - len(loose)} of {len(ok_rows)} points converged"
+              + ("".join(f"; dx={r['dx']:g} h/dx={r['h_ratio']:g} C={r['courant']:g}: {r['stop']}" for r in loose)))
     if law_error:
         print(f"  no law: {law_error}")
     elif law is not None:
