@@ -32,21 +32,36 @@ from jaxsph.viscosity_map import MAP_COLUMNS, MapGrid, viscosity_map  # noqa: E4
 ROOT = Path(__file__).resolve().parents[1]
 BETA = 0.5
 
-# (scene, grid) blocks of the fit; each block is a product grid
+# (scene, grid[, scene overrides]) blocks of the fit; each block is a product grid.  They span what users
+# run: the presets' resolution (propagation at dx 0.04 m is 1,068 particles per wavelength; dx 0.038 m
+# gives 1,124), h/dx 1.5-3.25 (advise picks 2), Courant numbers up to each integrator's limit (liu's
+# practical 0.08-0.1, symplectic's 1.93), fixed and moving particles
 DRIVEN = [
     dict(dx=(0.12, 0.16, 0.24, 0.32), h_ratio=(2.5, 3.25), kernel=("cubic", "quintic")),
     dict(dx=(0.16, 0.32), h_ratio=(3.25,), courant=(0.02, 0.1)),
     dict(dx=(0.16, 0.32), h_ratio=(3.25,), integrator=("symplectic",)),
     dict(dx=(0.16, 0.32), h_ratio=(3.25,), moving=(False,)),
+    dict(dx=(0.16, 0.32), h_ratio=(1.5, 2.0)),
+    dict(dx=(0.16, 0.32), h_ratio=(2.0,), integrator=("symplectic",), courant=(0.5, 1.0, 1.9)),
+    dict(dx=(0.06,), h_ratio=(2.0,), moving=(False,)),
 ]
-FIT = [(s, g) for s in ("propagation", "interference") for g in DRIVEN] + [
+FINE = {"propagation": dict(dx=(0.038, 0.06, 0.08), h_ratio=(2.0, 3.25)),
+        "interference": dict(dx=(0.04, 0.08), h_ratio=(2.0, 3.25))}
+FIT = [(s, g) for s in ("propagation", "interference") for g in DRIVEN + [FINE[s]]] + [
     ("pulse", dict(dx=(0.04, 0.08, 0.16), h_ratio=(2.5, 3.25))),
     ("pulse2d", dict(dx=(0.1, 0.2), h_ratio=(2.0,))),
 ]
+# held out: inside the fit, and at its edges: the presets as shipped (the README's `run propagation
+# --alpha law`), advise's pick (symplectic at C 1.91, h/dx 2), h/dx 1.75, float32
 HELD_OUT = [
     ("propagation", dict(dx=(0.14, 0.2), h_ratio=(2.9,), courant=(0.06,))),
     ("interference", dict(dx=(0.14, 0.2), h_ratio=(2.9,), kernel=("quintic",))),
     ("pulse", dict(dx=(0.1,), h_ratio=(2.9,))),
+    ("propagation", dict(dx=(0.04,), h_ratio=(3.25,))),
+    ("interference", dict(dx=(0.04,), h_ratio=(3.25,))),
+    ("propagation", dict(dx=(0.1, 0.24), h_ratio=(2.0,), integrator=("symplectic",), courant=(1.91,))),
+    ("interference", dict(dx=(0.12,), h_ratio=(1.75,))),
+    ("propagation", dict(dx=(0.16,), h_ratio=(3.25,)), {"dtype": "float32"}),
 ]
 QUICK_FIT = [(s, dict(dx=(0.16, 0.24), h_ratio=(3.25,))) for s in ("propagation", "interference")] + [
     ("pulse", dict(dx=(0.08, 0.16), h_ratio=(3.25,)))]
@@ -54,12 +69,21 @@ QUICK_HELD_OUT = [("propagation", dict(dx=(0.2,), h_ratio=(3.25,)))]
 QUICK_END = {"propagation": 0.1, "interference": 0.08, "pulse": 0.01}
 
 
+def _base(name, over, quick):
+    """A block's base scene: the preset, with its overrides (and the quick end time)."""
+    over = {**over, **({"end_time": QUICK_END[name]} if quick else {})}
+    return (name, over) if over else name
+
+
 def _run(blocks, out, quick, quiet, tag):
     rows, t0 = [], time.perf_counter()
-    for k, (name, axes) in enumerate(blocks):
-        base = (name, {"end_time": QUICK_END[name]}) if quick else name
+    for k, (name, axes, *over) in enumerate(blocks):
+        over = over[0] if over else {}
+        base = _base(name, over, quick)
         grid = MapGrid.of(**axes)
         rs = viscosity_map(base, grid, beta=BETA, journal=out / f"{tag}-{k}-{name}.jsonl", resume=True)
+        for r in rs:
+            r["dtype"] = over.get("dtype", "float64")
         rows += rs
         if not quiet:
             print(f"{tag} block {k + 1}/{len(blocks)} ({name}, {len(rs)} points) done, "
@@ -97,7 +121,7 @@ def main(argv=None):
     for r in held_rows:
         if r["status"] != "ok":
             continue
-        base = (r["scene"], {"end_time": QUICK_END[r["scene"]]}) if a.quick else r["scene"]
+        base = _base(r["scene"], {"dtype": r["dtype"]} if r.get("dtype", "float64") != "float64" else {}, a.quick)
         r.update(check_law_at(base, r, law))
         by_name.setdefault(r["scene"], []).append(r)
     secs = time.perf_counter() - t0

@@ -88,6 +88,6 @@ def test_a_scene_too_big_for_this_machine_is_refused_up_front(dx, what, capsys):
     """h/dx = 13,000 (pairs beyond memory) and h/dx = 130 (offsets beyond what
     compiles in reasonable time) are refused with the estimate and what would
     be valid, before anything is built."""
-    rc = main(["run", "propagation", "--dx", dx, "--quiet"])
+    rc = main(["run", "propagation", "--dx", dx, "--h", "0.13", "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and what in err and "use" in err

@@ -19,7 +19,7 @@ def test_run_json_matches_api(capsys, tmp_path):
     assert rc == 0
     out = json.loads(capsys.readouterr().out)  # one JSON object, nothing else
     assert KEYS <= set(out)
-    assert out["alpha"] == 0.1 and out["beta"] == 0.0 and out["moving"] is False
+    assert out["alpha"] == 0.1 and out["beta"] == 0.5 and out["moving"] is False  # the one default beta_Pi
     assert out["provenance"]["dtype"] == "float64"
     sc = js.pulse(end_time=0.01, alpha=0.1, moving=False)
     assert out["eps_pre"] == pytest.approx(evaluate(sc, js.simulate(sc))["eps_pre"], rel=1e-12)

@@ -12,7 +12,7 @@ from jaxsph.cli import main, make_parser
 
 SCENE_BAD = {
     "--alpha": ["nan", "-1", "x"], "--beta": ["inf", "-0.5"], "--viscosity": ["strong"],
-    "--courant": ["0", "-1", "x"], "--dx": ["0", "1", "x"], "--h": ["0", "0.01", "x"], "--kernel": ["box"],
+    "--courant": ["0", "-1", "x"], "--dx": ["0", "100", "x"], "--h": ["0", "0.01", "x"], "--kernel": ["box"],
     "--integrator": ["euler"], "--source-drive": ["x"], "--dt-scale": ["c"], "--end-time": ["0", "-1", "100"],
     "--sensors": ["1,a", "500"], "--sensor-stride": ["0", "x"], "--snapshots": ["0.5", "x"],
     "--walls": ["rigid", "wall,open", "rigid,open;rigid,open"], "--kernel-correction": ["cspx"],
@@ -46,7 +46,7 @@ BAD = {
                "--verify": ["0", "x"], "--max-verify": ["0"], "--calibration-runs": ["0"], "--repeats": ["0"],
                "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD], "--alpha": ["0.1", "x"]},
     "map": {"--dx": ["0.04,0", "x"], "--h-ratio": ["0.5", "x"], "--kernel": ["box"], "--courant": ["-0.1", "x"],
-            "--integrator": ["euler"], "--moving": ["sideways"], "--jitter": ["-0.1", "0.9"], "--omega": ["0", "x"],
+            "--integrator": ["euler"], "--motion": ["sideways"], "--jitter": ["-0.1", "0.9"], "--omega": ["0", "x"],
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
             "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"]},
 }
@@ -299,3 +299,43 @@ def test_a_map_with_an_unstable_point_writes_its_row_and_exits_3(tmp_path, capsy
     rows = list(csv.DictReader(open(out / "map.csv")))
     assert len(rows) == 1 and rows[0]["status"].startswith("unstable") and "step 3" in rows[0]["status"]
     assert "1 of 1 map points cannot be trusted" in capsys.readouterr().err
+
+
+def test_one_meaning_for_one_option(capsys):
+    """beta_Pi defaults to 0.5 wherever a subcommand turns the viscosity on; --dx keeps h/dx in every
+    subcommand (unless --h); --moving/--fixed read the same in run and map; --sensors takes 2D points."""
+    from jaxsph.cli import build_scene
+
+    def scene(*argv, viscous=False):
+        return build_scene(make_parser().parse_args(list(argv)), viscous=viscous)
+
+    sc = scene("run", "propagation", "--alpha", "0.05")
+    assert sc.viscosity == "monaghan" and sc.beta == 0.5
+    assert scene("run", "propagation", "--alpha", "0.05", "--beta", "0").beta == 0.0
+    assert scene("calibrate", "propagation", viscous=True).beta == 0.5
+    assert scene("run", "propagation").viscosity == "off"
+    wide = scene("run", "propagation", "--dx", "0.32")  # exited 2 while --dx kept h = 0.13
+    assert wide.h == pytest.approx(3.25 * 0.32, rel=1e-12)
+    assert scene("run", "propagation", "--dx", "0.08", "--h", "0.2").h == 0.2
+    for sub in ("run", "sweep", "map", "calibrate"):
+        text = " ".join(_subparsers()[sub].format_help().split())
+        assert "h/dx" in text, sub
+    assert main(["sweep", "propagation", "--end-time", "0.004", "--dx", "0.16,0.32", "--alpha", "0,0.05",
+                 "--strategy", "sequential", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["beta"] for r in rows} == {0.5} and [r["h"] / r["dx"] for r in rows] == pytest.approx([3.25] * len(rows))
+    assert main(["sweep", "propagation", "--end-time", "0.004", "--alpha", "0.05", "--json"]) == 0
+    assert "beta" in capsys.readouterr().out
+    # --moving / --fixed are flags in map as in run; the axis is --motion
+    p = make_parser()
+    assert p.parse_args(["map", "pulse", "--moving"]).m_moving == (True,)
+    assert p.parse_args(["map", "pulse", "--fixed"]).m_moving == (False,)
+    assert p.parse_args(["map", "pulse", "--motion", "moving,fixed"]).m_moving == (True, False)
+    assert p.parse_args(["run", "pulse", "--moving"]).moving is True
+    # 2D sensors as X:Y points
+    s2 = scene("run", "pulse2d", "--sensors", "1:2,0:-1.5")
+    assert s2.sensors == ((1.0, 2.0), (0.0, -1.5))
+    assert scene("run", "propagation", "--sensors", "5,10").sensors == (5.0, 10.0)
+    with pytest.raises(SystemExit) as e:
+        main(["run", "pulse2d", "--sensors", "1:2:3:4"])
+    assert e.value.code == 2

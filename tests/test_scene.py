@@ -16,7 +16,7 @@ def test_presets_match_the_study():
     i = js.interference()
     assert i.error_P == 20.0 and len(i.sources) == 2 and i.snapshots[-1] == 0.15
     assert js.propagation(alpha=0.05).viscosity == "monaghan"
-    assert js.propagation(alpha=0.05).beta == 0.0
+    assert js.propagation(alpha=0.05).beta == 0.5  # the one default beta_Pi (scene.presets.DEFAULT_BETA)
     assert hash(js.propagation()) == hash(js.propagation())
 
 

@@ -40,7 +40,7 @@ def cmd_calibrate(args) -> int:
 
     from ..calibration import _check_free, _check_mode, _optimizer, calibrate, calibrate_starts, landscape, load_target
 
-    scene = build_scene(args)
+    scene = build_scene(args, viscous=True)
     free = _check_free(tuple(f.strip() for f in args.free.split(",") if f.strip()))
     start = None
     if args.start is not None:
@@ -162,7 +162,8 @@ def _robust_scenes(scene, args):
 
     if (args.robust or "mean") not in OBJECTIVES:
         raise ValueError(f"--robust: got {args.robust!r}; valid objectives are {', '.join(OBJECTIVES)}")
-    scenes = [scene] + [build_scene(argparse.Namespace(**{**vars(args), "scene": name})) for name in (args.also or ())]
+    scenes = [scene] + [build_scene(argparse.Namespace(**{**vars(args), "scene": name}), viscous=True)
+                        for name in (args.also or ())]
     if args.omegas:
         for w in args.omegas:
             if not w > 0:

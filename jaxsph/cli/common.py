@@ -9,6 +9,8 @@ import sys
 import tempfile
 import time
 
+from ..scene.presets import DEFAULT_BETA  # the one default beta_Pi (a scene file's own is kept)
+
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_UNSTABLE = 0, 1, 2, 3
 
 
@@ -157,6 +159,27 @@ def law_for(scene, quiet: bool, what: str = "alpha_Pi"):
     return a, b, info
 
 
+def _sensors(s):
+    """``--sensors``: comma-separated positions, each ``X`` in 1D or ``X:Y`` / ``X:Y:Z`` (m) in 2D/3D."""
+    out = []
+    for part in (x.strip() for x in s.split(",")):
+        if not part:
+            continue
+        try:
+            v = tuple(float(c) for c in part.split(":"))
+        except ValueError:
+            v = ()
+        if not v or len(v) > 3:
+            raise argparse.ArgumentTypeError(f"--sensors: expected comma-separated positions X (1D) or X:Y[:Z] (2D/3D), "
+                                             f"got {part!r} in {s!r}")
+        out.append(v[0] if len(v) == 1 else v)
+    if not out:
+        raise argparse.ArgumentTypeError(f"--sensors: expected comma-separated positions X or X:Y[:Z], got {s!r}")
+    return tuple(out)
+
+
+
+
 def _walls(s):
     """``LO,HI[;LO,HI...]``: one pair of face kinds per axis."""
     pairs = tuple(tuple(k.strip() for k in axis.split(",")) for axis in s.split(";") if axis.strip())
@@ -255,16 +278,21 @@ def _scene_help() -> str:
     return f"a preset ({', '.join(_preset_names())}) or a TOML file"
 
 
+#: one rule for --dx in every subcommand: the scene's h/dx is kept (h scales with dx) unless --h is given
+DX_HELP = "particle spacing (m); h scales with it (the scene's h/dx is kept) unless --h is given"
+
+
 def _add_scene_options(p, positional=True):
     if positional:
         p.add_argument("scene", help=_scene_help())
     p.add_argument("--alpha", type=_alpha, help="Monaghan alpha_Pi (turns viscosity on), or law: the viscosity law's "
                    "alpha for the scene's settings")
-    p.add_argument("--beta", type=_float("--beta"), help="Monaghan beta_Pi (turns viscosity on)")
+    p.add_argument("--beta", type=_float("--beta"), help=f"Monaghan beta_Pi (turns viscosity on; default {DEFAULT_BETA:g} "
+                   "where viscosity is on, unless the scene file declares its own)")
     p.add_argument("--viscosity", choices=["off", "monaghan"], help="off or monaghan: force artificial viscosity off or on")
     p.add_argument("--courant", type=_float("--courant"), help="Courant number C")
-    p.add_argument("--dx", type=_float("--dx"), help="particle spacing (m)")
-    p.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
+    p.add_argument("--dx", type=_float("--dx"), help=DX_HELP)
+    p.add_argument("--h", type=_float("--h"), help="smoothing length (m); default the scene's h/dx times --dx")
     p.add_argument("--kernel", help="cubic, quintic or gaussian")
     p.add_argument("--integrator", help="liu or symplectic")
     p.add_argument("--source-drive", dest="source_drive", help="pu (set p and u) or p (set p only)")
@@ -274,7 +302,8 @@ def _add_scene_options(p, positional=True):
     g.add_argument("--fixed", dest="moving", action="store_false", default=None, help="particles fixed at their sites")
     g.add_argument("--moving", dest="moving", action="store_true", default=None, help="Lagrangian particles")
     p.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
-    p.add_argument("--sensors", type=_floats("--sensors"), help="sensor positions X1,X2,... (m): pressure over time")
+    p.add_argument("--sensors", type=_sensors, help="sensor positions (m), comma-separated: X1,X2 in 1D, X:Y or X:Y:Z "
+                   "points in 2D/3D (e.g. 1:2,3:0.5): pressure over time")
     p.add_argument("--sensor-stride", dest="sensor_stride", type=_int("--sensor-stride"),
                    help="record the sensors every N steps (default 1)")
     p.add_argument("--snapshots", type=_floats("--snapshots"), help="snapshot times T1,T2,... (s)")
@@ -290,8 +319,12 @@ _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "
                  "sensors", "sensor_stride", "snapshots", "walls", "kernel_correction", "jitter")
 
 
-def build_scene(args):
+def build_scene(args, viscous: bool = False):
     """The scene named by ``args`` with its overrides (``ValueError`` if invalid).
+    ``--dx`` without ``--h`` keeps the scene's h/Δx.  Where the viscosity is
+    turned on (``--alpha``/``--beta``/``--viscosity monaghan``, or ``viscous``:
+    a subcommand that always runs it) β_Π is ``--beta``, else the scene
+    file's own, else :data:`DEFAULT_BETA`.
     ``--alpha law``: α_Π (and β_Π unless given) from the shipped viscosity
     law at the scene's settings, said on stderr; ``args.law`` keeps what it said."""
     from .. import scene as S
@@ -309,10 +342,16 @@ def build_scene(args):
     law = getattr(args, "alpha", None) == "law"
     if law:
         args = argparse.Namespace(**{**vars(args), "alpha": 0.0})
-    if getattr(args, "alpha", None) is not None or getattr(args, "beta", None) is not None:
+    if "dx" in ch and "h" not in ch:  # one rule for --dx: h/dx kept
+        ch["h"] = round(ref.h / ref.dx * ch["dx"], 12)
+    viscous = (getattr(args, "alpha", None) is not None or getattr(args, "beta", None) is not None
+               or getattr(args, "viscosity", None) == "monaghan" or viscous)
+    if viscous:
         ch["viscosity"] = "monaghan"
-        ch["alpha"] = args.alpha if args.alpha is not None else (ref.alpha if ref.viscosity == "monaghan" else 0.0)
-        ch["beta"] = args.beta if args.beta is not None else (ref.beta if ref.viscosity == "monaghan" else 0.0)
+        ch["alpha"] = args.alpha if getattr(args, "alpha", None) is not None else (
+            ref.alpha if ref.viscosity == "monaghan" else 0.0)
+        ch["beta"] = args.beta if getattr(args, "beta", None) is not None else (
+            ref.beta if ref.viscosity == "monaghan" else DEFAULT_BETA)
     if getattr(args, "viscosity", None) is not None:
         ch["viscosity"] = args.viscosity
     if getattr(args, "float32", False):

@@ -8,16 +8,17 @@ from types import MappingProxyType
 from .common import (EXIT_OK, Progress, Unstable, _add_common, _float, _floats, _ints, _scene_help, _strs, _x64,
                      check_output_dir)
 
-_BOOLS = MappingProxyType({"true": True, "moving": True, "false": False, "fixed": False})
+_BOOLS = MappingProxyType({"true": (True,), "moving": (True,), "false": (False,), "fixed": (False,),
+                           "both": (True, False)})
 
 
 def _bools(s):
     import argparse
 
     try:
-        return tuple(_BOOLS[x.strip().lower()] for x in s.split(",") if x.strip())
+        return tuple(dict.fromkeys(v for x in s.split(",") if x.strip() for v in _BOOLS[x.strip().lower()]))
     except KeyError:
-        raise argparse.ArgumentTypeError(f"--moving: expected moving and/or fixed (comma-separated), got {s!r}") from None
+        raise argparse.ArgumentTypeError(f"--motion: expected moving and/or fixed (comma-separated), got {s!r}") from None
 
 
 def _base(args):
@@ -145,12 +146,18 @@ def add_parser(sub):
     """The subcommand's parser (its ``func`` is set by :func:`jaxsph.cli.make_parser`)."""
     m = sub.add_parser("map", help="the calibrated alpha_Pi over a grid of settings, and the law fitted to it")
     m.add_argument("scene", help=_scene_help())
-    m.add_argument("--dx", dest="m_dx", type=_floats("--dx"), help="comma-separated spacings (m)")
+    m.add_argument("--dx", dest="m_dx", type=_floats("--dx"), help="comma-separated spacings (m); h scales with each "
+                   "(--h-ratio, default the scene's h/dx), as every subcommand's --dx keeps h/dx")
     m.add_argument("--h-ratio", dest="h_ratio", type=_floats("--h-ratio"), help="comma-separated h/dx values")
     m.add_argument("--kernel", dest="m_kernel", type=_strs("--kernel"), help="comma-separated kernels")
     m.add_argument("--courant", dest="m_courant", type=_floats("--courant"), help="comma-separated Courant numbers")
     m.add_argument("--integrator", dest="m_integrator", type=_strs("--integrator"), help="liu and/or symplectic")
-    m.add_argument("--moving", dest="m_moving", type=_bools, help="moving and/or fixed (comma-separated)")
+    g = m.add_mutually_exclusive_group()
+    g.add_argument("--moving", dest="m_moving", action="store_const", const=(True,),
+                   help="Lagrangian particles (as run's --moving)")
+    g.add_argument("--fixed", dest="m_moving", action="store_const", const=(False,),
+                   help="particles fixed at their sites (as run's --fixed)")
+    g.add_argument("--motion", dest="m_moving", type=_bools, help="moving, fixed or both, as an axis (moving,fixed)")
     m.add_argument("--jitter", dest="m_jitter", type=_floats("--jitter"), help="comma-separated jitters (fractions of dx)")
     m.add_argument("--omega", type=_floats("--omega"), help="comma-separated source angular frequencies (rad/s)")
     m.add_argument("--dim", dest="m_dim", type=_ints("--dim"),

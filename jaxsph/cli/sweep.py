@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import os
 
-from .common import (EXIT_OK, Progress, Unstable, _add_common, _alphas, _float, _floats, _scene_help,
+from .common import (DEFAULT_BETA, DX_HELP, EXIT_OK, Progress, Unstable, _add_common, _alphas, _float, _floats, _scene_help,
                      _SCENE_FIELDS, _strs, _x64, build_scene, check_output_dir)
 
 
@@ -16,6 +16,9 @@ def cmd_sweep(args) -> int:
 
     lists = {k: getattr(args, "sw_" + k) for k in ("courant", "alpha", "beta", "dx", "kernel", "integrator")}
     scene = build_scene(args)
+    if (lists["alpha"] is not None or lists["beta"] is not None) and lists["beta"] is None \
+            and scene.viscosity != "monaghan":
+        lists["beta"] = (DEFAULT_BETA,)  # the one default of every subcommand
     if args.strategy not in STRATEGIES:
         raise ValueError(f"--strategy: got {args.strategy!r}; valid strategies are {', '.join(STRATEGIES)}")
     if args.out:
@@ -23,6 +26,8 @@ def cmd_sweep(args) -> int:
     prog = Progress(args.quiet or args.json)
     if lists["alpha"] is not None and "law" in lists["alpha"]:
         rows = _sweep_with_law(scene, lists, args, prog)
+    elif lists["dx"] is not None and args.h is None:
+        rows = _sweep_dx_keeping_h_ratio(scene, lists, args, prog)
     else:
         rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"), **lists)
     prog.close()
@@ -49,6 +54,27 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def _sweep_dx_keeping_h_ratio(scene, lists, args, prog):
+    """``--dx A,B`` without ``--h``: each spacing keeps the scene's h/dx (the
+    rule of every subcommand's ``--dx``); one sweep per spacing, the rows in
+    the usual order (spacing outermost)."""
+    from ..sweeps import sweep
+
+    ratio = scene.h / scene.dx
+    rest = {k: v for k, v in lists.items() if k != "dx"}
+    per = len(lists["kernel"] or (1,)) * len(lists["integrator"] or (1,)) * len(lists["courant"] or (1,)) \
+        * len(lists["alpha"] or (1,)) * len(lists["beta"] or (1,))
+    total = per * len(lists["dx"])
+    for d in lists["dx"]:
+        scene.replace(dx=d, h=round(ratio * d, 12))  # every spacing valid before anything runs
+    rows = []
+    for d in lists["dx"]:
+        base = len(rows)
+        rows += sweep(scene.replace(dx=d, h=round(ratio * d, 12)), strategy=args.strategy,
+                      progress=lambda k, n, base=base: prog.update(base + k, total, "variants"), **rest)
+    return rows
+
+
 def _sweep_with_law(scene, lists, args, prog):
     """A sweep whose ``--alpha`` names ``law``: each spacing, kernel and
     integrator gets the law's α at its own settings (said on stderr), beside
@@ -62,10 +88,12 @@ def _sweep_with_law(scene, lists, args, prog):
                                     lists["integrator"] or (scene.integrator,)))
     numbers = tuple(a for a in lists["alpha"] if a != "law")
     plans = []
+    ratio = scene.h / scene.dx
     for d, k, i in groups:
-        g = scene.replace(dx=d, kernel=k, integrator=i, viscosity="monaghan")
+        h = scene.h if args.h is not None or lists["dx"] is None else round(ratio * d, 12)  # --dx keeps h/dx
+        g = scene.replace(dx=d, h=h, kernel=k, integrator=i, viscosity="monaghan")
         a, b, _ = law_for(g, args.quiet or args.json, what=f"alpha_Pi at dx={d:g} {k} {i}")
-        beta = lists["beta"] or (scene.beta if scene.viscosity == "monaghan" else b,)
+        beta = lists["beta"] or (scene.beta if scene.viscosity == "monaghan" else b,)  # the law's own beta
         plans.append((g, tuple(dict.fromkeys(numbers + (a,))), beta))
     rows, total = [], sum(len(al) * len(be) * len(lists["courant"] or (1,)) for _, al, be in plans)
     for g, al, be in plans:
@@ -81,10 +109,12 @@ def add_parser(sub):
     w.add_argument("scene", help=_scene_help())
     for k, conv in (("courant", _floats), ("alpha", lambda _n: _alphas), ("beta", _floats), ("dx", _floats),
                     ("kernel", _strs), ("integrator", _strs)):
-        w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values"
-                       + (" (law: the viscosity law's alpha at each spacing, kernel, integrator)" if k == "alpha" else ""))
+        extra = {"alpha": " (law: the viscosity law's alpha at each spacing, kernel, integrator)",
+                 "beta": f" (default {DEFAULT_BETA:g} where viscosity is on, unless the scene file declares its own)",
+                 "dx": f" (m): {DX_HELP}"}.get(k, "")
+        w.add_argument(f"--{k}", dest=f"sw_{k}", type=conv(f"--{k}"), help=f"comma-separated {k} values" + extra)
     w.set_defaults(**{k: None for k in _SCENE_FIELDS + ("alpha", "beta", "viscosity", "absorber")}, float32=False)
-    w.add_argument("--h", type=_float("--h"), help="smoothing length (m)")
+    w.add_argument("--h", type=_float("--h"), help="smoothing length (m), the same for every --dx")
     w.add_argument("--end-time", dest="end_time", type=_float("--end-time"))
     g = w.add_mutually_exclusive_group()
     g.add_argument("--fixed", dest="moving", action="store_false", default=None)

@@ -37,11 +37,18 @@ def _hold_the_wave(base: dict):
         base["domain"] = grown
 
 
+#: β_Π where the Monaghan viscosity is turned on without one (the study's 0.5), in the presets and
+#: in every subcommand (``jaxsph.cli.common`` reads it)
+DEFAULT_BETA = 0.5
+
+
 def _with_viscosity(base: dict, alpha, beta, overrides: dict) -> Scene:
     """Presets run standard SPH unless alpha or beta is given (then Monaghan,
-    the other defaulting to 0)."""
+    α_Π defaulting to 0 and β_Π to :data:`DEFAULT_BETA`, the study's 0.5: the
+    one default of the library and every subcommand)."""
     if alpha is not None or beta is not None:
-        base.update(viscosity="monaghan", alpha=0.0 if alpha is None else alpha, beta=0.0 if beta is None else beta)
+        base.update(viscosity="monaghan", alpha=0.0 if alpha is None else alpha,
+                    beta=DEFAULT_BETA if beta is None else beta)
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Scene)}
     if unknown:
         raise ValueError(f"unknown scene field(s) {sorted(unknown)}")
