@@ -262,6 +262,13 @@ def calibrate_starts(scene: Scene, starts, *, free=PARAMS, optimizer: str = "ada
             for h, s, e, row in zip(hists, starts, e_starts, sens)]
 
 
+def _default_start(scene: Scene) -> tuple[float, float]:
+    """The scene's (α_Π, β_Π) where its viscosity is on, else (0, the one default β_Π)."""
+    from .scene.presets import DEFAULT_BETA
+
+    return (scene.alpha, scene.beta) if scene.viscosity == "monaghan" else (0.0, DEFAULT_BETA)
+
+
 def check_history(history, resume: bool, overwrite: bool) -> None:
     """A history file is continued (``resume``), replaced (``overwrite``) or new:
     ``ValueError`` for an existing one with neither, or for both asked."""
@@ -278,7 +285,8 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
               callback: Callable | None = None, overwrite: bool = False) -> Calibration:
     """Minimise ε_pre over the ``free`` parameters with optax.
 
-    start: ``(alpha, beta)``; default the scene's (α_Π, β_Π).  learning_rate is
+    start: ``(alpha, beta)``; default the scene's (α_Π, β_Π), or (0, 0.5)
+    where its viscosity is off (the one default β_Π).  learning_rate is
     in scaled coordinates (cosine-decayed to 1% over ``iterations``).
     Before the first iteration each free parameter's sensitivity is measured
     (:mod:`jaxsph.identify`): one the scene cannot identify is held at its
@@ -295,7 +303,7 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
     callback(record) is called after every iteration.
     """
     check_history(history, resume, overwrite)
-    a0, b0 = (scene.alpha, scene.beta) if start is None else (float(start[0]), float(start[1]))
+    a0, b0 = _default_start(scene) if start is None else (float(start[0]), float(start[1]))
     free = _check_calibration(free, mode, iterations, learning_rate, [(a0, b0)])  # before the history is written
     if scene.viscosity != "monaghan":
         scene = scene.replace(viscosity="monaghan")
@@ -431,7 +439,7 @@ def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None
         raise ValueError(f"scenes: got {len(scenes)}; a robust calibration needs at least two")
     if objective not in OBJECTIVES:
         raise ValueError(f"objective: got {objective!r}; valid objectives are {', '.join(OBJECTIVES)}")
-    a0, b0 = (scenes[0].alpha, scenes[0].beta) if start is None else (float(start[0]), float(start[1]))
+    a0, b0 = _default_start(scenes[0]) if start is None else (float(start[0]), float(start[1]))
     free = _check_calibration(free, mode, iterations, learning_rate, [(a0, b0)])
     scale = dict(DEFAULT_SCALE if scale is None else scale)
     bands = frequency_bands(scenes)

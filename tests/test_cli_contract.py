@@ -37,7 +37,7 @@ BAD = {
                   "--omegas": ["0,50", "x", "50"], "--robust": ["median"]},
     "sweep": {"--courant": ["0.02,-0.04", "x"], "--alpha": ["0,-1"], "--beta": ["0,nan"], "--dx": ["0.04,0"],
               "--kernel": ["box"], "--integrator": ["euler"], "--h": ["0", "x"], "--end-time": ["100"],
-              "--strategy": ["threads"], "--out": OUT_DIR_BAD},
+              "--strategy": ["threads"], "--out": OUT_DIR_BAD, "--cluster": ["localhost:8786", "x"]},
     "study": {"--out": OUT_DIR_BAD},
     "cost": {"--repeats": ["0", "x"], "--out": OUT_DIR_BAD},
     "advise": {"--rms": ["0", "-1", "x"], "--eps-pre": ["x", "1e-3"], "--end-time": ["0", "100"],

@@ -261,6 +261,22 @@ def check_input_file(option: str, path: str):
         raise ValueError(f"{option}: {path!r} is not readable")
 
 
+# ----------------------------------------------------------------- clusters
+def cluster_client(address: str):
+    """A ``dask.distributed.Client`` on the scheduler at ``address`` (``--cluster``),
+    ``ValueError`` for a malformed address, a missing package or no scheduler."""
+    if not address.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise ValueError(f"--cluster: got {address!r}; expected a scheduler address like tcp://HOST:8786")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ValueError("--cluster: needs dask.distributed: pip install -e '.[cluster]'") from None
+    try:
+        return Client(address, timeout=20)
+    except (OSError, TimeoutError) as e:
+        raise ValueError(f"--cluster: cannot reach a Dask scheduler at {address!r}: {e}") from None
+
+
 # ----------------------------------------------------------------- scenes
 def _add_common(p):
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")

@@ -5,7 +5,7 @@ import json
 import os
 from types import MappingProxyType
 
-from .common import (EXIT_OK, Progress, Unstable, _add_common, _float, _floats, _ints, _scene_help, _strs, _x64,
+from .common import (EXIT_OK, Progress, Unstable, _add_common, cluster_client, _float, _floats, _ints, _scene_help, _strs, _x64,
                      check_output_dir)
 
 _BOOLS = MappingProxyType({"true": (True,), "moving": (True,), "false": (False,), "fixed": (False,),
@@ -37,17 +37,6 @@ def _base(args):
     raise ValueError(f"scene: got {args.scene!r}; valid scenes are {sorted(PRESETS)} or a TOML file")
 
 
-def _client(address: str):
-    try:
-        from distributed import Client
-    except ImportError:
-        raise ValueError("--cluster: needs dask.distributed: pip install -e '.[cluster]'") from None
-    try:
-        return Client(address, timeout=20)
-    except (OSError, TimeoutError) as e:
-        raise ValueError(f"--cluster: cannot reach a Dask scheduler at {address!r}: {e}") from None
-
-
 def cmd_map(args) -> int:
     _x64()
     from ..io import atomic_write_csv, atomic_write_text
@@ -66,9 +55,7 @@ def cmd_map(args) -> int:
         raise ValueError("--resume: continues the map in --out DIR; give --out")
     if args.out:
         check_output_dir("--out", args.out)
-    if args.cluster and not args.cluster.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-        raise ValueError(f"--cluster: got {args.cluster!r}; expected a scheduler address like tcp://HOST:8786")
-    client = _client(args.cluster) if args.cluster else None
+    client = cluster_client(args.cluster) if args.cluster else None
     prog = Progress(args.quiet or args.json)
     journal = os.path.join(args.out, "points.jsonl") if args.out else None
     try:

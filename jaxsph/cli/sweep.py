@@ -5,7 +5,7 @@ import json
 import os
 
 from .common import (DEFAULT_BETA, DX_HELP, EXIT_OK, Progress, Unstable, _add_common, _alphas, _float, _floats, _scene_help,
-                     _SCENE_FIELDS, _strs, _x64, build_scene, check_output_dir)
+                     _SCENE_FIELDS, _strs, _x64, build_scene, check_output_dir, cluster_client)
 
 
 def cmd_sweep(args) -> int:
@@ -23,13 +23,19 @@ def cmd_sweep(args) -> int:
         raise ValueError(f"--strategy: got {args.strategy!r}; valid strategies are {', '.join(STRATEGIES)}")
     if args.out:
         check_output_dir("--out", args.out)
+    client = cluster_client(args.cluster) if args.cluster else None
     prog = Progress(args.quiet or args.json)
-    if lists["alpha"] is not None and "law" in lists["alpha"]:
-        rows = _sweep_with_law(scene, lists, args, prog)
-    elif lists["dx"] is not None and args.h is None:
-        rows = _sweep_dx_keeping_h_ratio(scene, lists, args, prog)
-    else:
-        rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"), **lists)
+    try:
+        if lists["alpha"] is not None and "law" in lists["alpha"]:
+            rows = _sweep_with_law(scene, lists, args, prog, client)
+        elif lists["dx"] is not None and args.h is None:
+            rows = _sweep_dx_keeping_h_ratio(scene, lists, args, prog, client)
+        else:
+            rows = sweep(scene, strategy=args.strategy, progress=lambda d, n: prog.update(d, n, "variants"),
+                         client=client, **lists)
+    finally:
+        if client is not None:
+            client.close()
     prog.close()
     if args.out:
         atomic_write_csv(os.path.join(args.out, "sweep.csv"), rows, SWEEP_COLUMNS)
@@ -54,7 +60,7 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
-def _sweep_dx_keeping_h_ratio(scene, lists, args, prog):
+def _sweep_dx_keeping_h_ratio(scene, lists, args, prog, client=None):
     """``--dx A,B`` without ``--h``: each spacing keeps the scene's h/dx (the
     rule of every subcommand's ``--dx``); one sweep per spacing, the rows in
     the usual order (spacing outermost)."""
@@ -70,12 +76,12 @@ def _sweep_dx_keeping_h_ratio(scene, lists, args, prog):
     rows = []
     for d in lists["dx"]:
         base = len(rows)
-        rows += sweep(scene.replace(dx=d, h=round(ratio * d, 12)), strategy=args.strategy,
+        rows += sweep(scene.replace(dx=d, h=round(ratio * d, 12)), strategy=args.strategy, client=client,
                       progress=lambda k, n, base=base: prog.update(base + k, total, "variants"), **rest)
     return rows
 
 
-def _sweep_with_law(scene, lists, args, prog):
+def _sweep_with_law(scene, lists, args, prog, client=None):
     """A sweep whose ``--alpha`` names ``law``: each spacing, kernel and
     integrator gets the law's α at its own settings (said on stderr), beside
     the numbers given; one sweep per group, the rows in the usual order."""
@@ -98,7 +104,7 @@ def _sweep_with_law(scene, lists, args, prog):
     rows, total = [], sum(len(al) * len(be) * len(lists["courant"] or (1,)) for _, al, be in plans)
     for g, al, be in plans:
         base = len(rows)
-        rows += sweep(g, courant=lists["courant"], alpha=al, beta=be, strategy=args.strategy,
+        rows += sweep(g, courant=lists["courant"], alpha=al, beta=be, strategy=args.strategy, client=client,
                       progress=lambda d, n, base=base: prog.update(base + d, total, "variants"))
     return rows
 
@@ -122,6 +128,8 @@ def add_parser(sub):
     w.add_argument("--float32", action="store_true")
     w.add_argument("--strategy", default="auto", help="auto (default: the fastest predicted), sequential, parallel (a thread per core) or vmap")
     w.add_argument("--out", metavar="DIR", help="write DIR/sweep.csv and DIR/sweep.json")
+    w.add_argument("--cluster", metavar="tcp://HOST:PORT", help="run the lanes on this Dask scheduler's workers "
+                   "(each group's lanes cut into a task per worker)")
     w.add_argument("--json", action="store_true")
     _add_common(w)
     return w
