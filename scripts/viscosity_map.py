@@ -141,7 +141,7 @@ def main(argv=None):
         md.append(f"| {r['scene']} | {r['kernel']} | {r['dx']:g} | {r['h_ratio']:g} | {r['courant']:g} | "
                   f"{r['integrator']} | {'moving' if r['moving'] else 'fixed'} | {r['ppw']:.4g} | "
                   f"{r['alpha_star']:.4f} | {u if u is not None else float('nan'):.4f} | {r['eps_zero']:.4e} | "
-                  f"{r['eps_star']:.4e} | {100 * r['gain']:.2f}% | {r['beta_sensitivity'] or float('nan'):.2g} |")
+                  f"{r['eps_star']:.4e} | {100 * r['gain']:.2f}% | {100 * (r['beta_sensitivity'] or float('nan')):.2g}% |")
     md += ["", "The law, per kind of scene:", ""]
     for kind, f in law.fits.items():
         if f["alpha_coef"] is None:

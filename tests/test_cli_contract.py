@@ -50,7 +50,7 @@ BAD = {
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
             "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"]},
 }
-FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--overwrite", "--quick", "--force-free", "--free-beta",
+FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--overwrite", "--extrapolate", "--quick", "--force-free", "--free-beta",
          "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
           ["calibrate", "propagation", "--overwrite"],

@@ -115,7 +115,8 @@ def _law_at_winner(adv, top, args) -> dict:
     from .common import law_for
 
     sc = top.candidate.scene(adv.scene)
-    a, b, info = law_for(sc.replace(viscosity="monaghan"), args.quiet or args.json)
+    a, b, info = law_for(sc.replace(viscosity="monaghan"), args.quiet or args.json,
+                         extrapolate=getattr(args, "extrapolate", False))
     with_law = evaluate(sc.replace(viscosity="monaghan", alpha=a, beta=b), simulate(sc.replace(
         viscosity="monaghan", alpha=a, beta=b)))
     off = sc.replace(viscosity="off")
@@ -155,6 +156,8 @@ def add_parser(sub):
     ad.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     ad.add_argument("--alpha", choices=["law"], help="law: also report what the viscosity law's alpha_Pi buys at the "
                     "advised settings (two more runs)")
+    ad.add_argument("--extrapolate", action="store_true", help="with --alpha law: evaluate the law outside its fit "
+                    "(default: read it at the nearest fitted setting; refuse a setting the map never ran)")
     ad.set_defaults(**{k: None for k in _SCENE_FIELDS + ("beta", "viscosity", "absorber") if k != "end_time"},
                     float32=False)
     _add_common(ad)

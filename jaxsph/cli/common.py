@@ -140,21 +140,29 @@ def _alphas(s):
     return out
 
 
-def law_for(scene, quiet: bool, what: str = "alpha_Pi"):
+def law_for(scene, quiet: bool, what: str = "alpha_Pi", extrapolate: bool = False):
     """The shipped law's α_Π (and β_Π) for ``scene``'s settings, said on stderr
-    (unless ``quiet``): ``(alpha, beta, info)``; ``info`` goes in JSON outputs."""
+    (unless ``quiet``): ``(alpha, beta, info)``; ``info`` goes in JSON outputs.
+    Outside the fit the law is read at the nearest fitted setting (``info``'s
+    ``clipped``), a setting the map never ran is refused (``ValueError``),
+    unless ``extrapolate`` (``--extrapolate``)."""
     from ..viscosity_law import law_alpha, shipped_law
     from ..viscosity_map import scene_kind
 
     law = shipped_law()
-    a, gain, notes = law_alpha(scene, law)
+    try:
+        a, gain, notes = law_alpha(scene, law, extrapolate=extrapolate)
+    except ValueError as e:
+        raise ValueError(f"--alpha law: {str(e).removeprefix('law: ')}") from None
     b = law.beta(scene_kind(scene))
-    info = dict(alpha=a, beta=b, expected_gain=gain, kind=scene_kind(scene), extrapolation=notes)
+    info = dict(alpha=a, beta=b, expected_gain=gain, kind=scene_kind(scene), extrapolated=bool(extrapolate and notes),
+                clipped=bool(not extrapolate and any("the law is read at" in n for n in notes)),
+                **({"extrapolation": notes} if extrapolate else {"notes": notes}))
     if not quiet:
         msg = (f"jaxsph: {what} = {a:.4g} from the viscosity law ({scene_kind(scene)} scenes, beta_Pi {b:g}; "
                f"expected gain {100 * gain:.1f}% over alpha_Pi = 0)")
         if notes:
-            msg += "; outside its fit: " + "; ".join(notes)
+            msg += ("; extrapolated (--extrapolate) outside its fit: " if extrapolate else "; ") + "; ".join(notes)
         print(msg, file=sys.stderr)
     return a, b, info
 
@@ -303,6 +311,8 @@ def _add_scene_options(p, positional=True):
         p.add_argument("scene", help=_scene_help())
     p.add_argument("--alpha", type=_alpha, help="Monaghan alpha_Pi (turns viscosity on), or law: the viscosity law's "
                    "alpha for the scene's settings")
+    p.add_argument("--extrapolate", action="store_true", help="with --alpha law: evaluate the law outside its fit "
+                   "(default: read it at the nearest fitted setting; refuse a setting the map never ran)")
     p.add_argument("--beta", type=_float("--beta"), help=f"Monaghan beta_Pi (turns viscosity on; default {DEFAULT_BETA:g} "
                    "where viscosity is on, unless the scene file declares its own)")
     p.add_argument("--viscosity", choices=["off", "monaghan"], help="off or monaghan: force artificial viscosity off or on")
@@ -383,7 +393,8 @@ def build_scene(args, viscous: bool = False):
     else:
         sc = base.replace(**ch) if ch else base
     if law:
-        a, b, info = law_for(sc, getattr(args, "quiet", False) or getattr(args, "json", False))
+        a, b, info = law_for(sc, getattr(args, "quiet", False) or getattr(args, "json", False),
+                             extrapolate=getattr(args, "extrapolate", False))
         if getattr(args, "beta", None) is not None:
             info["beta"] = b = args.beta
         sc = sc.replace(alpha=a, beta=b)

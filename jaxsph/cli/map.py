@@ -87,6 +87,9 @@ def cmd_map(args) -> int:
     held = (f"beta_Pi = {args.beta:g} held where the scene cannot identify it, calibrated with alpha_Pi where it can"
             if args.free_beta else f"beta_Pi = {args.beta:g} held")
     print(f"{rows[0]['scene']}: {len(rows)} points, {held}")
+    print("  (ppw: particles per wavelength; alpha*: the calibrated alpha_Pi, +- where eps_pre rises 0.1%; eps: eps_pre "
+          "at alpha* and at 0; gain: 1 - their ratio; S_beta: how much beta_Pi's range moves eps_pre, as calibrate "
+          "prints it)")
     print(f"  {'kernel':8s} {'d':>1s} {'dx':>6s} {'h/dx':>5s} {'C':>6s} {'ppw':>7s} {'alpha*':>8s} {'+-':>7s} "
           f"{'eps(alpha*)':>11s} {'eps(0)':>11s} {'gain':>6s} {'S_beta':>8s}" + (f" {'beta*':>6s}" if args.free_beta else ""))
     for r in rows:
@@ -97,7 +100,7 @@ def cmd_map(args) -> int:
         u = r["alpha_uncertainty"]
         print(f"  {r['kernel']:8s} {r['dim']:1d} {r['dx']:6.3g} {r['h_ratio']:5.3g} {r['courant']:6.3g} {r['ppw']:7.4g} "
               f"{r['alpha_star']:8.4f} {(u if u is not None else float('nan')):7.4f} {r['eps_star']:11.5e} "
-              f"{r['eps_zero']:11.5e} {100 * r['gain']:5.2f}% {r['beta_sensitivity'] or float('nan'):8.2g}"
+              f"{r['eps_zero']:11.5e} {100 * r['gain']:5.2f}% {100 * (r['beta_sensitivity'] or float('nan')):7.2g}%"
               + ((f" {r['beta']:6.3g}" if r["beta_free"] else f" {'held':>6s}") if args.free_beta else ""))
     ok_rows = [r for r in rows if r["status"] == "ok"]
     loose = [r for r in ok_rows if r.get("converged") is False]

@@ -98,7 +98,8 @@ def _sweep_with_law(scene, lists, args, prog, client=None):
     for d, k, i in groups:
         h = scene.h if args.h is not None or lists["dx"] is None else round(ratio * d, 12)  # --dx keeps h/dx
         g = scene.replace(dx=d, h=h, kernel=k, integrator=i, viscosity="monaghan")
-        a, b, _ = law_for(g, args.quiet or args.json, what=f"alpha_Pi at dx={d:g} {k} {i}")
+        a, b, _ = law_for(g, args.quiet or args.json, what=f"alpha_Pi at dx={d:g} {k} {i}",
+                          extrapolate=getattr(args, "extrapolate", False))
         beta = lists["beta"] or (scene.beta if scene.viscosity == "monaghan" else b,)  # the law's own beta
         plans.append((g, tuple(dict.fromkeys(numbers + (a,))), beta))
     rows, total = [], sum(len(al) * len(be) * len(lists["courant"] or (1,)) for _, al, be in plans)
@@ -126,6 +127,8 @@ def add_parser(sub):
     g.add_argument("--fixed", dest="moving", action="store_false", default=None)
     g.add_argument("--moving", dest="moving", action="store_true", default=None)
     w.add_argument("--float32", action="store_true")
+    w.add_argument("--extrapolate", action="store_true", help="with --alpha law: evaluate the law outside its fit "
+                   "(default: read it at the nearest fitted setting; refuse a setting the map never ran)")
     w.add_argument("--strategy", default="auto", help="auto (default: the fastest predicted), sequential, parallel (a thread per core) or vmap")
     w.add_argument("--out", metavar="DIR", help="write DIR/sweep.csv and DIR/sweep.json")
     w.add_argument("--cluster", metavar="tcp://HOST:PORT", help="run the lanes on this Dask scheduler's workers "
