@@ -22,6 +22,7 @@ from . import scene as S
 from .analysis import amplification, stability_limit
 from .metrics import evaluate
 from .solver import compiled, default_params, make_model
+from .solver.tuning import jit as _jit
 
 __all__ = ["time_compiled", "time_run", "variants", "measure", "check_preset", "COST_PRESETS", "pareto", "headline", "scaling", "liu_courant_limit",
            "accuracy_cost", "calibrated_alpha", "fdtd_front"]
@@ -193,7 +194,7 @@ def fdtd_front(preset: str, quick: bool = False, repeats: int = 3, progress=None
     for k, (q, dx) in enumerate(cases):
         sc = base.replace(dx=dx, h=max(base.h, 1.3 * dx))  # h only sizes the domain checks; FDTD has no kernel
         C = 0.9 * fdtd_stability_limit(q)
-        fn = jax.jit(lambda sc=sc, q=q, C=C: fdtd_run(sc, q, C).p)
+        fn = _jit(lambda sc=sc, q=q, C=C: fdtd_run(sc, q, C).p)
         c, t, _, p = time_compiled(fn, (), repeats)
         x = make_model(sc).lattice.x0
         e = {key: float(v) for key, v in errors(sc, p, x, sc.end_time, scene_error_mask(sc)).items()}

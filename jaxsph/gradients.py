@@ -25,6 +25,7 @@ from .metrics import eps_pre, scene_error_mask
 from .scene import Scene
 from .sensors import sensor_sites
 from .solver import SimulationError, Tuning, default_params, default_tuning, diagnose, make_model, make_run, static_key
+from .solver.tuning import jit as _jit
 
 __all__ = ["Target", "load_target", "make_loss", "value_and_grad", "value_and_grad_lanes", "loss_lanes", "courant_lanes",
            "frequency_bands", "landscape", "PARAMS", "gradient_tuning"]
@@ -154,14 +155,15 @@ def make_loss(scene: Scene, target: Target | None = None, remat_block: int | Non
 @functools.lru_cache(maxsize=32)
 def _vg(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
     """The compiled :func:`_vg_fn`."""
-    return jax.jit(_vg_fn(key, free, mode, target, remat_block, monitored))
+    return _jit(_vg_fn(key, free, mode, target, remat_block, monitored), pipeline=default_tuning(key).pipeline)
 
 
 @functools.lru_cache(maxsize=32)
 def _vg_batched(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None,
                 monitored: bool = True):
     """The compiled :func:`_vg_fn` over lanes of starts (both arguments with a leading lane axis)."""
-    return jax.jit(jax.vmap(_vg_fn(key, free, mode, target, remat_block, monitored)))
+    return _jit(jax.vmap(_vg_fn(key, free, mode, target, remat_block, monitored)),
+                pipeline=default_tuning(key).pipeline)
 
 
 def _vg_fn(key: Scene, free: tuple, mode: str, target: Target | None, remat_block: int | None, monitored: bool = True):
@@ -353,8 +355,8 @@ def _courant_programs(key: Scene, free: tuple | None):
 
             return _forward(f, th[idx])
 
-    single = jax.jit(lambda lane: one(*lane))
-    batched = jax.jit(jax.vmap(lambda lane, n_max: one(*lane, n_max), in_axes=(0, None)))
+    single = _jit(lambda lane: one(*lane))
+    batched = _jit(jax.vmap(lambda lane, n_max: one(*lane, n_max), in_axes=(0, None)))
     return single, batched
 
 
@@ -401,8 +403,8 @@ def loss_lanes(scene: Scene, points, target: Target | None = None, progress=None
     from .solver.lanes import map_lanes
 
     loss = make_loss(scene, target, tuning=default_tuning(scene))
-    single = jax.jit(lambda lane: loss(lane[0][0], lane[0][1], omega_scale=lane[1]))
-    batched = jax.jit(jax.vmap(lambda lane: loss(lane[0][0], lane[0][1], omega_scale=lane[1])))
+    single = _jit(lambda lane: loss(lane[0][0], lane[0][1], omega_scale=lane[1]))
+    batched = _jit(jax.vmap(lambda lane: loss(lane[0][0], lane[0][1], omega_scale=lane[1])))
     dt = jnp.float64 if scene.dtype == "float64" else jnp.float32
     pts = list(zip((jnp.asarray([a, b], dt) for a, b in points), _omega_lanes(scene, omegas, len(points), dt)))
     out, *_ = map_lanes(single, lambda st, _n: batched(st), pts, [scene.n_steps] * len(pts), strategy=strategy,

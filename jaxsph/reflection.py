@@ -29,6 +29,7 @@ from .metrics import reflected_energy
 from .pairs import make_lattice
 from .scene import Scene
 from .solver import default_params, make_run
+from .solver.tuning import jit as _jit
 
 __all__ = ["reflection_spectrum", "band", "AbsorberFit", "optimise_absorber"]
 
@@ -84,7 +85,7 @@ def optimise_absorber(scene: Scene, iterations: int = 30, learning_rate: float =
     def loss(a):
         return jnp.log(reflected_energy(scene, run(p0._replace(absorber=a))))
 
-    vg = jax.jit(jax.value_and_grad(loss))
+    vg = _jit(jax.value_and_grad(loss))
     opt = optax.adam(learning_rate)
     a = p0.absorber
     state = opt.init(a)

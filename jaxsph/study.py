@@ -3,7 +3,8 @@
 Writes into ``out_dir`` (atomically): ``table2.csv``/``table2.md`` (ε_pre and
 RMS for both scenes, α_Π 0..0.08 by 0.01 at β_Π = 0.5, and α_Π = β_Π = 0),
 the figures (PNG) and ``report.md``, written from the measurements.
-``quick=True`` shortens the runs (end time / 10) and coarsens the grids.
+``quick=True`` shortens the runs (end time / 10), coarsens the α and β grids (5 and 3
+values, not 9 and 9) and calibrates in 6 iterations, not 30.
 """
 from __future__ import annotations
 
@@ -185,7 +186,7 @@ def run_study(out_dir, quick: bool = False, progress=None) -> dict:
 
 
 def _report(res, alphas, betas) -> str:
-    L = ["# The study, rerun" + (" (quick: end times / 10, coarse grids)" if res["quick"] else ""), ""]
+    L = ["# The study, rerun" + (" (quick: end times / 10, 5 alphas and 3 betas, 6 calibration iterations)" if res["quick"] else ""), ""]
     L.append("## Which α_Π minimises each scene (β_Π = 0.5)")
     for name in ("propagation", "interference"):
         r = res[name]

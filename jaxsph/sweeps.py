@@ -21,8 +21,9 @@ import jax.numpy as jnp
 from .metrics import errors, scene_error_mask
 from .scene import Scene
 from .scene.presets import DEFAULT_BETA
-from .solver import Params, diagnose, make_model, make_run, static_key, status
+from .solver import Params, default_tuning, diagnose, make_model, make_run, static_key, status
 from .solver.lanes import STRATEGIES, Program, map_lanes
+from .solver.tuning import jit as _jit
 
 __all__ = ["sweep", "group_rows", "lane_programs", "SWEEP_COLUMNS", "ERROR_COLUMNS"]
 
@@ -60,8 +61,9 @@ def lane_programs(key: Scene):
         e = errors(key, r.final.p, r.final.x, r.t, mask)
         return e, r.first_bad_step, r.max_displacement, jnp.all(jnp.isfinite(r.final.p))
 
-    single = Program(jax.jit(lambda p: reduced(run(p))))
-    batched = Program(jax.jit(jax.vmap(lambda p, n: reduced(run(p, n)), in_axes=(0, None))))
+    pipe = default_tuning(key).pipeline
+    single = Program(_jit(lambda p: reduced(run(p)), pipeline=pipe))
+    batched = Program(_jit(jax.vmap(lambda p, n: reduced(run(p, n)), in_axes=(0, None)), pipeline=pipe))
     return single, batched
 
 

@@ -65,3 +65,47 @@ def test_the_suites_compile_flag_changes_no_number():
             assert a.shape == b.shape and a.size > 0
             scale = max(float(np.max(np.abs(b))), 1e-300)
             assert float(np.max(np.abs(a - b))) <= tol * scale, name
+
+
+def test_the_library_compiles_with_one_explicit_pipeline_and_nests_inside_a_users_jit(monkeypatch):
+    """jaxsph's programs are made by solver.tuning.jit with the compiler options of the pipeline in
+    force (tuning.PIPELINE, or JAXSPH_XLA_PIPELINE); JAX takes options only on a top-level jit, so
+    inside a user's jax.jit the plain program is traced: the same numbers either way."""
+    import jax
+    import pytest
+
+    import jaxsph as js
+    from jaxsph.solver import tuning
+
+    assert tuning.compiler_options("cpu") == tuning.PIPELINES["cpu"][tuning.PIPELINE["cpu"]]
+    monkeypatch.setenv("JAXSPH_XLA_PIPELINE", "loop")
+    assert tuning.compiler_options("cpu") == {"xla_cpu_use_fusion_emitters": False}
+    sc = js.pulse(end_time=0.0021, moving=False, alpha=0.1)  # a scene no other test compiles
+    from jaxsph.solver import compiled, default_params
+
+    program = compiled(sc).fn  # made by tuning.jit under the loop pipeline (read when a program is first made)
+    params = default_params(sc)
+    top = np.asarray(program(params).final.p)
+    nested = jax.jit(lambda p: program(p).final.p)(params)  # compiler options on a nested jit would raise
+    np.testing.assert_allclose(np.asarray(nested), top, rtol=0, atol=roundoff_tol(sc.n_steps) * np.abs(top).max())
+    monkeypatch.setenv("JAXSPH_XLA_PIPELINE", "fast")
+    with pytest.raises(ValueError, match="JAXSPH_XLA_PIPELINE"):
+        tuning.compiler_options("cpu")
+    assert tuning.compiler_options("gpu") == {}
+
+
+def test_3d_runs_compile_with_the_loop_emitters_and_give_the_defaults_numbers():
+    """The one per-scene pipeline device (Tuning.pipeline): 3D runs compile with XLA:CPU's loop
+    emitters (2.5-3.3x faster per step, scripts/pipelines.py), 1D and 2D with XLA's defaults; the
+    3D numbers are the default pipeline's to round-off, in this process."""
+    import jaxsph as js
+    from jaxsph.solver import compiled, default_params, default_tuning
+
+    assert default_tuning(js.propagation()).pipeline is None and default_tuning(js.pulse2d()).pipeline is None
+    sc = js.pulse3d(dx=0.2, h=0.3, end_time=0.0004, alpha=0.1)
+    t = default_tuning(sc)
+    assert t.pipeline == "loop"
+    p = default_params(sc)
+    loop = np.asarray(compiled(sc, tuning=t).fn(p).final.p)
+    default = np.asarray(compiled(sc, tuning=t.replace(pipeline="default")).fn(p).final.p)
+    np.testing.assert_allclose(loop, default, rtol=0, atol=roundoff_tol(sc.n_steps) * np.abs(default).max())

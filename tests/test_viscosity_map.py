@@ -256,6 +256,10 @@ def test_the_map_command_writes_its_files(tmp_path, capsys):
     text = capsys.readouterr().out
     # two points cannot test a law of two coefficients (an intercept and log ppw): none is fitted, and it says so
     assert "no law: " in text and "smooth: 2 points for 2 coefficients" in text and "2 of 2 points converged" in text
+    # S_beta in per cent, as calibrate prints a sensitivity, the columns named on the table's head
+    rows_txt = [ln for ln in text.splitlines() if ln.strip().startswith("cubic")]
+    assert len(rows_txt) == 2 and all(ln.rstrip().endswith("%") for ln in rows_txt)
+    assert "ppw: particles per wavelength" in text and "S_beta" in text
     for f in ("map.csv", "map.png", "points.jsonl"):
         assert (out / f).stat().st_size > 0
     assert not (out / "law.json").exists()

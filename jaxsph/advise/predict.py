@@ -17,6 +17,7 @@ from ..analytic import source_distance, theory_at
 from ..cost import time_compiled
 from ..solver import compiled, default_params
 from .search import Candidate, Space, _liu_limit, _ratios
+from ..solver.tuning import jit as _jit
 
 class Basis(NamedTuple):
     """What the error prediction of every candidate shares, computed once per
@@ -185,7 +186,7 @@ def _errors(scene, res) -> dict:
     from ..metrics import errors, scene_error_mask
 
     mask = scene_error_mask(scene)
-    f = jax.jit(lambda p, x, t: errors(scene, p, x, t, mask))
+    f = _jit(lambda p, x, t: errors(scene, p, x, t, mask))
     e = f(res.final.p, res.final.x, res.t)
     return {k: float(e[k]) for k in ("rms", "eps_pre")}
 

@@ -34,6 +34,7 @@ from .schedule import Stepper, execute, execute_count, make_plan
 from .sharding import check_devices, check_slabs, constrain, halo_form, halo_rates, slab_mesh
 from .tuning import Tuning, default_tuning
 from .types import NO_BAD_STEP, Params, Result, SimulationError, default_params, dtype_of
+from .tuning import jit as _jit
 
 __all__ = ["default_effects", "effect_names", "make_run", "compiled", "simulate", "simulate_timed", "problems",
            "static_key", "Timing", "UnstableCourantWarning", "diagnose", "status"]
@@ -234,14 +235,14 @@ def _compile(key: Scene, effects: tuple, tuning: Tuning, with_progress: bool, de
         first = first_report_step(key.dim, make_model(key).pairs.n_pairs, N)
         if first < N:
             rep = Reporter(N, first)
-            return _Compiled(jax.jit(make_run(key, effects, tuning, progress=rep, first_report=first,
-                                              devices=devices)), rep)
+            return _Compiled(_jit(make_run(key, effects, tuning, progress=rep, first_report=first,
+                                              devices=devices), pipeline=tuning.pipeline), rep)
     return _quiet(key, effects, tuning, devices)
 
 
 @functools.lru_cache(maxsize=32)
 def _quiet(key: Scene, effects: tuple, tuning: Tuning, devices: int | None = None) -> _Compiled:
-    return _Compiled(jax.jit(make_run(key, effects, tuning, devices=devices)), None)
+    return _Compiled(_jit(make_run(key, effects, tuning, devices=devices), pipeline=tuning.pipeline), None)
 
 
 def compiled(scene: Scene, effects=None, tuning: Tuning | None = None, with_progress: bool = False,

@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from .tuning import jit as _jit
 
 __all__ = ["STRATEGIES", "MASKED_WASTE", "LANE_COST", "LaneCost", "host_cores", "batches", "makespan", "estimate",
            "choose", "map_lanes", "Program", "Lanes"]
@@ -144,7 +145,7 @@ class Program:
     that signature was compiled before).  Calls run the stored executable."""
 
     def __init__(self, fn: Callable):
-        self._jit = fn if hasattr(fn, "lower") else jax.jit(fn)
+        self._fn = fn if hasattr(fn, "lower") else _jit(fn)
         self._exe: dict = {}
         self._lock = threading.Lock()
 
@@ -154,7 +155,7 @@ class Program:
             if key in self._exe:
                 return 0.0
             t0 = time.perf_counter()
-            self._exe[key] = self._jit.lower(*args).compile()
+            self._exe[key] = self._fn.lower(*args).compile()
             return time.perf_counter() - t0
 
     def __call__(self, *args):

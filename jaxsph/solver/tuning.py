@@ -32,7 +32,8 @@ except ImportError:  # jax before jax.extend.core named it
 
 from ..scene.fields import MAX_UNROLLED_OFFSETS
 
-__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS", "MEASURED_PLATFORMS"]
+__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS", "MEASURED_PLATFORMS",
+           "PIPELINES", "PIPELINE", "compiler_options", "jit"]
 
 #: fixed 1D lattice runs with fewer particles take one step per loop iteration (measured, default_tuning)
 UNROLL_MIN_PARTICLES = 1000
@@ -41,6 +42,62 @@ UNROLL_MIN_PARTICLES = 1000
 #: compile exceeds about 6 s (fixed) / 10 s (moving) from 61-68 offsets (python scripts/compile_offsets.py);
 #: the scene's memory estimate knows it too
 UNROLL_MAX_OFFSETS = MAX_UNROLLED_OFFSETS
+
+
+#: the XLA compiler options of each pipeline a platform can compile jaxsph's programs with
+PIPELINES = {"cpu": {"default": {}, "loop": {"xla_cpu_use_fusion_emitters": False}}}
+
+#: the pipeline jaxsph's programs compile with, per platform, where their Tuning names none other
+#: (python scripts/pipelines.py measures both on the benchmark rows, docs/performance.md "Which
+#: pipeline": the loop emitters compile in 0.6-0.9 of the time but run 1D/2D programs 5-15% slower,
+#: so they are the default only for 3D runs, Tuning.pipeline); JAXSPH_XLA_PIPELINE=<name> overrides
+PIPELINE = {"cpu": "default"}
+
+
+def compiler_options(platform: str | None = None, pipeline: str | None = None) -> dict:
+    """The XLA compiler options of a pipeline on ``platform`` (default: JAX's default backend): the
+    one ``JAXSPH_XLA_PIPELINE`` names, else ``pipeline`` (a program's :attr:`Tuning.pipeline`),
+    else :data:`PIPELINE`'s; ``{}`` on a platform with one pipeline."""
+    import os
+
+    platform = platform or jax.default_backend()
+    options = PIPELINES.get(platform)
+    if options is None:
+        return {}
+    name = os.environ.get("JAXSPH_XLA_PIPELINE") or pipeline or PIPELINE[platform]
+    if name not in options:
+        raise ValueError(f"JAXSPH_XLA_PIPELINE: got {name!r}; valid pipelines on {platform} are {sorted(options)}")
+    return dict(options[name])
+
+
+def jit(fn, pipeline: str | None = None, **kw):
+    """``jax.jit(fn)`` compiled with :func:`compiler_options` (every program of jaxsph's is made here).
+    JAX takes compiler options only on a top-level jit: where the program is called on traced values
+    (inside a user's ``jax.jit``, ``grad`` or ``vmap``) it is the plain ``jax.jit``, compiled with
+    whatever compiles the outer program."""
+    opts = compiler_options(pipeline=pipeline)
+    plain = jax.jit(fn, **kw)
+    return _Optioned(plain, jax.jit(fn, compiler_options=opts, **kw)) if opts else plain
+
+
+class _Optioned:
+    """A jitted program with compiler options at the top level, plain where traced (:func:`jit`)."""
+
+    def __init__(self, plain, top):
+        self._plain, self._top = plain, top
+
+    def _pick(self, args, kwargs):
+        traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((args, kwargs)))
+        return self._plain if traced else self._top
+
+    def __call__(self, *args, **kwargs):
+        return self._pick(args, kwargs)(*args, **kwargs)
+
+    def lower(self, *args, **kwargs):
+        return self._pick(args, kwargs).lower(*args, **kwargs)
+
+    def __getattr__(self, name):  # trace, eval_shape, _cache_size, ...: the top-level program's
+        return getattr(self._top, name)
 
 
 @dataclass(frozen=True)
@@ -84,6 +141,10 @@ class Tuning:
       (:func:`~.sharding.halo_rates`; the offsets then as the loop), instead
       of leaving the padded fields' slices to the compiler (GSPMD), which
       gathers them: memory per device falls as 1/N (on in :meth:`plain` too).
+    pipeline: the XLA pipeline the run compiles with (:data:`PIPELINES`; None:
+      the platform's :data:`PIPELINE`); "loop" (XLA:CPU's loop emitters) for 3D
+      runs: 0.30-0.50 of the run time per step (room3d, pulse3d, a 22³ mode)
+      and 0.5-0.8 of the compile time (python scripts/pipelines.py).
     """
 
     store_rates: bool = True
@@ -98,6 +159,7 @@ class Tuning:
     polynomial_gradients: bool = True
     unrolled_offsets: bool = True
     halo_exchange: bool = True
+    pipeline: str | None = None
 
     def replace(self, **changes) -> "Tuning":
         return dataclasses.replace(self, **changes)
@@ -192,7 +254,10 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
         from .model import make_model
 
         few = len(make_model(scene).pairs.offsets) <= UNROLL_MAX_OFFSETS
-        return Tuning(unroll=1, store_pairs_max=2**62, unrolled_offsets=few)
+        # 3D compiles with XLA:CPU's loop emitters: x2.5-3.3 per step on pulse3d and room3d, x2 on a
+        # 22^3 mode (1D and 2D runs 5-15% slower with them: python scripts/pipelines.py)
+        return Tuning(unroll=1, store_pairs_max=2**62, unrolled_offsets=few,
+                      pipeline="loop" if scene.dim == 3 else None)
     if uses_stencil(scene):
         # two steps per iteration pay with fixed particles from about a thousand of them (x1.44 viscous at
         # 2501); below, the doubled body costs more than the iteration it saves (one step per iteration
