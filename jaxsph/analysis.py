@@ -39,7 +39,6 @@ import jax
 import numpy as np
 
 from .kernels import get_kernel
-from .solver.tuning import jit as _jit
 
 __all__ = ["effective_wavenumber", "amplification", "dispersion", "stability_limit", "liu_practical_limit",
            "lattice_offsets", "effective_wavevector", "anisotropy", "max_effective_wavenumber",
@@ -51,7 +50,7 @@ def _dwdr(kernel: str, dim: int):
     """``dW/dr (r, h)`` of ``kernel`` in ``dim`` dimensions as one compiled
     function (numpy in, numpy out): op by op, the spline's dozen operations
     would each compile for every new number of offsets."""
-    f = _jit(lambda r, h: get_kernel(kernel).dWdr(r, h, dim))
+    f = jax.jit(lambda r, h: get_kernel(kernel).dWdr(r, h, dim))
     return lambda r, h: np.asarray(f(np.asarray(r, float), float(h)))
 
 

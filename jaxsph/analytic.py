@@ -19,7 +19,6 @@ import numpy as np
 from jax import lax
 
 from .scene import Pulse, RadialPulse, Scene, Source
-from .solver.tuning import jit as _jit
 
 __all__ = ["plane_wave", "source_distance", "pulse_profile", "theory_pressure", "theory_at", "initial_fields",
            "radial_pulse_pressure", "hankel_table", "mode_wavevector", "images"]
@@ -229,7 +228,7 @@ def theory_pressure(scene: Scene, x, t, omega_scale=None):
 
 @functools.lru_cache(maxsize=64)
 def _theory_program(scene: Scene):
-    return _jit(lambda x, t: theory_pressure(scene, x, t))
+    return jax.jit(lambda x, t: theory_pressure(scene, x, t))
 
 
 def theory_at(scene: Scene, x, t) -> np.ndarray:

@@ -161,7 +161,8 @@ def test_reference_target_from_a_finer_run(tmp_path):
     from jaxsph.cli import main
 
     f = tmp_path / "ref.npz"
-    assert main(["run", "pulse", "--end-time", "0.006", "--fixed", "--alpha", "0.05", "--quiet", "--save", str(f)]) == 0
+    assert main(["run", "pulse", "--end-time", "0.006", "--fixed", "--alpha", "0.05", "--beta", "0", "--quiet",
+                 "--save", str(f)]) == 0
     tgt = load_target(f)
     sc = js.pulse(end_time=0.006, moving=False, alpha=0.05)
     v, g = value_and_grad(sc, 0.05, 0.0, target=tgt)

@@ -104,3 +104,9 @@ def test_interference_preset_alpha_identifiable_beta_held():
     ida = {i.name: i for i in cal.identifiability}
     assert cal.alpha == pytest.approx(0.0376, abs=5e-4) and cal.beta == 0.5
     assert ida["beta"].held and ida["beta"].sensitivity < identify.THRESHOLD and ida["alpha"].identifiable
+    # docs/calibration.md's row, each number as printed there: S 172% and 0.056%, alpha 0.03763 +- 0.0051
+    # (the sensitivities are runs at the start, deterministic; alpha to the stopping rule's 1e-4)
+    assert ida["alpha"].sensitivity == pytest.approx(1.72, abs=0.005)
+    assert ida["beta"].sensitivity == pytest.approx(5.6e-4, abs=0.05e-4)
+    assert cal.converged and cal.alpha == pytest.approx(0.03763, abs=1e-4)
+    assert ida["alpha"].uncertainty == pytest.approx(0.0051, abs=0.00005)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import jax
 import jax.numpy as jnp
@@ -45,13 +46,14 @@ UNROLL_MAX_OFFSETS = MAX_UNROLLED_OFFSETS
 
 
 #: the XLA compiler options of each pipeline a platform can compile jaxsph's programs with
-PIPELINES = {"cpu": {"default": {}, "loop": {"xla_cpu_use_fusion_emitters": False}}}
+PIPELINES = MappingProxyType({"cpu": MappingProxyType({"default": MappingProxyType({}),
+                                                       "loop": MappingProxyType({"xla_cpu_use_fusion_emitters": False})})})
 
 #: the pipeline jaxsph's programs compile with, per platform, where their Tuning names none other
 #: (python scripts/pipelines.py measures both on the benchmark rows, docs/performance.md "Which
 #: pipeline": the loop emitters compile in 0.6-0.9 of the time but run 1D/2D programs 5-15% slower,
 #: so they are the default only for 3D runs, Tuning.pipeline); JAXSPH_XLA_PIPELINE=<name> overrides
-PIPELINE = {"cpu": "default"}
+PIPELINE = MappingProxyType({"cpu": "default"})
 
 
 def compiler_options(platform: str | None = None, pipeline: str | None = None) -> dict:
@@ -71,7 +73,9 @@ def compiler_options(platform: str | None = None, pipeline: str | None = None) -
 
 
 def jit(fn, pipeline: str | None = None, **kw):
-    """``jax.jit(fn)`` compiled with :func:`compiler_options` (every program of jaxsph's is made here).
+    """``jax.jit(fn)`` compiled with :func:`compiler_options`: every run, gradient and lane program
+    of jaxsph's is made here (the small helper programs of the physics layer, a theory's or a
+    kernel's evaluation, below the solver, keep XLA's defaults).
     JAX takes compiler options only on a top-level jit: where the program is called on traced values
     (inside a user's ``jax.jit``, ``grad`` or ``vmap``) it is the plain ``jax.jit``, compiled with
     whatever compiles the outer program."""
