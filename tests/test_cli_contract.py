@@ -339,3 +339,29 @@ def test_one_meaning_for_one_option(capsys):
     with pytest.raises(SystemExit) as e:
         main(["run", "pulse2d", "--sensors", "1:2:3:4"])
     assert e.value.code == 2
+
+
+def test_cost_exits_3_when_a_setting_went_unstable_and_still_writes_its_files(tmp_path, monkeypatch, capsys):
+    """The exit path alone (cost's own ranges keep every variant stable): its measurement replaced by
+    two rows, one of them unstable; the files are written, the exit is 3 and names the setting."""
+    import sys
+    import types
+
+    import jaxsph.cost as cost
+
+    advise = sys.modules["jaxsph.advise"]  # the package (jaxsph.advise the attribute is its function)
+
+    def row(label, factor, rms, stable):
+        return dict(preset="propagation", factor=factor, label=label, n_particles=10, n_steps=10, rms=rms,
+                    eps_pre=rms / 100, run_s=0.1, compile_s=0.1, stable=stable, pareto=stable, calibration_s=None,
+                    gradient_s=None)
+
+    monkeypatch.setattr(cost, "accuracy_cost", lambda *a, **k: [row("study", "study settings", 0.4, True),
+                                                               row("liu C=9", "courant, liu", float("nan"), False)])
+    monkeypatch.setattr(cost, "fdtd_front", lambda *a, **k: [])
+    monkeypatch.setattr(cost, "plot_dispersion", lambda path: open(path, "wb").close())
+    monkeypatch.setattr(advise, "advised", lambda *a, **k: types.SimpleNamespace(winner=None))
+    out = tmp_path / "c"
+    assert main(["cost", "propagation", "--quick", "--repeats", "1", "--quiet", "--out", str(out)]) == 3
+    assert "1 of 2 settings went unstable" in capsys.readouterr().err and "liu C=9" in (out / "cost.csv").read_text()
+    assert (out / "cost.md").exists()

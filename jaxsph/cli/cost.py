@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 
-from .common import (EXIT_OK, Progress, _add_common, _int, _x64, check_output_dir)
+from .common import (EXIT_OK, Progress, Unstable, _add_common, _int, _x64, check_output_dir)
 
 
 def cmd_cost(args) -> int:
@@ -149,6 +149,10 @@ def cmd_cost(args) -> int:
     prog.close()
     atomic_write_text(os.path.join(args.out, "cost.md"), "\n".join(md) + "\n")
     print("\n".join(md))
+    bad = [r for r in allrows + gridrows if not r["stable"]]
+    if bad:  # every variant is meant to be stable (Courant numbers below each integrator's limit): exit 3, as all do
+        raise Unstable(f"{len(bad)} of {len(allrows) + len(gridrows)} settings went unstable (their rows say "
+                       f"stable = False, kept off the Pareto front): " + ", ".join(r["label"] for r in bad))
     return EXIT_OK
 
 
