@@ -192,7 +192,7 @@ def plot_map(rows, path, law=None, title=""):
             ln = axes[0, j].errorbar(ppw, [r["alpha_star"] for r in rs], yerr=unc, marker="o", ms=4, capsize=2,
                                      label=lab)
             axes[1, j].plot(ppw, [100 * r["gain"] for r in rs], "o-", ms=4, color=ln[0].get_color())
-            if law is not None:
+            if law is not None and rs[0]["kind"] in law.fits:  # a kind without the points for a law has none
                 axes[0, j].plot(ppw, [law.predict(r)[0] for r in rs], "--", color=ln[0].get_color(), lw=1)
         axes[0, j].set_title(f"kernel {k}")
         axes[0, j].set_ylabel("calibrated alpha_Pi" + (" (dashed: the law)" if law is not None else ""))

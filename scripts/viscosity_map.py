@@ -149,6 +149,7 @@ def main(argv=None):
         else:
             md.append(f"- {kind}: {f['n']} points, features {f['spec']['numeric']} + {list(f['spec']['categorical'])}"
                       f", alpha residual RMS {f['alpha_rms']:.4f}, gain residual RMS {100 * f['gain_rms']:.2f}%")
+    md += [f"- {kind}: no law ({why})" for kind, why in law.unfitted.items()]
     md += ["", "Held out (not in the fit): eps_pre at the law's alpha against eps_pre at the calibrated alpha*:", "",
            "| scene | kernel | dx (m) | h/dx | C | alpha* | law's alpha | eps(alpha*) | eps(law) | excess |",
            "|---|---|---|---|---|---|---|---|---|---|"]
