@@ -66,10 +66,12 @@ def _features(row: dict, spec: dict) -> list[float]:
     for f in spec["numeric"]:
         v = float(row[f])
         out.append(math.log10(v) if f in _LOG_FEATURES else v)
-    for t in spec.get("terms", ()):
+    terms = spec.get("terms", ())
+    if terms:
         lp = math.log10(float(row["ppw"]))
-        out.append({"ppw^2": lambda: lp * lp, "h_ratio^2": lambda: float(row["h_ratio"]) ** 2,
-                    "nearness": lambda: nearness(row), "nearness*ppw": lambda: nearness(row) * lp}[t]())
+        nu = nearness(row) if any(t.startswith("nearness") for t in terms) else 0.0
+        values = {"ppw^2": lp * lp, "h_ratio^2": float(row["h_ratio"]) ** 2, "nearness": nu, "nearness*ppw": nu * lp}
+        out.extend(values[t] for t in terms)
     for f, levels in spec["categorical"].items():
         out.extend(1.0 if row[f] == lev else 0.0 for lev in levels[1:])
     return out
@@ -119,27 +121,41 @@ class Law:
         """The β_Π the law's map held for ``kind`` (the law's α goes with it)."""
         return float(self._fit(kind).get("beta", 0.5))
 
+    def _outside(self, row: dict):
+        """Where ``row`` lies outside the fit: ``(spec, moved, held, unseen)``,
+        ``moved`` the numeric settings beyond their fitted range ``(f, lo, hi)``,
+        ``held`` the settings the fit held at another value ``(f, value)``,
+        ``unseen`` the categorical ones at a level it never saw ``(f, levels)``."""
+        fit = self._fit(row["kind"])
+        spec = fit.get("spec") or fit.get("domain") or {}
+        moved = [(f, lo, hi) for f, (lo, hi) in spec.get("ranges", {}).items()
+                 if not lo * (1 - 1e-9) <= row[f] <= hi * (1 + 1e-9)]
+        held = [(f, v) for f, v in spec.get("held", {}).items() if row[f] != v]
+        unseen = [(f, levels) for f, levels in spec.get("categorical", {}).items() if row[f] not in levels]
+        return spec, moved, held, unseen
+
+    @staticmethod
+    def _scaled(f, row, spec) -> str:
+        return f"; alpha scaled by the damping ratio {dimension_factor(row, spec):.3g}" if f == "dim" else ""
+
     def clipped(self, row: dict) -> tuple[dict, list[str]]:
         """``row`` with each numeric setting outside the fitted range moved to
         the nearest fitted value (the law is a fit, not a trend to follow past
-        its points), and what was moved; ``ValueError`` for a categorical
-        setting at a level the map never ran (a dimension the fit held is
-        scaled instead: :func:`dimension_factor`)."""
-        fit = self._fit(row["kind"])
-        spec = fit.get("spec") or fit.get("domain") or {}
-        out, notes = dict(row), []
-        for f, (lo, hi) in spec.get("ranges", {}).items():
-            v = float(row[f])
-            if not lo * (1 - 1e-9) <= v <= hi * (1 + 1e-9):
-                out[f] = min(max(v, lo), hi)
-                notes.append(f"{f} = {v:.4g} outside the fitted {lo:.4g}-{hi:.4g}: the law is read at {out[f]:.4g}")
-        unseen = [f"{f} = {row[f]} (the map ran {', '.join(map(str, levels))})"
-                  for f, levels in spec.get("categorical", {}).items() if row[f] not in levels]
-        unseen += [f"{f} = {row[f]} (the map ran {v} only)" for f, v in spec.get("held", {}).items()
-                   if f != "dim" and row[f] != v]
-        if unseen:
-            raise ValueError(f"law: {'; '.join(unseen)}: the map has no point at this setting, and the law would "
+        its points), and notes on what was moved (and on a dimension the fit
+        held, whose α is scaled instead: :func:`dimension_factor`);
+        ``ValueError`` for any other setting at a level the map never ran."""
+        spec, moved, held, unseen = self._outside(row)
+        refused = [f"{f} = {row[f]} (the map ran {', '.join(map(str, levels))})" for f, levels in unseen]
+        refused += [f"{f} = {row[f]} (the map ran {v} only)" for f, v in held if f != "dim"]
+        if refused:
+            raise ValueError(f"law: {'; '.join(refused)}: the map has no point at this setting, and the law would "
                              "extrapolate; --extrapolate (extrapolate=True) to use it anyway, or map the setting")
+        out = dict(row)
+        notes = []
+        for f, lo, hi in moved:
+            out[f] = min(max(float(row[f]), lo), hi)
+            notes.append(f"{f} = {row[f]:.4g} outside the fitted {lo:.4g}-{hi:.4g}: the law is read at {out[f]:.4g}")
+        notes += [f"{f} = {row[f]} (fitted at {v} only){self._scaled(f, row, spec)}" for f, v in held]
         return out, notes
 
     def predict(self, row: dict, extrapolate: bool = True) -> tuple[float, float]:
@@ -159,20 +175,10 @@ class Law:
         """Where ``row`` lies outside what the law was fitted on: a numeric
         setting beyond its range, a categorical one at a level the fit never
         saw (a dimension the fit held: with the factor its α was scaled by)."""
-        fit = self._fit(row["kind"])
-        spec = fit.get("spec") or fit.get("domain") or {}
-        out = []
-        for f, (lo, hi) in spec.get("ranges", {}).items():
-            if not lo * (1 - 1e-9) <= row[f] <= hi * (1 + 1e-9):
-                out.append(f"{f} = {row[f]:.4g} outside the fitted {lo:.4g}-{hi:.4g}")
-        for f, v in spec.get("held", {}).items():
-            if row[f] != v:
-                scaled = f"; alpha scaled by the damping ratio {dimension_factor(row, spec):.3g}" if f == "dim" else ""
-                out.append(f"{f} = {row[f]} (fitted at {v} only){scaled}")
-        for f, levels in spec.get("categorical", {}).items():
-            if row[f] not in levels:
-                out.append(f"{f} = {row[f]} (fitted on {', '.join(map(str, levels))})")
-        return out
+        spec, moved, held, unseen = self._outside(row)
+        return ([f"{f} = {row[f]:.4g} outside the fitted {lo:.4g}-{hi:.4g}" for f, lo, hi in moved]
+                + [f"{f} = {row[f]} (fitted at {v} only){self._scaled(f, row, spec)}" for f, v in held]
+                + [f"{f} = {row[f]} (fitted on {', '.join(map(str, levels))})" for f, levels in unseen])
 
     def to_dict(self) -> dict:
         return {"fits": self.fits, **({"unfitted": self.unfitted} if self.unfitted else {})}
@@ -358,8 +364,7 @@ def law_alpha(scene: Scene, law: Law | None = None, extrapolate: bool = False) -
     if extrapolate:
         return (*law.predict(row), law.extrapolation(row))
     clipped, notes = law.clipped(row)
-    held = [n for n in law.extrapolation(row) if n.startswith("dim =")]  # the dimension factor, said
-    return (*law.predict(clipped), notes + held)
+    return (*law.predict(clipped), notes)
 
 
 def check_law_at(base, row: dict, law: Law, strategy: str = "auto") -> dict:

@@ -146,7 +146,7 @@ def law_for(scene, quiet: bool, what: str = "alpha_Pi", extrapolate: bool = Fals
     Outside the fit the law is read at the nearest fitted setting (``info``'s
     ``clipped``), a setting the map never ran is refused (``ValueError``),
     unless ``extrapolate`` (``--extrapolate``)."""
-    from ..viscosity_law import law_alpha, shipped_law
+    from ..viscosity_law import law_alpha, settings_row, shipped_law
     from ..viscosity_map import scene_kind
 
     law = shipped_law()
@@ -156,7 +156,7 @@ def law_for(scene, quiet: bool, what: str = "alpha_Pi", extrapolate: bool = Fals
         raise ValueError(f"--alpha law: {str(e).removeprefix('law: ')}") from None
     b = law.beta(scene_kind(scene))
     info = dict(alpha=a, beta=b, expected_gain=gain, kind=scene_kind(scene), extrapolated=bool(extrapolate and notes),
-                clipped=bool(not extrapolate and any("the law is read at" in n for n in notes)),
+                clipped=not extrapolate and law.clipped(row := settings_row(scene))[0] != row,
                 **({"extrapolation": notes} if extrapolate else {"notes": notes}))
     if not quiet:
         msg = (f"jaxsph: {what} = {a:.4g} from the viscosity law ({scene_kind(scene)} scenes, beta_Pi {b:g}; "
@@ -184,8 +184,6 @@ def _sensors(s):
     if not out:
         raise argparse.ArgumentTypeError(f"--sensors: expected comma-separated positions X or X:Y[:Z], got {s!r}")
     return tuple(out)
-
-
 
 
 def _walls(s):
