@@ -291,3 +291,9 @@ def initial_fields(scene: Scene, x):
                                                      zip(k, xs, scene.domain)))
     u = jnp.stack([ux] + [jnp.zeros_like(ux)] * (scene.dim - 1), axis=-1)
     return p, u
+
+
+# The exact solutions of the compressible gas (docs/physics.md §9) live in their own module, numpy only.
+from .exact_gas import RiemannStar, noh_sample, riemann_sample, riemann_star, sod_exact  # noqa: E402
+
+__all__ += ["RiemannStar", "riemann_star", "riemann_sample", "noh_sample", "sod_exact"]

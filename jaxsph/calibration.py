@@ -19,7 +19,6 @@ The optimiser works in scaled coordinates ``z = θ / scale`` (default scale
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 from types import MappingProxyType
@@ -31,6 +30,7 @@ import numpy as np
 import optax
 
 from . import identify
+from .optimise import CONVERGE_XTOL, convergence, make_optimizer as _optimizer  # noqa: F401 (CONVERGE_XTOL: re-exported)
 from .gradients import (PARAMS, Target, _check_free, _check_mode, frequency_bands, gradient_tuning, landscape,
                         load_target, loss_lanes, make_loss, value_and_grad, value_and_grad_lanes)
 from .scene import Scene
@@ -69,55 +69,6 @@ class Calibration(NamedTuple):
     def calibrated(self) -> tuple:
         """The parameters the optimiser moved (``free`` less those held)."""
         return tuple(i.name for i in self.identifiability if not i.held) or self.free
-
-
-#: the stopping rule's tolerance, in the scaled coordinates (α_Π/0.01, β_Π/0.5): α within 1e-4, β within 5e-3
-CONVERGE_XTOL = 0.01
-
-
-def convergence(hist: list, active: tuple, scale: dict, xtol: float = CONVERGE_XTOL) -> tuple[bool, str]:
-    """The stopping rule of a calibration, from its last two iterations: along
-    each calibrated parameter the secant of the gradient,
-    ``c = (g_k - g_{k-1}) / (θ_k - θ_{k-1})``, estimates the curvature, and
-    ``|g_k / c|`` the distance from the last iterate to the minimum; the rule
-    is met when every such distance is under ``xtol`` times the parameter's
-    scale (a parameter on its bound 0 with the gradient pointing out of the
-    range counts as there).  A curvature <= 0, or a parameter that did not
-    move, is not converged.  Returns ``(converged, what it found)``."""
-    if not active:
-        return True, "converged: nothing free to move"
-    if len(hist) < 2:
-        return False, f"not converged: {len(hist)} iteration, the rule needs two"
-    r0, r1 = hist[-2], hist[-1]
-    dist = {}
-    for f in active:
-        x0, x1, g0, g1 = r0[f], r1[f], r0["grad"][f], r1["grad"][f]
-        if x1 <= 0.0 and g1 >= 0.0:
-            dist[f] = 0.0
-        elif x1 == x0 or not (g1 - g0) / (x1 - x0) > 0:
-            dist[f] = math.inf
-        else:
-            dist[f] = abs(g1 / ((g1 - g0) / (x1 - x0)))
-    ok = all(dist[f] <= xtol * scale[f] for f in active)
-    est = ", ".join(f"{f} {dist[f]:.2g} from its minimum (tolerance {xtol * scale[f]:.2g})" for f in active)
-    return ok, (f"converged after {len(hist)} iterations: " if ok else
-                f"not converged after {len(hist)} iterations: the last iterate is ") + est
-
-
-def _optimizer(name: str, lr: float, iterations: int):
-    """The optax optimiser, its learning rate cosine-decayed to 1% over the run.
-    Adam's first-moment decay is 0.5 rather than optax's 0.9: on these smooth,
-    nearly quadratic landscapes 0.9 overshoots and circles the minimum, which
-    the decay then freezes in place (measured: 3e-5 relative excess over the
-    brute-force minimum after 30 iterations, against 1e-7 with 0.5).  Its
-    epsilon is 1e-30, not 1e-8: ∂ε_pre/∂β_Π is of order 1e-9, and an epsilon
-    above it would freeze β_Π where it starts."""
-    sched = optax.cosine_decay_schedule(lr, max(1, iterations), alpha=0.01)
-    makers = {"adam": lambda s: optax.adam(s, b1=0.5, eps=1e-30), "sgd": optax.sgd, "adabelief": optax.adabelief,
-              "rmsprop": optax.rmsprop, "lion": optax.lion}
-    if name not in makers:
-        raise ValueError(f"optimizer: got {name!r}; valid optimizers are {sorted(makers)}")
-    return makers[name](sched)
 
 
 def _read_history(path: Path):

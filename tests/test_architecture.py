@@ -66,7 +66,8 @@ def test_nothing_imports_upward():
     layer = {"jaxsph.cli": 4, "jaxsph.study": 3, "jaxsph.cost": 3, "jaxsph.advise": 3, "jaxsph.viscosity_map": 3, "jaxsph.viscosity_law": 3, "jaxsph.calibration": 2, "jaxsph.gradients": 2,
              "jaxsph.identify": 2, "jaxsph.sweeps": 2,
              "jaxsph.reflection": 2,
-             "jaxsph.plotting": 2, "jaxsph.io": 0, "jaxsph": 4, "jaxsph.__main__": 5}
+             "jaxsph.plotting": 2, "jaxsph.io": 0,
+             "jaxsph.optimise": 2, "jaxsph.gas": 1, "jaxsph.gas.solver": 1, "jaxsph.gas.calibrate": 2, "jaxsph.gas.plot": 2, "jaxsph": 4, "jaxsph.__main__": 5}
     for m in graph:
         if m.startswith("jaxsph.solver"):
             layer[m] = 1

@@ -18,6 +18,28 @@ SCENE_BAD = {
     "--walls": ["rigid", "wall,open", "rigid,open;rigid,open"], "--kernel-correction": ["cspx"],
     "--jitter": ["-0.1", "0.6", "x"], "--absorber": ["1", "2.4,8,2.5", "x", "-1,8", "2.4,8,7"],
 }
+#: the gas tubes' options: refused for an acoustic scene (any value), and bad values for a tube
+GAS_OPTS = ["--particles", "--eta", "--smoothing", "--density", "--energy", "--alpha-min", "--alpha-max", "--ell",
+            "--alpha-u", "--t-end", "--window"]
+GAS_FOREIGN = {o: ["1"] for o in GAS_OPTS}
+GAS_BAD = [
+    ["run", "sod", "--particles", "0"], ["run", "sod", "--particles", "x"], ["run", "sod", "--eta", "0"],
+    ["run", "sod", "--eta", "x"], ["run", "sod", "--smoothing", "smooth"], ["run", "sod", "--density", "x"],
+    ["run", "sod", "--energy", "x"], ["run", "sod", "--alpha-min", "-1"], ["run", "sod", "--alpha-max", "0"],
+    ["run", "sod", "--alpha-min", "2", "--alpha-max", "1"], ["run", "sod", "--ell", "0"],
+    ["run", "sod", "--alpha-u", "-1"], ["run", "noh", "--alpha-u", "nan"], ["run", "sod", "--t-end", "0"],
+    ["run", "sod", "--window", "0"], ["run", "sod", "--courant", "0"], ["run", "sod", "--kernel", "box"],
+    ["run", "sod", "--integrator", "euler"], ["run", "sod", "--alpha", "-1"], ["run", "sod", "--alpha", "law"],
+    ["run", "sod", "--beta", "inf"], ["run", "sod", "--dx", "0.01"], ["run", "sod", "--walls", "rigid,rigid"],
+    ["run", "strong_tube", "--fixed"], ["run", "sod", "--plot", "out.txt"], ["run", "sod", "--save", "DIR"],
+    ["calibrate", "sod", "--free", "gamma"], ["calibrate", "sod", "--free", "alpha_u"],
+    ["calibrate", "sod", "--free", "ell"], ["calibrate", "sod", "--switch", "--free", "alpha"],
+    ["calibrate", "sod", "--free", "alpha,alpha"], ["calibrate", "sod", "--weight", "-1"],
+    ["calibrate", "sod", "--mode", "x"], ["calibrate", "sod", "--iterations", "0"],
+    ["calibrate", "sod", "--start", "-1,0"], ["calibrate", "sod", "--start", "1"],
+    ["calibrate", "sod", "--history", "h.jsonl"], ["calibrate", "sod", "--target", "x.npz"],
+    ["calibrate", "sod", "--plot", "missing/out.png"],
+]
 #: "/proc/...": a folder root may write by its permission bits but cannot create a file in
 OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt", "/proc/jaxsph-out{suffix}"]
 OUT_DIR_BAD = ["FILE", "/proc/jaxsph-out", "/proc/jaxsph-out/deeper"]
@@ -27,14 +49,14 @@ OUT_DIR_BAD = ["FILE", "/proc/jaxsph-out", "/proc/jaxsph-out/deeper"]
 BAD = {
     "run": {**SCENE_BAD, "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
             "--save": [v.format(suffix=".npz") for v in OUT_FILE_BAD] + ["/proc/jaxsph-out.vtu"],
-            "--repeats": ["-1", "x"], "--devices": ["0", "x", "64"]},
+            "--repeats": ["-1", "x"], "--devices": ["0", "x", "64"], **GAS_FOREIGN},
     "calibrate": {**SCENE_BAD, "--free": ["gamma", "alpha,alpha", ","], "--start": ["0.1", "a,b", "-1,0"],
                   "--starts": ["0.1", "0,0.5;a,b", "0,0.5;-1,0", "0,0.5;"],
                   "--optimizer": ["newton"], "--lr": ["-1", "0", "x"], "--iterations": ["0", "x"],
                   "--mode": ["sideways"], "--target": ["/nonexistent.npz", "DIR", "BADNPZ"],
                   "--history": ["DIR", "missing/h.jsonl", "/proc/h.jsonl"], "--plot": [v.format(suffix=".png") for v in OUT_FILE_BAD],
                   "--landscape-grid": ["9", "axb", "1x1"], "--also": ["tsunami", "missing.toml"],
-                  "--omegas": ["0,50", "x", "50"], "--robust": ["median"]},
+                  "--omegas": ["0,50", "x", "50"], "--robust": ["median"], **GAS_FOREIGN, "--weight": ["1"]},
     "sweep": {"--courant": ["0.02,-0.04", "x"], "--alpha": ["0,-1"], "--beta": ["0,nan"], "--dx": ["0.04,0"],
               "--kernel": ["box"], "--integrator": ["euler"], "--h": ["0", "x"], "--end-time": ["100"],
               "--strategy": ["threads"], "--out": OUT_DIR_BAD, "--cluster": ["localhost:8786", "x"]},
@@ -50,7 +72,7 @@ BAD = {
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
             "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"]},
 }
-FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--overwrite", "--extrapolate", "--quick", "--force-free", "--free-beta",
+FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--overwrite", "--extrapolate", "--quick", "--force-free", "--free-beta", "--switch",
          "-h", "--help"}
 COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagation", "--resume"],
           ["calibrate", "propagation", "--overwrite"],
@@ -61,7 +83,8 @@ COMBOS = [["run", "propagation", "--fixed", "--moving"], ["calibrate", "propagat
           ["map", "pulse", "--omega", "50"], ["map", "pulse2d", "--dim", "3"], ["map", "rigid_end", "--dim", "2"],
           ["calibrate", "propagation", "--also", "interference", "--starts", "0,0.5;0.1,1"],
           ["calibrate", "propagation", "--also", "interference", "--history", "h.jsonl"],
-          ["calibrate", "pulse", "--omegas", "40,50"]]
+          ["calibrate", "pulse", "--omegas", "40,50"], ["run", "propagation", "--switch"],
+          ["calibrate", "propagation", "--switch"]]
 POSITIONAL_BAD = [["run", "tsunami"], ["run", "missing.toml"], ["calibrate", "tsunami"], ["sweep", "tsunami"],
                   ["cost", "tsunami"], ["advise", "tsunami", "--rms", "1"], ["advise", "propagation"],
                   ["advise", "absorber", "--rms", "1"], ["map", "tsunami"], ["fly"], ["run"]]
@@ -89,6 +112,7 @@ def _cases():
                 yield [sub, *SCENE_ARG[sub], opt, v]
     yield from COMBOS
     yield from POSITIONAL_BAD
+    yield from GAS_BAD
 
 
 def _materialise(argv, tmp_path):

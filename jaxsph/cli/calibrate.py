@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from .gas import add_gas_options, cmd_calibrate_gas, is_gas
 from .common import (EXIT_OK, Progress, _add_common, _add_scene_options, _float, _floats, _int, _strs, _x64,
                      build_scene, check_input_file, check_output_file)
 
@@ -35,6 +36,8 @@ def _starts(text: str) -> list:
 
 
 def cmd_calibrate(args) -> int:
+    if is_gas(args):
+        return cmd_calibrate_gas(args)
     _x64()
     import numpy as np
 
@@ -258,6 +261,9 @@ def add_parser(sub):
     c.add_argument("--omegas", type=_floats("--omegas"), metavar="W1,W2,...",
                    help="a band of source angular frequencies (rad/s), the lanes of one program: one alpha for the scene at each")
     c.add_argument("--robust", help="with --also/--omegas: minimise the mean (default) or the worst eps_pre")
+    c.add_argument("--weight", type=_float("--weight"),
+                   help="gas scenes: the objective's weight on the excess total variation of u (default 0.02)")
     c.add_argument("--json", action="store_true")
+    add_gas_options(c)
     _add_common(c)
     return c

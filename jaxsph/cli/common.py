@@ -297,7 +297,8 @@ def _preset_names() -> tuple:
 
 def _scene_help() -> str:
     """The scene argument's help, from the one table of presets."""
-    return f"a preset ({', '.join(_preset_names())}) or a TOML file"
+    return (f"a preset ({', '.join(_preset_names())}) or a TOML file; run and calibrate also take a gas "
+            "tube: sod, noh, strong_tube")
 
 
 #: one rule for --dx in every subcommand: the scene's h/dx is kept (h scales with dx) unless --h is given
@@ -343,6 +344,18 @@ _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "
                  "sensors", "sensor_stride", "snapshots", "walls", "kernel_correction", "jitter")
 
 
+#: the gas tubes' own options (argparse dest -> flag): refused for an acoustic scene
+GAS_ONLY = {"particles": "--particles", "eta": "--eta", "smoothing": "--smoothing", "density": "--density",
+            "energy": "--energy", "switch": "--switch", "alpha_min": "--alpha-min", "alpha_max": "--alpha-max",
+            "ell": "--ell", "alpha_u": "--alpha-u", "t_end": "--t-end", "window": "--window", "weight": "--weight"}
+
+
+def _refuse_gas_options(args) -> None:
+    given = [flag for dest, flag in GAS_ONLY.items() if getattr(args, dest, None) not in (None, False)]
+    if given:
+        raise ValueError(f"{given[0]}: an option of the gas scenes (sod, noh, strong_tube), not of {args.scene!r}")
+
+
 def build_scene(args, viscous: bool = False):
     """The scene named by ``args`` with its overrides (``ValueError`` if invalid).
     ``--dx`` without ``--h`` keeps the scene's h/Δx.  Where the viscosity is
@@ -353,6 +366,7 @@ def build_scene(args, viscous: bool = False):
     law at the scene's settings, said on stderr; ``args.law`` keeps what it said."""
     from .. import scene as S
 
+    _refuse_gas_options(args)
     if args.scene in S.PRESETS:
         base = None
     elif args.scene.endswith(".toml") or os.path.exists(args.scene):

@@ -3,11 +3,14 @@ from __future__ import annotations
 
 import json
 
+from .gas import add_gas_options, cmd_run_gas, is_gas
 from .common import (EXIT_OK, Progress, Unstable, _add_common, _add_scene_options, _int, _secs, _x64,
                      build_scene, check_output_file)
 
 
 def cmd_run(args) -> int:
+    if is_gas(args):
+        return cmd_run_gas(args)
     jax = _x64()
     import numpy as np
 
@@ -185,5 +188,6 @@ def add_parser(sub):
                         "device its own slab, halos exchanged; on a CPU, XLA_FLAGS="
                         "--xla_force_host_platform_device_count=N makes N host devices)")
     r.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
+    add_gas_options(r)
     _add_common(r)
     return r

@@ -1,0 +1,205 @@
+"""The gas scenes on the command line: ``jaxsph run sod``, ``jaxsph calibrate
+sod --free alpha,beta`` (noh, strong_tube likewise).
+
+The subcommands ``run`` and ``calibrate`` hand a gas preset's name here; its
+options are :func:`add_gas_options`' (the acoustic scenes' own that mean
+nothing for a tube are refused by name).
+"""
+from __future__ import annotations
+
+import json
+import time
+
+from .common import EXIT_OK, Progress, _float, _int, _x64, check_output_file
+
+__all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_run_gas", "cmd_calibrate_gas"]
+
+GAS_SCENES = ("sod", "noh", "strong_tube")
+
+#: the acoustic options a gas scene has no use for (argparse dest -> flag)
+_ACOUSTIC_ONLY = {"dx": "--dx", "h": "--h", "source_drive": "--source-drive", "dt_scale": "--dt-scale",
+                  "end_time": "--end-time", "moving": "--fixed/--moving", "sensors": "--sensors",
+                  "sensor_stride": "--sensor-stride", "snapshots": "--snapshots", "walls": "--walls",
+                  "absorber": "--absorber", "kernel_correction": "--kernel-correction", "jitter": "--jitter",
+                  "viscosity": "--viscosity", "law_file": "--law", "devices": "--devices", "target": "--target",
+                  "starts": "--starts", "also": "--also", "omegas": "--omegas", "robust": "--robust",
+                  "history": "--history", "resume": "--resume", "landscape_grid": "--landscape-grid"}
+
+
+def is_gas(args) -> bool:
+    return getattr(args, "scene", None) in GAS_SCENES
+
+
+def add_gas_options(p) -> None:
+    """The tube's own options (every one also a :class:`~jaxsph.gas.GasScene` field)."""
+    g = p.add_argument_group("gas scenes (sod, noh, strong_tube)")
+    g.add_argument("--particles", type=_int("--particles"), metavar="N",
+                   help="gas: particles left of the diaphragm; the right side keeps the preset's ratio")
+    g.add_argument("--eta", type=_float("--eta"), help="gas: h = eta m/rho (h/dx; default 1.2)")
+    g.add_argument("--smoothing", choices=["fixed", "adaptive"], help="gas: h fixed per particle or adaptive (grad-h)")
+    g.add_argument("--density", choices=["continuity", "summation"], help="gas: density by continuity or summation")
+    g.add_argument("--energy", choices=["symmetric", "asymmetric"], help="gas: form of the thermal-energy equation")
+    g.add_argument("--switch", action="store_true", help="gas: the Morris-Monaghan viscosity switch (alpha_i per particle)")
+    g.add_argument("--alpha-min", dest="alpha_min", type=_float("--alpha-min"), help="gas: the switch's alpha_min (0.1)")
+    g.add_argument("--alpha-max", dest="alpha_max", type=_float("--alpha-max"), help="gas: the switch's alpha_max (1)")
+    g.add_argument("--ell", type=_float("--ell"), help="gas: the switch's decay constant (0.1)")
+    g.add_argument("--alpha-u", dest="alpha_u", type=_float("--alpha-u"), help="gas: artificial conductivity (Price 2008)")
+    g.add_argument("--t-end", dest="t_end", type=_float("--t-end"), help="gas: end time (s)")
+    g.add_argument("--window", type=_int("--window"), help="gas: index offsets each side (default sized from the scene)")
+
+
+def build_gas_scene(args):
+    """The gas preset with the options given (``ValueError`` naming a bad field or a foreign option)."""
+    from .. import gas
+
+    given = [flag for dest, flag in _ACOUSTIC_ONLY.items()
+             if getattr(args, dest, None) is not None and (dest == "moving" or getattr(args, dest) is not False)]
+    if given:
+        raise ValueError(f"{given[0]}: not an option of the gas scene {args.scene!r} (its options: --particles, "
+                         "--eta, --smoothing, --density, --energy, --switch, --alpha-min, --alpha-max, --ell, "
+                         "--alpha-u, --t-end, --window, --alpha, --beta, --courant, --kernel, --integrator, --float32)")
+    if getattr(args, "alpha", None) == "law":
+        raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the gas scene a number")
+    ref = gas.GAS_PRESETS[args.scene]()
+    ch = {}
+    for k in ("eta", "density", "energy", "alpha_u", "t_end", "window", "courant", "kernel", "integrator", "alpha",
+              "beta"):
+        v = getattr(args, k, None)
+        if v is not None:
+            ch[k] = v
+    if getattr(args, "smoothing", None):
+        ch["h"] = args.smoothing
+    if getattr(args, "particles", None) is not None:
+        n = args.particles
+        if n < 1:
+            raise ValueError(f"--particles: got {n}; expected an integer >= 1")
+        ch["n_left"] = n
+        ch["n_right"] = max(1, round(n * ref.n_right / ref.n_left))
+    if getattr(args, "float32", False):
+        ch["dtype"] = "float32"
+    sw = {k: getattr(args, k) for k in ("alpha_min", "alpha_max", "ell") if getattr(args, k, None) is not None}
+    if sw or getattr(args, "switch", False):
+        ch["switch"] = gas.Switch(**sw)
+    return ref.replace(**ch)
+
+
+def _summary(scene) -> dict:
+    from ..gas.scene import signal_speed
+
+    return {"scene": scene.name, "n_particles": scene.n, "n_left": scene.n_left, "n_right": scene.n_right,
+            "eos": scene.eos.kind, "gamma": scene.gamma, "kernel": scene.kernel, "eta": scene.eta,
+            "smoothing": scene.h, "density": scene.density, "energy": scene.energy, "integrator": scene.integrator,
+            "alpha": scene.alpha, "beta": scene.beta,
+            "switch": None if scene.switch is None else dict(alpha_min=scene.switch.alpha_min,
+                                                              alpha_max=scene.switch.alpha_max, ell=scene.switch.ell),
+            "alpha_u": scene.alpha_u, "t_end": scene.t_end, "courant": scene.courant, "dt": scene.dt,
+            "n_steps": scene.n_steps, "signal_speed": signal_speed(scene), "window": scene.n_window,
+            "dtype": scene.dtype}
+
+
+def cmd_run_gas(args) -> int:
+    jax = _x64()
+    import numpy as np
+
+    from .. import gas
+    from ..io import atomic_savez
+
+    scene = build_gas_scene(args)
+    if getattr(args, "save", None):
+        check_output_file("--save", args.save, ".npz")
+    if getattr(args, "plot", None):
+        check_output_file("--plot", args.plot, ".png")
+    run = gas.solver._program(scene)
+    params = gas.default_params(scene)
+    t0 = time.perf_counter()
+    compiled = run.lower(params).compile()
+    t1 = time.perf_counter()
+    compiled_s = t1 - t0
+    res = compiled(params)
+    jax.block_until_ready(res)
+    t2 = time.perf_counter()
+    first = t2 - t1
+    reps = []
+    for _ in range(max(0, getattr(args, "repeats", 0) or 0)):
+        ta = time.perf_counter()
+        jax.block_until_ready(compiled(params))
+        reps.append(time.perf_counter() - ta)
+    if reps:
+        t1, t2 = 0.0, float(np.median(reps))
+    gas.raise_if_bad(scene, res)
+    err = {k: float(v) for k, v in gas.errors(scene, res).items()} if scene.exact != "none" else {}
+    out = {**_summary(scene), **err, "compile_s": compiled_s, "run_s": t2 - t1, "first_run_s": first,
+           "run_repeats": len(reps),
+           "pairs_per_s": scene.n_steps * (scene.n + 2 * scene.n_buffer) * 2 * scene.n_window / (t2 - t1)}
+    if getattr(args, "save", None):
+        atomic_savez(args.save, **{k: np.asarray(v) for k, v in res._asdict().items() if v is not None},
+                     inside=gas.particles(scene).inside)
+    if getattr(args, "plot", None):
+        from ..gas.plot import plot_gas
+
+        plot_gas(scene, res, args.plot)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"{scene.name}: {scene.n} particles, {scene.n_steps} steps to t = {scene.t_end:g} s "
+              f"(dt {scene.dt:.3g} s from C {scene.courant:g} on the signal speed {out['signal_speed']:.4g} m/s)")
+        if err:
+            print("  L1 integral (∫|f - f_exact| dx): " + ", ".join(f"{f} {err['l1_' + f]:.4e}" for f in gas.metrics.FIELDS))
+            print("  L1 particle mean:               " + ", ".join(f"{f} {err['mean_' + f]:.4e}" for f in gas.metrics.FIELDS))
+            print(f"  total variation of u: {err['tv_u']:.4f} (exact {err['tv_exact_u']:.4f}, "
+                  f"excess {err['tv_excess_u']:.4f})")
+        print(f"  compile {out['compile_s']:.2f} s, run {out['run_s']:.3f} s")
+    return EXIT_OK
+
+
+def cmd_calibrate_gas(args) -> int:
+    _x64()
+    from ..gas.calibrate import GAS_FREE, calibrate_gas
+
+    scene = build_gas_scene(args)
+    free = tuple(f.strip() for f in args.free.split(",") if f.strip())
+    if args.plot:
+        check_output_file("--plot", args.plot, ".png")
+    for f in free:
+        if f not in GAS_FREE:
+            raise ValueError(f"--free: got {f!r}; valid for a gas scene: {list(GAS_FREE)}")
+    if args.mode not in ("forward", "reverse"):
+        raise ValueError(f"--mode: got {args.mode!r}; valid modes are ['forward', 'reverse']")
+    if args.iterations < 1:
+        raise ValueError(f"--iterations: got {args.iterations}; expected an integer >= 1")
+    weight = args.weight
+    if weight is not None and not weight >= 0:
+        raise ValueError(f"--weight: got {weight}; expected a number >= 0")
+    from ..gas.calibrate import TV_WEIGHT, check_free
+
+    check_free(scene, free)
+    lr = 0.5 if args.lr == 2.0 else args.lr  # 2.0: the acoustic calibration's default, not the gas's
+    prog = Progress(args.quiet or args.json)
+    prog.update(0, args.iterations, "iterations")
+
+    def cb(rec):
+        prog.update(rec["iteration"] + 1, args.iterations, "iterations", note=f"J {rec['objective']:.4e}")
+
+    cal = calibrate_gas(scene, free, weight=TV_WEIGHT if weight is None else weight,
+                        start=None if args.start is None else args.start, iterations=args.iterations,
+                        learning_rate=lr, optimizer=args.optimizer, mode=args.mode, callback=cb)
+    prog.close()
+    out = {"scene": scene.name, "free": list(free), "values": cal.values, "objective": cal.objective,
+           "objective_start": cal.objective_start, "weight": cal.weight, "sensitivity": cal.sensitivity,
+           "errors": cal.errors, "errors_start": cal.errors_start, "iterations": len(cal.history),
+           "converged": cal.converged, "stop": cal.stop, "setup": _summary(scene)}
+    if args.plot:
+        from ..gas.plot import plot_gas_calibration
+
+        plot_gas_calibration(cal.history, free, args.plot, title=f"{scene.name}: J = L1(ρ) + {cal.weight:g} TV_excess(u)")
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"{scene.name}: " + ", ".join(f"{k} = {v:.4g}" for k, v in cal.values.items())
+              + f"  (J {cal.objective:.4e}, from {cal.objective_start:.4e})")
+        print("  sensitivity (scale * dJ/dtheta / J at the start): "
+              + ", ".join(f"{k} {v:+.3g}" for k, v in cal.sensitivity.items()))
+        print(f"  L1(rho) {cal.errors['l1_rho']:.4e} (start {cal.errors_start['l1_rho']:.4e}), "
+              f"TV excess of u {cal.errors['tv_excess_u']:.4f} (start {cal.errors_start['tv_excess_u']:.4f})")
+        print(f"  {cal.stop}")
+    return EXIT_OK

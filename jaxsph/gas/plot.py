@@ -1,0 +1,70 @@
+"""Figures of a gas run: ρ, u, p and e against x beside the exact solution
+(one PNG), and a calibration's objective and parameters per iteration."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..io import atomic_savefig
+from .particles import particles
+from .scene import GasScene, exact
+
+__all__ = ["plot_gas", "plot_gas_calibration"]
+
+
+def plot_gas(scene: GasScene, res, path, title: str = "") -> None:
+    """Four panels (ρ, u, p, e against x at the end time): the tube's
+    particles as dots, the exact solution as a line (e from p/((γ − 1) ρ))."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    inside = particles(scene).inside
+    x = np.asarray(res.x)[inside]
+    fields = {"rho": np.asarray(res.rho)[inside], "u": np.asarray(res.u)[inside], "p": np.asarray(res.p)[inside]}
+    if res.e is not None:
+        fields["e"] = np.asarray(res.e)[inside]
+    xs = np.linspace(x.min(), x.max(), 4000)
+    ex = None
+    if scene.exact != "none":
+        r, u, p = exact(scene, xs, scene.t_end)
+        ex = {"rho": r, "u": u, "p": p, "e": p / ((scene.gamma - 1.0) * r)}
+    labels = {"rho": "ρ (kg/m³)", "u": "u (m/s)", "p": "p (Pa)", "e": "e (J/kg)"}
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    for ax, (k, v) in zip(axes.flat, fields.items()):
+        if ex is not None:
+            ax.plot(xs, ex[k], "k-", lw=1.0, label="exact")
+        ax.plot(x, v, ".", ms=2.5, color="C0", label="SPH")
+        ax.set_ylabel(labels[k])
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("x (m)")
+    axes.flat[0].legend(loc="best", fontsize=8)
+    fig.suptitle(title or f"{scene.name}: {scene.n} particles, t = {scene.t_end:g} s")
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def plot_gas_calibration(history, names, path, title: str = "") -> None:
+    """The objective and each free parameter per iteration (one PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    it = [r["iteration"] for r in history]
+    fig, axes = plt.subplots(1, 1 + len(names), figsize=(4 * (1 + len(names)), 3.2))
+    axes[0].semilogy(it, [r["objective"] for r in history], "o-", ms=3)
+    axes[0].set_xlabel("iteration")
+    axes[0].set_ylabel("objective J")
+    for ax, n in zip(axes[1:], names):
+        ax.plot(it, [r[n] for r in history], "o-", ms=3)
+        ax.set_xlabel("iteration")
+        ax.set_ylabel(n)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
