@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jaxsph import SimulationError, gas
-from jaxsph.gas.calibrate import _objective_fn, shock_objective
+from jaxsph.gas.calibrate import TV_WEIGHT, _objective_fn, shock_objective
 
 SMALL = dict(n_left=160, n_right=20)  # Sod, equal mass, 180 particles
 
@@ -138,7 +138,7 @@ def test_the_gradient_through_a_shock_is_central_differences():
     float64: both ways of differentiating agree with them to 1e-4 relative."""
     sc = gas.sod(n_left=80, n_right=10, density="summation", t_end=0.1)
     theta = np.array([0.8, 1.5])
-    f = jax.jit(lambda th: _objective_fn(sc, ("alpha", "beta"), 0.005)(th)[0])
+    f = jax.jit(lambda th: _objective_fn(sc, ("alpha", "beta"), TV_WEIGHT)(th)[0])
     fd = []
     for i in range(2):
         e = np.zeros(2)

@@ -3,10 +3,13 @@ from __future__ import annotations
 
 import os
 
+from .gas import GAS_SCENES, cmd_cost_gas, is_gas
 from .common import (EXIT_OK, Progress, Unstable, _add_common, _int, _x64, check_output_dir)
 
 
 def cmd_cost(args) -> int:
+    if is_gas(args):
+        return cmd_cost_gas(args)
     _x64()
     import csv
     import io
@@ -163,9 +166,10 @@ def add_parser(sub):
 
     full = [p for p, m in COST_PRESETS.items() if m == "full"]
     quick = [p for p, m in COST_PRESETS.items() if m == "quick"]
-    co.add_argument("scene", nargs="?", default="all", choices=["all", *COST_PRESETS],
-                    help=f"a preset ({', '.join(full)}; with --quick also {', '.join(quick)}), or all (the default: "
-                         "propagation and interference, the study's scenes)")
+    co.add_argument("scene", nargs="?", default="all", choices=["all", *COST_PRESETS, *GAS_SCENES],
+                    help=f"a preset ({', '.join(full)}; with --quick also {', '.join(quick)}), a gas tube "
+                         f"({', '.join(GAS_SCENES)}), or all (the default: propagation and interference, the study's "
+                         "scenes)")
     co.add_argument("--quick", action="store_true", help="end time / 10 and fewer variants")
     co.add_argument("--repeats", type=_int("--repeats"), default=3)
     co.add_argument("--out", default="cost", metavar="DIR")

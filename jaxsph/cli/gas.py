@@ -12,7 +12,8 @@ import time
 
 from .common import EXIT_OK, Progress, _float, _int, _x64, check_output_file
 
-__all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_run_gas", "cmd_calibrate_gas"]
+__all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_run_gas", "cmd_calibrate_gas",
+           "cmd_cost_gas"]
 
 GAS_SCENES = ("sod", "noh", "strong_tube")
 
@@ -23,7 +24,7 @@ _ACOUSTIC_ONLY = {"dx": "--dx", "h": "--h", "source_drive": "--source-drive", "d
                   "absorber": "--absorber", "kernel_correction": "--kernel-correction", "jitter": "--jitter",
                   "viscosity": "--viscosity", "law_file": "--law", "devices": "--devices", "target": "--target",
                   "starts": "--starts", "also": "--also", "omegas": "--omegas", "robust": "--robust",
-                  "history": "--history", "resume": "--resume", "landscape_grid": "--landscape-grid"}
+                  "history": "--history", "resume": "--resume"}
 
 
 def is_gas(args) -> bool:
@@ -202,4 +203,62 @@ def cmd_calibrate_gas(args) -> int:
         print(f"  L1(rho) {cal.errors['l1_rho']:.4e} (start {cal.errors_start['l1_rho']:.4e}), "
               f"TV excess of u {cal.errors['tv_excess_u']:.4f} (start {cal.errors_start['tv_excess_u']:.4f})")
         print(f"  {cal.stop}")
+    return EXIT_OK
+
+
+def cmd_cost_gas(args) -> int:
+    """``jaxsph cost sod``: L1(ρ) against run time (OUT/shock_cost.csv, .json, .md, .png)."""
+    _x64()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..gas.cost import VARIANTS, orders, shock_cost
+    from ..io import atomic_savefig, atomic_write_csv, atomic_write_text
+    from .common import Unstable, check_output_dir
+
+    if args.repeats < 1:
+        raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 1 (runs timed per setting)")
+    check_output_dir("--out", args.out)
+    prog = Progress(args.quiet, delay=0.0)
+    rows = shock_cost(args.scene, quick=args.quick, repeats=args.repeats,
+                      progress=lambda k, n, label: prog.update(k, n, "settings", label))
+    prog.close()
+    order = orders(rows)
+    cols = ("variant", "n", "n_left", "n_steps", "status", "problem", "l1_rho", "mean_rho", "tv_excess_u", "run_s",
+            "compile_s")
+    import os
+
+    os.makedirs(args.out, exist_ok=True)
+    atomic_write_csv(os.path.join(args.out, "shock_cost.csv"), rows, cols)
+    atomic_write_text(os.path.join(args.out, "shock_cost.json"), json.dumps(dict(rows=rows, orders=order), indent=1))
+    md = [f"{args.scene}: L1(rho) against run time (medians of {args.repeats})", "",
+          "| variant | particles | steps | status | L1(rho) | TV excess of u | run s |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['variant']} | {r['n']} | {r['n_steps']} | {r['status']} | "
+                  + (f"{r['l1_rho']:.3e} | {r['tv_excess_u']:.4f} |" if r["status"] == "ok" else " | |")
+                  + f" {r['run_s']:.3f} |")
+    md += ["", "| variant | convergence order of L1(rho) |", "|---|---|"]
+    md += [f"| {k} | {'-' if v is None else f'{v:.2f}'} |" for k, v in order.items()]
+    atomic_write_text(os.path.join(args.out, "shock_cost.md"), "\n".join(md) + "\n")
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for i, (label, _) in enumerate(VARIANTS):
+        g = [r for r in rows if r["variant"] == label and r["status"] == "ok"]
+        if g:
+            o = order[label]
+            ax.loglog([r["run_s"] for r in g], [r["l1_rho"] for r in g], "o-", color=f"C{i}",
+                      label=label + ("" if o is None else f" (order {o:.2f})"))
+    ax.set_xlabel("run time (s)")
+    ax.set_ylabel("L1(ρ) = ∫|ρ − ρ_exact| dx")
+    ax.set_title(f"{args.scene}: what accuracy costs")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    atomic_savefig(fig, os.path.join(args.out, "shock_cost.png"), dpi=110)
+    plt.close(fig)
+    print("\n".join(md))
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        raise Unstable(f"{len(bad)} of {len(rows)} settings went bad (rows and files written): "
+                       + "; ".join(f"{r['variant']} at {r['n']}: {r['problem']}" for r in bad[:3]))
     return EXIT_OK

@@ -1,0 +1,37 @@
+"""The gas tubes on the command line: run and calibrate, their JSON, their exit codes."""
+import json
+
+from jaxsph.cli import main
+
+
+def _json(capsys, argv):
+    rc = main(argv)
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    return json.loads(out)
+
+
+def test_run_sod_reports_its_named_errors_and_writes_its_figure(tmp_path, capsys):
+    png = tmp_path / "sod.png"
+    r = _json(capsys, ["run", "sod", "--particles", "80", "--json", "--plot", str(png)])
+    assert r["n_particles"] == 90 and r["n_left"] == 80 and r["n_right"] == 10
+    for k in ("l1_rho", "mean_rho", "l1_u", "l1_p", "tv_excess_u", "run_s", "compile_s", "signal_speed", "window"):
+        assert k in r
+    # Sod's L1(rho) at 90 particles: of order h at the shock and contact, ~3e-2 (1.2e-2 at 360)
+    assert 1e-2 < r["l1_rho"] < 8e-2
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_run_whose_streams_cross_exits_3_naming_the_step(capsys):
+    rc = main(["run", "noh", "--particles", "60", "--smoothing", "fixed", "--beta", "0", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "crossed" in err and "step" in err
+
+
+def test_calibrate_sod_moves_alpha_and_beta_and_reports_their_sensitivity(capsys):
+    r = _json(capsys, ["calibrate", "sod", "--particles", "40", "--density", "summation", "--free", "alpha,beta",
+                       "--iterations", "3", "--json"])
+    assert set(r["values"]) == {"alpha", "beta"} and set(r["sensitivity"]) == {"alpha", "beta"}
+    assert r["objective"] <= r["objective_start"]
+    assert r["iterations"] == 3 and isinstance(r["converged"], bool) and r["stop"]
+    assert r["errors"]["l1_rho"] > 0 and r["weight"] == 0.02
