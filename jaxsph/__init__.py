@@ -7,7 +7,7 @@ stands on them.  The physics is in docs/physics.md.
 """
 from .advise import Advice, Space, advise
 from .analytic import theory_pressure
-from . import analysis, viscosity_law, viscosity_map
+from . import analysis, gas, viscosity_law, viscosity_map
 from .calibration import (Calibration, RobustCalibration, Target, calibrate, calibrate_robust, calibrate_starts,
                           landscape, load_target, make_loss, value_and_grad)
 from .correction import KernelCorrection
@@ -51,5 +51,5 @@ __all__ = [
     "calibrate", "calibrate_starts", "value_and_grad", "make_loss", "landscape", "Calibration", "Identifiability",
     "Target", "load_target", "sweep",
     "run_study", "accuracy_cost", "advise", "Advice", "Space",
-    "calibrate_robust", "RobustCalibration", "viscosity_map", "viscosity_law", "analysis",
+    "calibrate_robust", "RobustCalibration", "viscosity_map", "viscosity_law", "analysis", "gas",
 ]

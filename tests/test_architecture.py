@@ -67,7 +67,7 @@ def test_nothing_imports_upward():
              "jaxsph.identify": 2, "jaxsph.sweeps": 2,
              "jaxsph.reflection": 2,
              "jaxsph.plotting": 2, "jaxsph.io": 0,
-             "jaxsph.optimise": 2, "jaxsph.gas": 1, "jaxsph.gas.solver": 1, "jaxsph.gas.calibrate": 2, "jaxsph.gas.plot": 2, "jaxsph": 4, "jaxsph.__main__": 5}
+             "jaxsph.optimise": 2, "jaxsph.gas": 1, "jaxsph.gas.solver": 1, "jaxsph.gas.calibrate": 2, "jaxsph.gas.plot": 2, "jaxsph.gas.cost": 3, "jaxsph": 4, "jaxsph.__main__": 5}
     for m in graph:
         if m.startswith("jaxsph.solver"):
             layer[m] = 1
@@ -102,7 +102,7 @@ def test_public_names_are_callable_as_the_readme_writes_them():
 
 
 def test_every_name_the_readme_and_docs_give_is_exported():
-    """``js.NAME`` and the effect classes written ``Name()`` in README and docs exist."""
+    """``js.NAME`` and the effect classes written ``Name()`` in README and docs exist (the gas's in ``js.gas``)."""
     import re
 
     root = PKG.parent
@@ -111,5 +111,5 @@ def test_every_name_the_readme_and_docs_give_is_exported():
     for t in texts:
         names |= set(re.findall(r"\bjs\.([A-Za-z_]\w*)", t))
         names |= set(re.findall(r"`([A-Z][a-z]\w+)\(", t))  # class names (not J0(kr), a Bessel function)
-    missing = sorted(n for n in names if not hasattr(js, n))
+    missing = sorted(n for n in names if not hasattr(js, n) and not hasattr(js.gas, n))
     assert not missing, missing

@@ -3,6 +3,8 @@
 output and input paths, and the scene options with the scene they build."""
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import argparse
 import os
 import sys
@@ -345,9 +347,9 @@ _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "
 
 
 #: the gas tubes' own options (argparse dest -> flag): refused for an acoustic scene
-GAS_ONLY = {"particles": "--particles", "eta": "--eta", "smoothing": "--smoothing", "density": "--density",
+GAS_ONLY = MappingProxyType({"particles": "--particles", "eta": "--eta", "smoothing": "--smoothing", "density": "--density",
             "energy": "--energy", "switch": "--switch", "alpha_min": "--alpha-min", "alpha_max": "--alpha-max",
-            "ell": "--ell", "alpha_u": "--alpha-u", "t_end": "--t-end", "window": "--window", "weight": "--weight"}
+            "ell": "--ell", "alpha_u": "--alpha-u", "t_end": "--t-end", "window": "--window", "weight": "--weight"})
 
 
 def _refuse_gas_options(args) -> None:

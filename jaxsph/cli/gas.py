@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import time
+from types import MappingProxyType
 
 from .common import EXIT_OK, Progress, _float, _int, _x64, check_output_file
 
@@ -18,13 +19,13 @@ __all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_ru
 GAS_SCENES = ("sod", "noh", "strong_tube")
 
 #: the acoustic options a gas scene has no use for (argparse dest -> flag)
-_ACOUSTIC_ONLY = {"dx": "--dx", "h": "--h", "source_drive": "--source-drive", "dt_scale": "--dt-scale",
+_ACOUSTIC_ONLY = MappingProxyType({"dx": "--dx", "h": "--h", "source_drive": "--source-drive", "dt_scale": "--dt-scale",
                   "end_time": "--end-time", "moving": "--fixed/--moving", "sensors": "--sensors",
                   "sensor_stride": "--sensor-stride", "snapshots": "--snapshots", "walls": "--walls",
                   "absorber": "--absorber", "kernel_correction": "--kernel-correction", "jitter": "--jitter",
                   "viscosity": "--viscosity", "law_file": "--law", "devices": "--devices", "target": "--target",
                   "starts": "--starts", "also": "--also", "omegas": "--omegas", "robust": "--robust",
-                  "history": "--history", "resume": "--resume"}
+                  "history": "--history", "resume": "--resume"})
 
 
 def is_gas(args) -> bool:

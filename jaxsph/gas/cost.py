@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from types import MappingProxyType
 
 import jax
 import numpy as np
@@ -31,7 +32,7 @@ VARIANTS = (("base: adaptive h, summation, cubic, kdk", {}),
             ("fixed h", {"h": "fixed"}),
             ("quintic kernel (eta 1.0)", {"kernel": "quintic", "eta": 1.0}),
             ("liu integrator", {"integrator": "liu"}))
-BASE = {"h": "adaptive", "density": "summation", "kernel": "cubic", "integrator": "kdk"}
+BASE = MappingProxyType({"h": "adaptive", "density": "summation", "kernel": "cubic", "integrator": "kdk"})
 
 
 def shock_cost(name: str, quick: bool = False, repeats: int = 3, progress=None) -> list[dict]:
