@@ -1,13 +1,13 @@
 """The largest stable Courant number of each shock scene and integrator, by bisection.
 
-    python scripts/shock_stability.py [--out shock_stability] [--quiet]
+    python scripts/shock_stability.py [--quick] [--out shock_stability] [--quiet]
 
 Each scene as its preset declares it (α_Π 1, β_Π 2; Noh and the strong tube also with the
 switch), Δt = C h_min / v_max with v_max the largest sound speed plus the largest velocity
 difference of the exact solution (docs/physics.md §9).  A run is stable when it ends without a
 SimulationError (crossing, window, non-finite, negative density or energy) and its L1(ρ) is
 within 1.5x of the run at C = 0.1 (a run that survives but is wrong is not stable).  Bisection on
-C in [0.1, 2] to 0.01.  Writes OUT/shock_stability.md and .json (atomically).
+C in [0.1, 2] to 0.01 (--quick: Sod's reading only, kdk, 80 | 10 particles, to 0.1).  Writes OUT/shock_stability.md and .json (atomically).
 """
 from __future__ import annotations
 
@@ -40,17 +40,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="shock_stability")
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--quick", action="store_true")
     a = ap.parse_args(argv)
     rows = []
-    for name, ch in CASES:
-        for integ in ("kdk", "liu"):
+    tol = 0.1 if a.quick else 0.01
+    for name, ch in (CASES[:1] if a.quick else CASES):
+        for integ in (("kdk",) if a.quick else ("kdk", "liu")):
             sc = gas.GAS_PRESETS[name](integrator=integ, **ch)
+            if a.quick:
+                sc = sc.replace(n_left=80, n_right=10)
             ref = scene_errors(sc.replace(courant=0.1))["l1_rho"]
             lo, hi, why = 0.1, 2.0, ""
             good, why_hi = _ok(sc.replace(courant=hi), ref)
             if good:
                 lo = hi
-            while hi - lo > 0.01 and not good:
+            while hi - lo > tol and not good:
                 mid = round(0.5 * (lo + hi), 4)
                 ok, w = _ok(sc.replace(courant=mid), ref)
                 if ok:

@@ -39,6 +39,8 @@ GAS_BAD = [
     ["calibrate", "sod", "--start", "-1,0"], ["calibrate", "sod", "--start", "1"],
     ["calibrate", "sod", "--history", "h.jsonl"], ["calibrate", "sod", "--target", "x.npz"],
     ["calibrate", "sod", "--plot", "missing/out.png"],
+    ["map", "sod", "--particles", "0"], ["map", "sod", "--h-ratio", "0"], ["map", "sod", "--iterations", "0"],
+    ["map", "sod", "--dx", "0.1"], ["map", "sod", "--free-beta"], ["map", "sod", "--out", "FILE"],
 ]
 #: "/proc/...": a folder root may write by its permission bits but cannot create a file in
 OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt", "/proc/jaxsph-out{suffix}"]
@@ -70,7 +72,8 @@ BAD = {
     "map": {"--dx": ["0.04,0", "x"], "--h-ratio": ["0.5", "x"], "--kernel": ["box"], "--courant": ["-0.1", "x"],
             "--integrator": ["euler"], "--motion": ["sideways"], "--jitter": ["-0.1", "0.9"], "--omega": ["0", "x"],
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
-            "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"]},
+            "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"], "--particles": ["1", "x"],
+            "--iterations": ["1", "x"]},
 }
 FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--overwrite", "--extrapolate", "--quick", "--force-free", "--free-beta", "--switch",
          "-h", "--help"}

@@ -35,3 +35,12 @@ def test_calibrate_sod_moves_alpha_and_beta_and_reports_their_sensitivity(capsys
     assert r["objective"] <= r["objective_start"]
     assert r["iterations"] == 3 and isinstance(r["converged"], bool) and r["stop"]
     assert r["errors"]["l1_rho"] > 0 and r["weight"] == 0.02
+
+
+def test_map_sod_calibrates_each_point(tmp_path, capsys):
+    rows = _json(capsys, ["map", "sod", "--particles", "40", "--h-ratio", "1.0", "--iterations", "2", "--json",
+                          "--out", str(tmp_path)])
+    assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["n_left"] == 40 and rows[0]["eta"] == 1.0
+    r = rows[0]
+    assert r["objective"] <= r["objective_start"] and r["sensitivity_beta"] != 0.0
+    assert (tmp_path / "map.csv").exists() and (tmp_path / "map.json").exists()

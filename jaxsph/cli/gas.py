@@ -14,7 +14,7 @@ from types import MappingProxyType
 from .common import EXIT_OK, Progress, _float, _int, _x64, check_output_file
 
 __all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_run_gas", "cmd_calibrate_gas",
-           "cmd_cost_gas"]
+           "cmd_cost_gas", "cmd_map_gas"]
 
 GAS_SCENES = ("sod", "noh", "strong_tube")
 
@@ -262,4 +262,65 @@ def cmd_cost_gas(args) -> int:
     if bad:
         raise Unstable(f"{len(bad)} of {len(rows)} settings went bad (rows and files written): "
                        + "; ".join(f"{r['variant']} at {r['n']}: {r['problem']}" for r in bad[:3]))
+    return EXIT_OK
+
+
+#: the acoustic map's options a gas map has no use for (argparse dest -> flag)
+_MAP_ACOUSTIC = MappingProxyType({"m_dx": "--dx", "m_kernel": "--kernel", "m_courant": "--courant",
+                                  "m_integrator": "--integrator", "m_moving": "--motion/--moving/--fixed",
+                                  "m_jitter": "--jitter", "omega": "--omega", "m_dim": "--dim",
+                                  "free_beta": "--free-beta", "end_time": "--end-time", "resume": "--resume",
+                                  "cluster": "--cluster"})
+
+
+def cmd_map_gas(args) -> int:
+    """``jaxsph map sod --particles 160,320 --h-ratio 1.0,1.2``: α*, β* per point (OUT/map.csv, .json, .png)."""
+    _x64()
+    import os
+
+    from ..gas.map import MAP_COLUMNS, gas_map
+    from ..io import atomic_write_csv, atomic_write_text
+    from .common import Unstable, check_output_dir
+
+    given = [f for d, f in _MAP_ACOUSTIC.items() if getattr(args, d, None) not in (None, False)]
+    if given:
+        raise ValueError(f"{given[0]}: not an option of the gas map (its options: --particles, --h-ratio, "
+                         "--iterations, --out, --json)")
+    particles = args.m_particles or (80, 160)
+    etas = args.h_ratio or (1.0, 1.2)
+    for n in particles:
+        if n < 1:
+            raise ValueError(f"--particles: got {n}; expected integers >= 1")
+    for e in etas:
+        if not 0 < e <= 6:
+            raise ValueError(f"--h-ratio: got {e}; expected h/dx in (0, 6] for a gas tube")
+    iterations = 25 if args.iterations is None else args.iterations
+    if iterations < 1:
+        raise ValueError(f"--iterations: got {iterations}; expected an integer >= 1")
+    if args.out:
+        check_output_dir("--out", args.out)
+    prog = Progress(args.quiet or args.json)
+    rows = gas_map(args.scene, particles, etas, iterations=iterations,
+                   progress=lambda k, n, label: prog.update(k, n, "points", label),
+                   density="summation", dtype="float32" if args.float32 else "float64")
+    prog.close()
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        atomic_write_csv(os.path.join(args.out, "map.csv"), rows, MAP_COLUMNS)
+        atomic_write_text(os.path.join(args.out, "map.json"), json.dumps(rows, indent=1))
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        print("| particles | h/dx | alpha* | beta* | J start -> end | L1(rho) | TV excess | S_alpha | S_beta |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            if r["status"] != "ok":
+                print(f"| {r['n_left']} \\| {r['n_right']} | {r['eta']:g} | {r['status']}: {r['problem']} |")
+                continue
+            print(f"| {r['n_left']} \\| {r['n_right']} | {r['eta']:g} | {r['alpha']:.3g} | {r['beta']:.3g} | "
+                  f"{r['objective_start']:.3e} -> {r['objective']:.3e} | {r['l1_rho']:.3e} | "
+                  f"{r['tv_excess_u']:.4f} | {100 * r['sensitivity_alpha']:+.2f}% | {100 * r['sensitivity_beta']:+.2f}% |")
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        raise Unstable(f"{len(bad)} of {len(rows)} points went bad (rows written): {bad[0]['problem']}")
     return EXIT_OK

@@ -5,7 +5,8 @@ import json
 import os
 from types import MappingProxyType
 
-from .common import (EXIT_OK, Progress, Unstable, _add_common, cluster_client, _float, _floats, _ints, _scene_help, _strs, _x64,
+from .gas import cmd_map_gas, is_gas
+from .common import (EXIT_OK, Progress, Unstable, _add_common, cluster_client, _float, _floats, _int, _ints, _scene_help, _strs, _x64,
                      check_output_dir)
 
 _BOOLS = MappingProxyType({"true": (True,), "moving": (True,), "false": (False,), "fixed": (False,),
@@ -38,6 +39,11 @@ def _base(args):
 
 
 def cmd_map(args) -> int:
+    if is_gas(args):
+        return cmd_map_gas(args)
+    if args.m_particles is not None or args.iterations is not None:
+        raise ValueError(f"{'--particles' if args.m_particles is not None else '--iterations'}: an option of the "
+                         f"gas scenes' map (sod, noh, strong_tube), not of {args.scene!r}")
     _x64()
     from ..io import atomic_write_csv, atomic_write_text
     from ..viscosity_law import fit_law
@@ -160,6 +166,10 @@ def add_parser(sub):
     m.add_argument("--out", metavar="DIR", help="write DIR/map.csv, DIR/map.png, DIR/law.json (and the journal)")
     m.add_argument("--resume", action="store_true", help="continue the map in --out DIR, keeping its finished points")
     m.add_argument("--cluster", metavar="tcp://HOST:PORT", help="run the points on this Dask scheduler's workers")
+    m.add_argument("--particles", dest="m_particles", type=_ints("--particles"),
+                   help="gas tubes: comma-separated particle counts left of the diaphragm (default 80,160)")
+    m.add_argument("--iterations", type=_int("--iterations"),
+                   help="gas tubes: calibration iterations per point (default 25)")
     m.add_argument("--json", action="store_true")
     _add_common(m)
     return m
