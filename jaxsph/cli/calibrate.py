@@ -38,6 +38,8 @@ def _starts(text: str) -> list:
 def cmd_calibrate(args) -> int:
     if is_gas(args):
         return cmd_calibrate_gas(args)
+    if args.mode is None:
+        args.mode = "forward"
     _x64()
     import numpy as np
 
@@ -246,7 +248,7 @@ def add_parser(sub):
     c.add_argument("--iterations", type=_int("--iterations"), default=40,
                    help="at most this many (default 40); it stops early when the secant's estimate of the distance "
                         "to the minimum is under 1e-4 in alpha_Pi and 5e-3 in beta_Pi, and says whether it converged")
-    c.add_argument("--mode", default="forward", help="gradient mode: forward (default) or reverse")
+    c.add_argument("--mode", help="gradient mode: forward (the acoustic scenes' default) or reverse (the gas tubes')")
     c.add_argument("--target", metavar="FILE.npz", help="fit a reference (jaxsph run --save output) instead of theory")
     c.add_argument("--force-free", dest="force_free", action="store_true",
                    help="keep free a parameter the scene cannot identify (default: held at its start)")

@@ -165,6 +165,8 @@ def cmd_calibrate_gas(args) -> int:
     for f in free:
         if f not in GAS_FREE:
             raise ValueError(f"--free: got {f!r}; valid for a gas scene: {list(GAS_FREE)}")
+    if args.mode is None:
+        args.mode = "reverse"  # 4.75x the forward run against forward mode's 6.5x (docs/shocks.md, Speed)
     if args.mode not in ("forward", "reverse"):
         raise ValueError(f"--mode: got {args.mode!r}; valid modes are ['forward', 'reverse']")
     if args.iterations < 1:

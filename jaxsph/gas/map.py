@@ -38,7 +38,7 @@ def gas_map(name: str, particles, etas, *, iterations: int = 25, weight: float =
             progress(k, len(points), f"{sc.n} particles, h/dx {sc.eta:g}")
         row = dict(n_left=sc.n_left, n_right=sc.n_right, eta=sc.eta, status="ok", problem="")
         try:
-            cal = calibrate_gas(sc, ("alpha", "beta"), weight=weight, iterations=iterations)
+            cal = calibrate_gas(sc, ("alpha", "beta"), weight=weight, iterations=iterations, mode="reverse")
         except SimulationError as e:
             rows.append({**{c: None for c in MAP_COLUMNS}, **row, "status": "bad", "problem": str(e)})
             continue
