@@ -27,10 +27,10 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from . import identify
-from .optimise import CONVERGE_XTOL, convergence, make_optimizer as _optimizer  # noqa: F401 (CONVERGE_XTOL: re-exported)
+from .optimise import (CONVERGE_XTOL, Objective, convergence, make_optimizer as _optimizer, minimise,  # noqa: F401
+                       update)  # CONVERGE_XTOL: re-exported
 from .gradients import (PARAMS, Target, _check_free, _check_mode, frequency_bands, gradient_tuning, landscape,
                         load_target, loss_lanes, make_loss, value_and_grad, value_and_grad_lanes)
 from .scene import Scene
@@ -107,23 +107,16 @@ def _append(f, rec: dict):
 
 
 def _update(opt, state, theta, v, g, free, sc_free, it, weights=None):
-    """One optimiser step from ``theta`` with ε_pre ``v`` and gradient ``g``
-    (free parameters, scaled coordinates, each update times its step weight
-    (:func:`jaxsph.identify.step_weights`), projected onto >= 0); returns the
-    next point, the optimiser state and the iteration's history record."""
+    """One optimiser step of a calibration's (α_Π, β_Π) ``theta`` with ε_pre
+    ``v`` and gradient ``g`` of the ``free`` parameters (:func:`jaxsph.optimise.update`:
+    scaled coordinates, step weights, projection onto >= 0); returns the next
+    point, the optimiser state and the iteration's history record."""
     idx = [PARAMS.index(f) for f in free]
-    v, g = float(v), np.asarray(g, np.float64)
-    z = jnp.asarray(theta[idx] / sc_free)
-    upd, state = opt.update(jnp.asarray(g * sc_free), state, z)
-    if weights is not None:
-        upd = upd * jnp.asarray(weights, upd.dtype)
-    z_new = np.maximum(np.asarray(optax.apply_updates(z, upd)), 0.0)  # projection onto >= 0
+    held = {f: float(theta[PARAMS.index(f)]) for f in PARAMS if f not in free}
+    z_new, state, rec = update(opt, state, theta[idx], v, g, free, sc_free, np.zeros(len(free)), it,
+                               weights=weights, fixed=held, order=PARAMS, value_name="eps_pre")
     new = theta.copy()
-    new[idx] = z_new * sc_free
-    rec = dict(iteration=it, alpha=float(theta[0]), beta=float(theta[1]), eps_pre=v,
-               grad={f: float(gi) for f, gi in zip(free, g)},
-               next=dict(alpha=float(new[0]), beta=float(new[1])),
-               opt_state=[np.asarray(x).tolist() for x in jax.tree.leaves(state)])
+    new[idx] = z_new
     return new, state, rec
 
 
@@ -301,6 +294,25 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
         state = jax.tree.unflatten(treedef, leaves)
         first = last["iteration"] + 1
         resumed_from = first
+    held_values = {f: float(theta[PARAMS.index(f)]) for f in PARAMS if f not in active}
+    done = [first]
+
+    def full(th_active):
+        th = theta.copy()
+        th[idx] = th_active
+        return th
+
+    def vg(th_active):
+        th = full(th_active)
+        try:
+            return value_and_grad(scene, th[0], th[1], free=active, mode=mode, target=target)
+        except SimulationError as e:
+            it = done[0]
+            kept = f"iterations {first}-{it - 1} are" if it > first else "no iteration is"
+            raise CalibrationUnstable(
+                f"calibration: the run of iteration {it} (alpha={th[0]:g}, beta={th[1]:g}) cannot be "
+                f"trusted: {e}; {kept} in the history" + (f" {str(path)!r}" if path else "")) from None
+
     fh = None
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -308,27 +320,22 @@ def calibrate(scene: Scene, *, free=PARAMS, start=None, optimizer: str = "adam",
             with open(path, "w") as f0:
                 _append(f0, {"header": json.loads(json.dumps(header, allow_nan=True))})
         fh = open(path, "a")
+
+    def record(rec):
+        done[0] = rec["iteration"] + 1
+        if fh is not None:
+            _append(fh, rec)
+        if callback is not None:
+            callback(rec)
+
     try:
-        for it in range(first, iterations):
-            try:
-                v, g = value_and_grad(scene, theta[0], theta[1], free=active, mode=mode, target=target)
-            except SimulationError as e:
-                kept = f"iterations {first}-{it - 1} are" if it > first else "no iteration is"
-                raise CalibrationUnstable(
-                    f"calibration: the run of iteration {it} (alpha={theta[0]:g}, beta={theta[1]:g}) cannot be "
-                    f"trusted: {e}; {kept} in the history" + (f" {str(path)!r}" if path else "")) from None
-            new, state, rec = _update(opt, state, theta, v, g, active, sc_free, it, weights)
-            if fh is not None:
-                _append(fh, rec)
-            hist.append(rec)
-            if callback is not None:
-                callback(rec)
-            theta = new
-            if convergence(hist, active, scale)[0]:
-                break  # the stopping rule is met: the result says so
+        out = minimise(Objective(active, vg, sc_free, np.zeros(len(active)), "eps_pre"), theta[idx],
+                       optimizer=optimizer, learning_rate=learning_rate, iterations=iterations, weights=weights,
+                       callback=record, state=state, first=first, history=hist, fixed=held_values, order=PARAMS)
     finally:
         if fh is not None:
             fh.close()
+    hist = out.history
     return _result(scene, hist, free, (a0, b0, e0), resumed_from, sens, held, active, scale, mode, target)
 
 
@@ -431,27 +438,34 @@ def calibrate_robust(scenes, *, objective: str = "mean", free=PARAMS, start=None
         if active:
             sc_free = np.array([scale[f] for f in active])
             idx = [PARAMS.index(f) for f in active]
-            opt = _optimizer(optimizer, learning_rate, iterations)
             theta = np.array([a0, b0], np.float64)
-            state = opt.init(jnp.asarray(theta[idx] / sc_free))
             weights = identify.step_weights(sens, active)
-            for it in range(iterations):
-                th = tuple(float(v) for v in theta)
+            done = [0]
+
+            def vg(th_active):
+                full = theta.copy()
+                full[idx] = th_active
+                th = tuple(float(v) for v in full)
                 try:
                     vgs = evaluate(th)
                 except SimulationError as e:
-                    raise CalibrationUnstable(f"calibration: a run of iteration {it} (alpha={th[0]:g}, "
+                    raise CalibrationUnstable(f"calibration: a run of iteration {done[0]} (alpha={th[0]:g}, "
                                               f"beta={th[1]:g}) cannot be trusted: {e}") from None
                 vals = [float(v) for v, _ in vgs]
                 grads = np.array([np.asarray(g, np.float64) for _, g in vgs])
                 g = grads.mean(axis=0) if objective == "mean" else grads[int(np.argmax(vals))]
-                theta, state, rec = _update(opt, state, theta, combine(vals), g, active, sc_free, it, weights)
-                rec["eps_pre_scenes"] = vals
-                hist.append(rec)
+                return combine(vals), g, {"eps_pre_scenes": vals}
+
+            def record(rec):
+                done[0] = rec["iteration"] + 1
                 if callback is not None:
                     callback(rec)
-                if convergence(hist, active, scale)[0]:
-                    break
+
+            hist = minimise(Objective(active, vg, sc_free, np.zeros(len(active)), "eps_pre"), theta[idx],
+                            optimizer=optimizer, learning_rate=learning_rate, iterations=iterations,
+                            weights=weights, callback=record,
+                            fixed={f: float(theta[PARAMS.index(f)]) for f in PARAMS if f not in active},
+                            order=PARAMS).history
     finally:
         if pool is not None:
             pool.shutdown()

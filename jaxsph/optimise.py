@@ -96,18 +96,49 @@ def make_optimizer(name: str, lr: float, iterations: int):
     return makers[name](sched)
 
 
+def update(opt, state, theta, value, grad, names, scale, lower, iteration: int, *, weights=None, fixed=None,
+           order=None, value_name: str = "value", extra=None):
+    """One optimiser step from ``theta`` ((k,) free values) with the objective's
+    ``value`` and ``grad`` there: the optax update in scaled coordinates, times
+    ``weights``, projected onto ``lower``.  Returns ``(next theta, state, record)``
+    (the record as :func:`minimise` describes it)."""
+    names = tuple(names)
+    sc = np.asarray(scale, np.float64)
+    fixed = dict(fixed or {})
+    order = tuple(order) if order is not None else names + tuple(fixed)
+    g = np.asarray(grad, np.float64)
+    z = jnp.asarray(np.asarray(theta, np.float64) / sc)
+    upd, state = opt.update(jnp.asarray(g * sc), state, z)
+    if weights is not None:
+        upd = upd * jnp.asarray(weights, upd.dtype)
+    new = np.maximum(np.asarray(optax.apply_updates(z, upd)) * sc, np.asarray(lower, np.float64))
+
+    def point(th):
+        vals = {**fixed, **{n: float(t) for n, t in zip(names, th)}}
+        return {n: vals[n] for n in order}
+
+    rec = dict(iteration=iteration, **point(theta), **{value_name: float(value)},
+               grad={n: float(gi) for n, gi in zip(names, g)}, next=point(new),
+               opt_state=[np.asarray(x).tolist() for x in jax.tree.leaves(state)], **(extra or {}))
+    return new, state, rec
+
+
 def minimise(objective: Objective, start, *, optimizer: str = "adam", learning_rate: float = 0.5,
              iterations: int = 30, weights=None, callback: Callable | None = None, xtol: float = CONVERGE_XTOL,
-             state=None, first: int = 0, history: list | None = None) -> Optimum:
+             state=None, first: int = 0, history: list | None = None, fixed: dict | None = None,
+             order: tuple | None = None) -> Optimum:
     """Minimise ``objective`` from ``start`` with optax (:func:`make_optimizer`)
     for at most ``iterations``, stopping when :func:`convergence` is met.
 
     weights: (k,) multipliers of each update (a flat direction's step held
     small), or None.  callback(record): after every iteration (e.g. append it
     to a history file).  state, first, history: resume an earlier run (its
-    optimiser state, the next iteration's number and its records).  Each
-    record: ``iteration``, every parameter's value, ``value_name``, ``grad``
-    (a dict), ``next`` (the point it moves to) and ``opt_state``."""
+    optimiser state, the next iteration's number and its records).  fixed:
+    parameters held (name -> value), recorded beside the free ones; order:
+    the order of every parameter in a record (default: free, then fixed).
+    Each record: ``iteration``, every parameter's value, ``value_name``,
+    ``grad`` (a dict), ``next`` (the point it moves to), ``opt_state``, and
+    what the objective returns as a third value (a dict), if anything."""
     names = tuple(objective.names)
     sc = np.asarray(objective.scale, np.float64)
     lo = np.asarray(objective.lower, np.float64)
@@ -119,22 +150,17 @@ def minimise(objective: Objective, start, *, optimizer: str = "adam", learning_r
     scale = dict(zip(names, sc))
     best = min(hist, key=lambda r: r[objective.value_name]) if hist else None
     for it in range(first, iterations):
-        v, g = objective.value_and_grad(theta)
-        v, g = float(v), np.asarray(g, np.float64)
-        z = jnp.asarray(theta / sc)
-        upd, state = opt.update(jnp.asarray(g * sc), state, z)
-        if weights is not None:
-            upd = upd * jnp.asarray(weights, upd.dtype)
-        new = np.maximum(np.asarray(optax.apply_updates(z, upd)) * sc, lo)  # projection onto the bounds
-        rec = dict(iteration=it, **{n: float(t) for n, t in zip(names, theta)}, **{objective.value_name: v},
-                   grad={n: float(gi) for n, gi in zip(names, g)}, next={n: float(t) for n, t in zip(names, new)},
-                   opt_state=[np.asarray(x).tolist() for x in jax.tree.leaves(state)])
+        out = objective.value_and_grad(theta)
+        theta_next, state, rec = update(opt, state, theta, out[0], out[1], names, sc, lo, it, weights=weights,
+                                        fixed=fixed, order=order, value_name=objective.value_name,
+                                        extra=out[2] if len(out) > 2 else None)
+        v = rec[objective.value_name]
         hist.append(rec)
         if best is None or v < best[objective.value_name]:
             best = rec
         if callback is not None:
             callback(rec)
-        theta = new
+        theta = theta_next
         if convergence(hist, names, scale, xtol, lower=dict(zip(names, lo)))[0]:
             break
     ok, why = convergence(hist, names, scale, xtol, lower=dict(zip(names, lo)))
