@@ -87,7 +87,7 @@ def main(argv=None):
             for name, (aa, bb) in (("calibrated", (al, be)), ("alpha 1, beta 2", (1.0, 2.0))):
                 held = sc.replace(n_left=nl * k, n_right=nl * k // 8, t_end=t, alpha=aa, beta=bb)
                 say(f"  held out: {name} at {held.n} particles, t {t:g}")
-                rows.append(_row(f"  {name} (eta {eta:g}) at {held.n_left} | {held.n_right}, t {t:g}", held,
+                rows.append(_row(f"  {name} (eta {eta:g}) at {held.n_left}/{held.n_right}, t {t:g}", held,
                                  f"jaxsph run sod --particles {held.n_left} --t-end {t:g}{flags} "
                                  f"--alpha {aa:.4g} --beta {bb:.4g}"))
     atomic_write_csv(out / "shock_table.csv", rows, COLUMNS)

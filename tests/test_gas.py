@@ -179,3 +179,16 @@ def test_a_second_call_does_not_recompile():
     gas.simulate(sc, gas.default_params(sc)._replace(alpha=jnp.asarray(0.7, jnp.float64)))
     assert prog._cache_size() == n
     assert dataclasses.replace(sc) is not sc
+
+
+def test_the_linear_scenes_program_has_none_of_the_gas():
+    """The acoustic program is built without the gas: none of its scopes appear in it (the study's
+    numbers, tests/test_reference.py, are therefore today's)."""
+    import jaxsph as js
+    from test_effects import _eqns
+
+    sc = js.pulse(end_time=0.004, alpha=0.1)
+    jx = jax.make_jaxpr(js.make_run(sc))(js.default_params(sc)).jaxpr
+    names = {part for e in _eqns(jx) for part in str(e.source_info.name_stack).split("/")}
+    assert "viscosity" in names
+    assert not names & {"switch", "conductivity", "summation", "grad_h", "energy", "eos"}

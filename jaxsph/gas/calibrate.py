@@ -39,8 +39,8 @@ GAS_FREE = ("alpha", "beta", "alpha_min", "alpha_max", "ell", "alpha_u")
 GAS_SCALE = MappingProxyType({"alpha": 0.2, "beta": 0.5, "alpha_min": 0.05, "alpha_max": 0.2, "ell": 0.05,
                               "alpha_u": 0.2})
 #: the weight on the excess total variation of u (per m/s, in units of L1(ρ), kg/m²):
-#: 0.02 makes the excess of a standard α 1, β 2 Sod run (about 0.06-0.08 at 720 particles)
-#: weigh 1.2-1.6e-3, as much as its L1(ρ): noise and smearing are priced alike.
+#: 0.02 makes the excess of a standard α 1, β 2 Sod run (0.06-0.08 at 720 particles)
+#: weigh 1.1-1.6e-3, about its L1(ρ): noise and smearing are priced alike (docs/shocks.md).
 TV_WEIGHT = 0.02
 
 
