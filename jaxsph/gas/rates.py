@@ -137,7 +137,8 @@ def conductivity_rate(m_j, alpha_u, p_i, p_j, rho_bar, e_i, e_j, D):
     return jnp.sum(m_j * alpha_u * v_u * (e_i - e_j) * D / rho_bar, axis=1)
 
 
-#: Newton iterations of the adaptive h–ρ fixed point per evaluation (from the last h; quadratic).
+#: Newton iterations of the adaptive h–ρ fixed point per evaluation, from the last density
+#: (Sod, 360 particles: within 1.2e-9 kg/m³ of five iterations' density at the end; docs/physics.md §12).
 SUMMATION_NEWTON = 3
 
 
