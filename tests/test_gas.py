@@ -43,7 +43,8 @@ def test_sod_converges_to_the_exact_solution(sod_small):
 def test_mass_momentum_and_energy_follow_the_physics(sod_small):
     """Mass is exact; the tube's momentum grows by the end pressures' push, (p_L - p_R) t,
     as the exact solution's does; the total energy is conserved to the integrator's order:
-    its drift falls by 4 when Δt halves."""
+    its drift falls by 2.9 when Δt halves (measured; order 1.5, the viscosity
+    reading the predicted velocity), asserted between 2 and 6."""
     sc, res, _ = sod_small
     pt = gas.particles(sc)
     m = pt.m
