@@ -16,7 +16,20 @@ from typing import ClassVar
 
 import jax.numpy as jnp
 
-__all__ = ["Linear", "Isentropic", "IdealGas", "EOS_KINDS", "make_eos"]
+__all__ = ["Linear", "Isentropic", "IdealGas", "EOS_KINDS", "make_eos", "adiabatic_sound_speed"]
+
+
+def _check_positive(eos, fields, lower=0.0):
+    """Each of ``fields`` a finite number above ``lower`` (``ValueError`` naming it)."""
+    for f in fields:
+        v = getattr(eos, f)
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > lower):
+            raise ValueError(f"eos.{f}: must be a finite number > {lower:g}; got {v!r}")
+
+
+def adiabatic_sound_speed(gamma, rho, p):
+    """``c = sqrt(γ p/ρ)`` (m/s), elementwise; a negative pressure gives 0."""
+    return jnp.sqrt(gamma * jnp.maximum(p, 0.0) / rho)
 
 
 @dataclass(frozen=True)
@@ -29,10 +42,7 @@ class Linear:
     energy: ClassVar[bool] = False
 
     def check(self):
-        for f in ("c0", "rho0"):
-            v = getattr(self, f)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"eos.{f}: must be a finite number > 0; got {v!r}")
+        _check_positive(self, ("c0", "rho0"))
 
     def pressure(self, rho, e=None):
         return self.c0**2 * (rho - self.rho0)
@@ -52,18 +62,14 @@ class Isentropic:
     energy: ClassVar[bool] = False
 
     def check(self):
-        if not (isinstance(self.gamma, (int, float)) and math.isfinite(self.gamma) and self.gamma > 1):
-            raise ValueError(f"eos.gamma: must be a finite number > 1; got {self.gamma!r}")
-        for f in ("p0", "rho0"):
-            v = getattr(self, f)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"eos.{f}: must be a finite number > 0; got {v!r}")
+        _check_positive(self, ("gamma",), 1.0)
+        _check_positive(self, ("p0", "rho0"))
 
     def pressure(self, rho, e=None):
         return self.p0 * (rho / self.rho0) ** self.gamma
 
     def sound_speed(self, rho, p):
-        return jnp.sqrt(self.gamma * jnp.maximum(p, 0.0) / rho)
+        return adiabatic_sound_speed(self.gamma, rho, p)
 
 
 @dataclass(frozen=True)
@@ -75,14 +81,13 @@ class IdealGas:
     energy: ClassVar[bool] = True
 
     def check(self):
-        if not (isinstance(self.gamma, (int, float)) and math.isfinite(self.gamma) and self.gamma > 1):
-            raise ValueError(f"eos.gamma: must be a finite number > 1; got {self.gamma!r}")
+        _check_positive(self, ("gamma",), 1.0)
 
     def pressure(self, rho, e):
         return (self.gamma - 1.0) * rho * e
 
     def sound_speed(self, rho, p):
-        return jnp.sqrt(self.gamma * jnp.maximum(p, 0.0) / rho)
+        return adiabatic_sound_speed(self.gamma, rho, p)
 
 
 EOS_KINDS = MappingProxyType({"linear": Linear, "isentropic": Isentropic, "ideal_gas": IdealGas})
