@@ -40,6 +40,8 @@ def cmd_calibrate(args) -> int:
         return cmd_calibrate_gas(args)
     if args.mode is None:
         args.mode = "forward"
+    if args.lr is None:
+        args.lr = 2.0
     _x64()
     import numpy as np
 
@@ -244,7 +246,8 @@ def add_parser(sub):
     c.add_argument("--starts", help="several starting points 'A,B;A,B;...', calibrated together as lanes of one "
                                     "program; reports each and the best (no --history)")
     c.add_argument("--optimizer", default="adam", help="adam (default), sgd, adabelief, rmsprop, lion")
-    c.add_argument("--lr", type=_float("--lr"), default=2.0, help="learning rate in scaled units (alpha/0.01, beta/0.5)")
+    c.add_argument("--lr", type=_float("--lr"),
+                   help="learning rate in scaled units (alpha/0.01, beta/0.5; default 2; the gas tubes': 0.5)")
     c.add_argument("--iterations", type=_int("--iterations"), default=40,
                    help="at most this many (default 40); it stops early when the secant's estimate of the distance "
                         "to the minimum is under 1e-4 in alpha_Pi and 5e-3 in beta_Pi, and says whether it converged")

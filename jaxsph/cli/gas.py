@@ -156,28 +156,27 @@ def cmd_run_gas(args) -> int:
 
 def cmd_calibrate_gas(args) -> int:
     _x64()
-    from ..gas.calibrate import GAS_FREE, calibrate_gas
+    from ..gas.calibrate import calibrate_gas
 
     scene = build_gas_scene(args)
     free = tuple(f.strip() for f in args.free.split(",") if f.strip())
     if args.plot:
         check_output_file("--plot", args.plot, ".png")
-    for f in free:
-        if f not in GAS_FREE:
-            raise ValueError(f"--free: got {f!r}; valid for a gas scene: {list(GAS_FREE)}")
     if args.mode is None:
         args.mode = "reverse"  # 4.75x the forward run against forward mode's 6.5x (docs/shocks.md, Speed)
     if args.mode not in ("forward", "reverse"):
         raise ValueError(f"--mode: got {args.mode!r}; valid modes are ['forward', 'reverse']")
     if args.iterations < 1:
         raise ValueError(f"--iterations: got {args.iterations}; expected an integer >= 1")
+    lr = 0.5 if args.lr is None else args.lr
+    if not lr > 0:
+        raise ValueError(f"--lr: got {lr}; expected a number > 0")
     weight = args.weight
     if weight is not None and not weight >= 0:
         raise ValueError(f"--weight: got {weight}; expected a number >= 0")
     from ..gas.calibrate import TV_WEIGHT, check_free
 
     check_free(scene, free)
-    lr = 0.5 if args.lr == 2.0 else args.lr  # 2.0: the acoustic calibration's default, not the gas's
     prog = Progress(args.quiet or args.json)
     prog.update(0, args.iterations, "iterations")
 

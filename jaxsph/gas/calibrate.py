@@ -32,7 +32,7 @@ from .scene import GasScene, check
 from .solver import default_params, make_run, raise_if_bad
 
 __all__ = ["GAS_FREE", "GAS_SCALE", "TV_WEIGHT", "GasCalibration", "shock_objective", "calibrate_gas",
-           "objective_value", "check_free"]
+           "check_free"]
 
 GAS_FREE = ("alpha", "beta", "alpha_min", "alpha_max", "ell", "alpha_u")
 #: the optimiser's coordinates are θ / scale: one learning rate for all of them.
@@ -71,17 +71,9 @@ def _objective_fn(scene: GasScene, free: tuple, weight: float):
         params = base._replace(**{k: theta[i].astype(base.dt.dtype) for i, k in enumerate(free)})
         res = run(params)
         err = errors(scene, res)
-        value = err["l1_rho"] + weight * jnp.maximum(err["tv_excess_u"], 0.0)
-        return value, (err, res.first_bad_step, res.bad_code, res.bad_index)
+        return err["l1_rho"] + weight * jnp.maximum(err["tv_excess_u"], 0.0), res
 
     return f
-
-
-def objective_value(scene: GasScene, weight: float = TV_WEIGHT) -> float:
-    """J at the scene's own parameters (a float)."""
-    v, _ = _objective_fn(scene, ("alpha",) if scene.switch is None else ("alpha_max",), weight)(
-        jnp.asarray([scene.alpha if scene.switch is None else scene.switch.alpha_max]))
-    return float(v)
 
 
 def shock_objective(scene: GasScene, free=("alpha", "beta"), weight: float = TV_WEIGHT,
@@ -109,20 +101,12 @@ def shock_objective(scene: GasScene, free=("alpha", "beta"), weight: float = TV_
         raise ValueError(f"mode: got {mode!r}; valid modes are ['reverse', 'forward']")
 
     def value_and_grad(theta):
-        (v, aux), g = vg(jnp.asarray(theta, base_dtype))
-        err, step, code, idx = aux
-        raise_if_bad(scene.replace(**_scene_values(scene, free, theta)),
-                     _Bad(step, code, idx))
+        (v, res), g = vg(jnp.asarray(theta, base_dtype))
+        raise_if_bad(scene, res)  # the run's checks: a bad run is an error, never a value
         return float(v), np.asarray(g, np.float64)
 
     base_dtype = default_params(scene).dt.dtype
     return Objective(free, value_and_grad, np.array([GAS_SCALE[k] for k in free]), np.zeros(len(free)), "objective")
-
-
-class _Bad(NamedTuple):
-    first_bad_step: object
-    bad_code: object
-    bad_index: object
 
 
 def _scene_values(scene: GasScene, free, theta) -> dict:
@@ -188,10 +172,13 @@ def calibrate_gas(scene: GasScene, free=("alpha", "beta"), *, weight: float = TV
     theta0 = _start(scene, free) if start is None else np.asarray(start, np.float64)
     if theta0.shape != (len(free),) or not np.all(np.isfinite(theta0)) or np.any(theta0 < 0):
         raise ValueError(f"start: needs {len(free)} finite values >= 0 for {list(free)}; got {start!r}")
-    v0, g0 = obj.value_and_grad(theta0)
-    sens = {k: float(obj.scale[i] * g0[i] / v0) for i, k in enumerate(free)}
+    if not (isinstance(iterations, int) and iterations >= 1):
+        raise ValueError(f"iterations: got {iterations!r}; expected an integer >= 1")
     opt = minimise(obj, theta0, optimizer=optimizer, learning_rate=learning_rate, iterations=iterations,
                    callback=callback)
+    first = opt.history[0]  # iteration 0 is at the start: its value and gradient give the sensitivities
+    v0 = first["objective"]
+    sens = {k: float(obj.scale[i] * first["grad"][k] / v0) for i, k in enumerate(free)}
     values = dict(zip(free, map(float, opt.theta)))
     best = scene.replace(**_scene_values(scene, free, opt.theta))
     start_scene = scene.replace(**_scene_values(scene, free, theta0))

@@ -66,9 +66,10 @@ def errors(scene: GasScene, res, t: float | None = None) -> dict:
     its tube particles: ``l1_rho``, ``l1_u``, ``l1_p``, ``mean_rho``,
     ``mean_u``, ``mean_p``, ``tv_excess_u``, ``tv_u``, ``tv_exact_u``
     (scalars, jnp; differentiable through the run)."""
-    inside = np.flatnonzero(particles(scene).inside)
+    pt = particles(scene)
+    inside = np.flatnonzero(pt.inside)
     x = res.x[inside]
-    vol = jnp.asarray(particles(scene).m[inside], x.dtype) / res.rho[inside]
+    vol = jnp.asarray(pt.m[inside], x.dtype) / res.rho[inside]
     ex = exact_at(scene, x, t)
     out = {}
     for f, e in zip(FIELDS, ex):

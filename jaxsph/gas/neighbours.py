@@ -10,7 +10,8 @@ fixed capacity); nothing downstream of it knows the neighbours are offsets.
 
 :func:`window_check` is the window's honesty: it reports a run whose
 particles crossed (order lost) or whose window missed a neighbour inside a
-support (the particle just outside the window is within ``R max(h_i, h_j)``).
+support (the particle just outside the window is within ``R max(h_i, h_j)``),
+pair by pair, so that the run can name the particles.
 """
 from __future__ import annotations
 
@@ -43,14 +44,13 @@ def neighbours(x, window: int) -> Neighbours:
 
 
 def window_check(x, h, window: int, support: float):
-    """``(crossed, overflow)`` booleans of one evaluation: ``crossed`` where any
-    two consecutive particles are not in increasing order; ``overflow`` where
-    a particle ``window + 1`` places away lies inside ``support · max(h_i,
-    h_j)`` (a neighbour the window does not hold).  x, h: (N,) (m)."""
-    crossed = jnp.any(x[1:] <= x[:-1])
+    """The window's two checks at one evaluation, per pair, as bool masks:
+    ``crossed`` ((N−1,): particles i, i+1 not in increasing order) and
+    ``overflow`` ((N−window−1,): particle ``i + window + 1`` lies inside
+    ``support · max(h_i, h_j)`` of particle i, a neighbour the window does not
+    hold; empty where the window spans every particle).  x, h: (N,) (m)."""
+    crossed = x[1:] <= x[:-1]
     k = window + 1
     if x.shape[0] <= k:
-        return crossed, jnp.asarray(False)
-    gap = x[k:] - x[:-k]
-    reach = support * jnp.maximum(h[k:], h[:-k])
-    return crossed, jnp.any(gap < reach)
+        return crossed, jnp.zeros((0,), bool)
+    return crossed, (x[k:] - x[:-k]) < support * jnp.maximum(h[k:], h[:-k])

@@ -148,9 +148,9 @@ def make_rates(scene: GasScene, m, h_fixed, live):
     state: dict of (N,) arrays — ``x``, ``u``; ``rho`` (continuity density, or
     the last summation density with adaptive h, where it starts the h–ρ
     iteration); ``e`` (ideal gas); ``alpha`` (switch).  rates: the time
-    derivatives of the integrated quantities (``x``, ``u``, and ``rho``, ``e``,
-    ``alpha`` as declared), zero on the frozen reservoir particles (``live`` =
-    0).  derived: ``rho``, ``p``, ``c``, ``h`` at this evaluation.
+    derivatives of the integrated quantities (``u``, and ``rho``, ``e``,
+    ``alpha`` as declared; the integrator drifts ``x`` with ``u``), zero on the
+    frozen reservoir particles (``live`` = 0).  derived: ``rho``, ``p``, ``c``, ``h`` at this evaluation.
     m, h_fixed, live: (N,) masses (kg/m²: per unit cross-section in 1D), fixed
     smoothing lengths (m; unused with adaptive h) and the live mask."""
     kernel = scene.kernel_obj
@@ -210,7 +210,7 @@ def make_rates(scene: GasScene, m, h_fixed, live):
             pi = jnp.where(valid, monaghan_pi(u_ij * dx, dx * dx, h_bar, c_bar, rho_bar, a_ij, b_ij), 0.0)
         P = p / (omega * rho * rho)
         P_i, P_j = P[:, None], P[nb.j]
-        out = {"x": u * 1.0, "u": momentum_rate(m_j, P_i, P_j, pi, kt.G_i, kt.G_j)}
+        out = {"u": momentum_rate(m_j, P_i, P_j, pi, kt.G_i, kt.G_j)}
         need_div = switch or not summation
         if need_div:
             drho = continuity_rate(m_j, u_ij, kt.G_i, omega)
@@ -229,7 +229,7 @@ def make_rates(scene: GasScene, m, h_fixed, live):
             with jax.named_scope("switch"):
                 out["alpha"] = switch_rate(state["alpha"], params.alpha_min, params.alpha_max, params.ell, c, h,
                                            -drho / rho)
-        out = {k: (v if k == "x" else v * live) for k, v in out.items()}
+        out = {k: v * live for k, v in out.items()}
         return out, {"rho": rho, "p": p, "c": c, "h": h}
 
     return rates

@@ -85,18 +85,14 @@ def _initial_state(scene: GasScene, pt: Particles, dtype):
 
 def _checks(scene, state, h):
     """The run's checks at one evaluation: a (7,) bool vector (:data:`BAD_WHAT`) and the particle of a pair check."""
-    x = state["x"]
-    crossed, overflow = window_check(x, h, scene.n_window, scene.kernel_obj.support)
+    crossed, overflow = window_check(state["x"], h, scene.n_window, scene.kernel_obj.support)
     e = state.get("e")
     fin = [jnp.all(jnp.isfinite(state["rho"])), jnp.all(jnp.isfinite(state["u"])),
            jnp.all(jnp.isfinite(e)) if e is not None else jnp.asarray(True)]
-    flags = jnp.stack([crossed, overflow, ~fin[0], ~fin[1], ~fin[2], jnp.any(state["rho"] <= 0),
+    any_crossed, any_overflow = jnp.any(crossed), jnp.any(overflow)
+    flags = jnp.stack([any_crossed, any_overflow, ~fin[0], ~fin[1], ~fin[2], jnp.any(state["rho"] <= 0),
                        jnp.any(e < 0) if e is not None else jnp.asarray(False)])
-    k = scene.n_window + 1
-    gap = x[k:] - x[:-k]
-    where = jnp.where(crossed, jnp.argmax(x[1:] <= x[:-1]),
-                      jnp.argmax(gap < scene.kernel_obj.support * jnp.maximum(h[k:], h[:-k])) if x.shape[0] > k
-                      else 0)
+    where = jnp.where(any_crossed, jnp.argmax(crossed), jnp.argmax(overflow) if overflow.size else 0)
     return flags, where.astype(jnp.int32)
 
 
