@@ -20,7 +20,7 @@ SCENE_BAD = {
 }
 #: the gas tubes' options: refused for an acoustic scene (any value), and bad values for a tube
 GAS_OPTS = ["--particles", "--eta", "--smoothing", "--density", "--energy", "--alpha-min", "--alpha-max", "--ell",
-            "--alpha-u", "--t-end", "--window"]
+            "--alpha-u", "--t-end", "--window", "--near", "--far-capacity"]
 GAS_FOREIGN = {o: ["1"] for o in GAS_OPTS}
 GAS_BAD = [
     ["run", "sod", "--particles", "0"], ["run", "sod", "--particles", "x"], ["run", "sod", "--eta", "0"],
@@ -28,7 +28,8 @@ GAS_BAD = [
     ["run", "sod", "--energy", "x"], ["run", "sod", "--alpha-min", "-1"], ["run", "sod", "--alpha-max", "0"],
     ["run", "sod", "--alpha-min", "2", "--alpha-max", "1"], ["run", "sod", "--ell", "0"],
     ["run", "sod", "--alpha-u", "-1"], ["run", "noh", "--alpha-u", "nan"], ["run", "sod", "--t-end", "0"],
-    ["run", "sod", "--window", "0"], ["run", "sod", "--courant", "0"], ["run", "sod", "--kernel", "box"],
+    ["run", "sod", "--window", "0"], ["run", "sod", "--near", "0"], ["run", "sod", "--far-capacity", "0"],
+    ["run", "sod", "--near", "x"], ["run", "sod", "--courant", "0"], ["run", "sod", "--kernel", "box"],
     ["run", "sod", "--integrator", "euler"], ["run", "sod", "--alpha", "-1"], ["run", "sod", "--alpha", "law"],
     ["run", "sod", "--beta", "inf"], ["run", "sod", "--dx", "0.01"], ["run", "sod", "--walls", "rigid,rigid"],
     ["run", "strong_tube", "--fixed"], ["run", "sod", "--plot", "out.txt"], ["run", "sod", "--save", "DIR"],

@@ -17,6 +17,11 @@ def test_run_sod_reports_its_named_errors_and_writes_its_figure(tmp_path, capsys
     assert r["n_particles"] == 90 and r["n_left"] == 80 and r["n_right"] == 10
     for k in ("l1_rho", "mean_rho", "l1_u", "l1_p", "tv_excess_u", "run_s", "compile_s", "signal_speed", "window"):
         assert k in r
+    # the pair rate counts the pairs inside a support (2 a particle at h/dx 1.2: R eta = 2.4 spacings
+    # a side), not the slots evaluated for them (each particle's 2 near offsets a side, and far rows)
+    n_all = r["n_particles"] + 2 * (r["window"] + 1)  # the reservoirs' particles too
+    assert 1.5 * n_all < r["pairs_per_step"] < 2.5 * n_all and r["pair_slots_per_step"] > 2 * r["pairs_per_step"]
+    assert 0 < r["far_most"] <= r["far_capacity"] and r["near"] < r["window"]
     # Sod's L1(rho) at 90 particles: of order h at the shock and contact, ~3e-2 (1.2e-2 at 360)
     assert 1e-2 < r["l1_rho"] < 8e-2
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -66,8 +66,68 @@ def test_a_wider_window_gives_the_same_numbers():
     sc = gas.sod(**SMALL)
     a = gas.simulate(sc)
     b = gas.simulate(sc.replace(window=sc.n_window + 7, buffer=sc.n_buffer))  # the same particles
+    # the far rows hold more offsets, so the sums run in another order: round-off, 1e-13 measured
     for f in ("x", "u", "rho", "p", "e"):
-        np.testing.assert_allclose(np.asarray(getattr(b, f)), np.asarray(getattr(a, f)), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(np.asarray(getattr(b, f)), np.asarray(getattr(a, f)), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("density", ["continuity", "summation"])
+def test_near_and_far_rows_give_the_whole_window_s_numbers(density):
+    """The split pairs (every particle's near offsets, far rows for the few beside a jump) sum
+    exactly the pairs of the whole window: the same run to round-off (measured 5e-13)."""
+    sc = gas.sod(**SMALL, density=density)
+    assert sc.n_near < sc.n_window and sc.n_far_capacity > 0
+    a = gas.simulate(sc)
+    b = gas.simulate(sc.replace(near=sc.n_window))
+    assert sc.replace(near=sc.n_window).n_far_capacity == 0
+    assert 0 < int(a.max_far) <= sc.n_far_capacity and int(b.max_far) == 0
+    for f in ("x", "u", "rho", "p", "e"):
+        np.testing.assert_allclose(np.asarray(getattr(a, f)), np.asarray(getattr(b, f)), rtol=1e-12, atol=1e-12)
+
+
+def test_the_rows_hold_every_pair_inside_a_support():
+    """Against all N² pairs by brute force: the near and far rows hold each directed pair with
+    r < R max(h_i, h_j) once (at the contact of Sod at t = 0, and a scene half-way through)."""
+    from jaxsph.gas.neighbours import SKIN, neighbours, pairs_inside
+    from jaxsph.gas.particles import particles
+
+    sc = gas.sod(**SMALL)
+    pt = particles(sc)
+    rng = np.random.default_rng(3)
+    for x, h in ((pt.x, pt.h), (pt.x + 0.2 * rng.uniform(-1, 1, pt.x.size) * pt.h / sc.eta, pt.h * rng.uniform(0.8, 1.25, pt.x.size))):
+        x = np.sort(x)
+        nb = neighbours(jnp.asarray(x), jnp.asarray(h), sc.n_window, sc.n_near, sc.n_far_capacity, 2.0 * SKIN)
+        j, v, own = np.asarray(nb.j), np.asarray(nb.valid), np.asarray(nb.owner)
+        i = np.broadcast_to(own[:, None], j.shape)
+        r = np.abs(x[i] - x[j])
+        inside = v & (r < 2.0 * np.maximum(h[i], h[j]))
+        got = sorted(zip(i[inside].tolist(), j[inside].tolist()))
+        d = np.abs(x[:, None] - x[None, :])
+        ii, jj = np.nonzero((d < 2.0 * np.maximum(h[:, None], h[None, :])) & ~np.eye(x.size, dtype=bool))
+        assert got == sorted(zip(ii.tolist(), jj.tolist()))
+        assert pairs_inside(x, h, 2.0) == ii.size // 2
+        assert int(nb.n_far) <= sc.n_far_capacity
+
+
+def test_far_rows_too_few_are_reported():
+    sc = gas.sod(**SMALL, far_capacity=4)
+    with pytest.raises(SimulationError, match=r"step 0 .*far rows hold.*\((\d+) particles at once; the far rows hold 4\)"):
+        gas.simulate(sc)
+
+
+def test_a_far_pair_the_rows_miss_is_named():
+    """h growing past the selection's skin within an evaluation (as only the summation's
+    Newton steps can) leaves a far pair out of the rows: far_missed names its particles."""
+    from jaxsph.gas.neighbours import SKIN, far_missed, neighbours
+
+    x = jnp.arange(40.0)
+    h = jnp.ones(40)
+    nb = neighbours(x, h, 10, 4, 8, 2.0 * SKIN)
+    assert int(nb.n_far) == 0
+    assert not bool(jnp.any(far_missed(x, h, nb, 4, 10, 2.0)))
+    grown = h.at[20].set(3.0)                     # support 6: offsets 5 of particle 20 are inside it
+    missed = np.asarray(far_missed(x, grown, nb, 4, 10, 2.0))
+    assert set(np.nonzero(missed)[0].tolist()) == {15, 20, 25}
 
 
 def test_a_compression_beyond_the_window_is_reported_with_its_step():
@@ -147,7 +207,7 @@ def test_the_gradient_through_a_shock_is_central_differences():
         fd.append((float(f(jnp.asarray(theta + e))) - float(f(jnp.asarray(theta - e)))) / 2e-5)
     for mode in ("forward", "reverse"):
         v, g = shock_objective(sc, ("alpha", "beta"), mode=mode).value_and_grad(theta)
-        assert abs(v - float(f(jnp.asarray(theta)))) < 1e-15
+        assert abs(v - float(f(jnp.asarray(theta)))) < 1e-12 * abs(v)  # another program: round-off
         np.testing.assert_allclose(g, fd, rtol=1e-4)
 
 

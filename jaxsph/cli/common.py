@@ -349,7 +349,8 @@ _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "
 #: the gas tubes' own options (argparse dest -> flag): refused for an acoustic scene
 GAS_ONLY = MappingProxyType({"particles": "--particles", "eta": "--eta", "smoothing": "--smoothing", "density": "--density",
             "energy": "--energy", "switch": "--switch", "alpha_min": "--alpha-min", "alpha_max": "--alpha-max",
-            "ell": "--ell", "alpha_u": "--alpha-u", "t_end": "--t-end", "window": "--window", "weight": "--weight"})
+            "ell": "--ell", "alpha_u": "--alpha-u", "t_end": "--t-end", "window": "--window", "near": "--near", "far_capacity": "--far-capacity",
+            "weight": "--weight"})
 
 
 def _refuse_gas_options(args) -> None:

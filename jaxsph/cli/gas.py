@@ -48,6 +48,10 @@ def add_gas_options(p) -> None:
     g.add_argument("--alpha-u", dest="alpha_u", type=_float("--alpha-u"), help="gas: artificial conductivity (Price 2008)")
     g.add_argument("--t-end", dest="t_end", type=_float("--t-end"), help="gas: end time (s)")
     g.add_argument("--window", type=_int("--window"), help="gas: index offsets each side (default sized from the scene)")
+    g.add_argument("--near", type=_int("--near"), help="gas: offsets each side every particle holds (default sized; "
+                   "the rest of the window in far rows)")
+    g.add_argument("--far-capacity", dest="far_capacity", type=_int("--far-capacity"),
+                   help="gas: particles the far rows hold (default sized from the exact solution)")
 
 
 def build_gas_scene(args):
@@ -59,12 +63,12 @@ def build_gas_scene(args):
     if given:
         raise ValueError(f"{given[0]}: not an option of the gas scene {args.scene!r} (its options: --particles, "
                          "--eta, --smoothing, --density, --energy, --switch, --alpha-min, --alpha-max, --ell, "
-                         "--alpha-u, --t-end, --window, --alpha, --beta, --courant, --kernel, --integrator, --float32)")
+                         "--alpha-u, --t-end, --window, --near, --far-capacity, --alpha, --beta, --courant, --kernel, --integrator, --float32)")
     if getattr(args, "alpha", None) == "law":
         raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the gas scene a number")
     ref = gas.GAS_PRESETS[args.scene]()
     ch = {}
-    for k in ("eta", "density", "energy", "alpha_u", "t_end", "window", "courant", "kernel", "integrator", "alpha",
+    for k in ("eta", "density", "energy", "alpha_u", "t_end", "window", "near", "far_capacity", "courant", "kernel", "integrator", "alpha",
               "beta"):
         v = getattr(args, k, None)
         if v is not None:
@@ -96,7 +100,21 @@ def _summary(scene) -> dict:
                                                               alpha_max=scene.switch.alpha_max, ell=scene.switch.ell),
             "alpha_u": scene.alpha_u, "t_end": scene.t_end, "courant": scene.courant, "dt": scene.dt,
             "n_steps": scene.n_steps, "signal_speed": signal_speed(scene), "window": scene.n_window,
+            "near": scene.n_near, "far_capacity": scene.n_far_capacity,
             "dtype": scene.dtype}
+
+
+def _pair_rate(scene, res, run_s: float) -> dict:
+    """The run's pairs inside a support (the mean of its first and last states', unique pairs) per
+    second, and the slots its program evaluates for them each step."""
+    from ..gas.neighbours import n_slots, pairs_inside
+    from ..gas.particles import particles
+
+    pt, support = particles(scene), scene.kernel_obj.support
+    pairs = 0.5 * (pairs_inside(pt.x, pt.h, support) + pairs_inside(res.x, res.h, support))
+    return {"pairs_per_step": pairs, "pairs_per_s": scene.n_steps * pairs / run_s,
+            "pair_slots_per_step": n_slots(pt.x.size, scene.n_window, scene.n_near, scene.n_far_capacity),
+            "far_most": int(res.max_far)}
 
 
 def cmd_run_gas(args) -> int:
@@ -132,7 +150,7 @@ def cmd_run_gas(args) -> int:
     err = {k: float(v) for k, v in gas.errors(scene, res).items()} if scene.exact != "none" else {}
     out = {**_summary(scene), **err, "compile_s": compiled_s, "run_s": t2 - t1, "first_run_s": first,
            "run_repeats": len(reps),
-           "pairs_per_s": scene.n_steps * (scene.n + 2 * scene.n_buffer) * 2 * scene.n_window / (t2 - t1)}
+           **_pair_rate(scene, res, t2 - t1)}
     if getattr(args, "save", None):
         atomic_savez(args.save, **{k: np.asarray(v) for k, v in res._asdict().items() if v is not None},
                      inside=gas.particles(scene).inside)

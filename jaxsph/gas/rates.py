@@ -1,9 +1,12 @@
 """The compressible gas's SPH rates (docs/physics.md §9), each equation in one
 function, and :func:`make_rates`, which composes the ones a scene declares.
 
-Shapes: per-particle arrays are ``(N,)``; pair arrays are ``(N, M)``: row i
-holds particle i's M neighbour slots (:mod:`jaxsph.gas.neighbours`), invalid
-slots carry zero kernel weight.  Sums over j are sums over axis 1.  Units:
+Shapes: per-particle arrays are ``(N,)``; pair arrays are ``(R, M)``: rows
+of M neighbour slots, each row one particle's (:mod:`jaxsph.gas.neighbours`:
+a near row per particle, and far rows for the few that reach further),
+invalid slots carry zero kernel weight.  ``Σ_j`` is ``nb.sum`` (the rows'
+sums added into their particles); a row particle's value is ``nb.own(a)``
+``(R, 1)``, its neighbours' ``nb.of(a)``.  Units:
 SI throughout (positions m, ρ kg/m³, u m/s, p Pa, e J/kg, h m).  The gather
 convention: ``G_ij(h) = ∂W(|x_i − x_j|, h)/∂x_i`` (m⁻², in 1D) with either
 particle's h; ``Ḡ_ij`` their mean.
@@ -20,7 +23,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .neighbours import neighbours
+from .neighbours import SKIN, far_missed, neighbours
 from .scene import GasScene
 
 __all__ = ["GasParams", "smoothing_length", "kernel_terms", "summation_density", "grad_h_omega", "continuity_rate",
@@ -53,7 +56,7 @@ def smoothing_length(eta, m, rho):
 
 
 class KernelTerms(NamedTuple):
-    """Pair kernel values, ``(N, M)``: ``W_i = W(r_ij, h_i)`` (m⁻¹),
+    """Pair kernel values, ``(R, M)``: ``W_i = W(r_ij, h_i)`` (m⁻¹),
     ``G_i = ∂W(r_ij, h_i)/∂x_i`` and ``G_j`` the same with h_j (m⁻²),
     ``D = ½ (W'(r, h_i) + W'(r, h_j))`` (m⁻², ≤ 0), ``dWdh_i = ∂W(r_ij, h_i)/∂h`` (m⁻²)."""
 
@@ -65,8 +68,8 @@ class KernelTerms(NamedTuple):
 
 
 def kernel_terms(kernel, dx, valid, h_i, h_j, need_w: bool) -> KernelTerms:
-    """The kernel at each pair: ``dx = x_i − x_j`` (N, M) m, ``h_i`` (N, 1),
-    ``h_j`` (N, M).  ``W(r, h) = c₁ w(r/h)/h``, ``∂W/∂h = −c₁ (w + q w′)/h²``
+    """The kernel at each pair: ``dx = x_i − x_j`` (R, M) m, ``h_i`` (R, 1),
+    ``h_j`` (R, M).  ``W(r, h) = c₁ w(r/h)/h``, ``∂W/∂h = −c₁ (w + q w′)/h²``
     (1D).  Invalid slots are placed at :data:`FAR` (zero weight)."""
     r = jnp.where(valid, jnp.abs(dx), FAR)
     c1 = kernel.norms[0]
@@ -82,47 +85,47 @@ def kernel_terms(kernel, dx, valid, h_i, h_j, need_w: bool) -> KernelTerms:
     return KernelTerms(W_i, dw_i * unit, dw_j * unit, 0.5 * (dw_i + dw_j), dWdh)
 
 
-def summation_density(m_j, W_i, m, h, kernel):
+def summation_density(nb, m_j, W_i, m, h, kernel):
     """``ρ_i = Σ_j m_j W(r_ij, h_i) + m_i W(0, h_i)`` (kg/m³): (N,)."""
-    return jnp.sum(m_j * W_i, axis=1) + m * kernel.norms[0] * kernel.w(jnp.zeros_like(h)) / h
+    return nb.sum(m_j * W_i) + m * kernel.norms[0] * kernel.w(jnp.zeros_like(h)) / h
 
 
-def grad_h_omega(m_j, dWdh_i, m, rho, h, kernel):
+def grad_h_omega(nb, m_j, dWdh_i, m, rho, h, kernel):
     """The grad-h term ``Ω_i = 1 − (∂h_i/∂ρ_i) Σ_j m_j ∂W_ij(h_i)/∂h_i`` with
     ``∂h/∂ρ = −h/(d ρ)`` (the self term included): dimensionless (N,)."""
     self_dwdh = -m * kernel.norms[0] * kernel.w(jnp.zeros_like(h)) / h**2
-    s = jnp.sum(m_j * dWdh_i, axis=1) + self_dwdh
+    s = nb.sum(m_j * dWdh_i) + self_dwdh
     return 1.0 + h / rho * s
 
 
-def continuity_rate(m_j, u_ij, G_i, omega):
+def continuity_rate(nb, m_j, u_ij, G_i, omega):
     """``dρ_i/dt = (1/Ω_i) Σ_j m_j u_ij G_ij(h_i)`` (kg/m³/s): (N,); Ω = 1 with fixed h."""
-    return jnp.sum(m_j * u_ij * G_i, axis=1) / omega
+    return nb.sum(m_j * u_ij * G_i) / omega
 
 
 def monaghan_pi(vr, r2, h_bar, c_bar, rho_bar, alpha_ij, beta_ij):
     """Monaghan (1992): ``Π_ij = (−α c̄ μ + β μ²)/ρ̄`` where ``u_ij·r_ij < 0``, else 0;
     ``μ = h̄ u_ij·r_ij/(r² + φ²)``, ``φ = 0.1 h̄``.  vr = u_ij·r_ij (m²/s), r2 (m²),
-    h̄ (m), c̄ (m/s), ρ̄ (kg/m³); α, β dimensionless.  Returns (N, M) in m⁵/(kg s²)."""
+    h̄ (m), c̄ (m/s), ρ̄ (kg/m³); α, β dimensionless.  Returns (R, M) in m⁵/(kg s²)."""
     mu = h_bar * vr / (r2 + 0.01 * h_bar**2)
     return jnp.where(vr < 0.0, (-alpha_ij * c_bar * mu + beta_ij * mu * mu) / rho_bar, 0.0)
 
 
-def momentum_rate(m_j, P_i, P_j, pi, G_i, G_j):
+def momentum_rate(nb, m_j, P_i, P_j, pi, G_i, G_j):
     """``du_i/dt = −Σ_j m_j (P_i G_ij(h_i) + P_j G_ij(h_j) + Π_ij Ḡ_ij)`` with
     ``P = p/(Ω ρ²)`` (m/s²): (N,).  Antisymmetric in i, j: momentum is conserved."""
-    return -jnp.sum(m_j * (P_i * G_i + P_j * G_j + pi * 0.5 * (G_i + G_j)), axis=1)
+    return -nb.sum(m_j * (P_i * G_i + P_j * G_j + pi * 0.5 * (G_i + G_j)))
 
 
-def energy_rate(form, m_j, u_ij, P_i, P_j, pi, G_i, G_j):
+def energy_rate(nb, form, m_j, u_ij, P, P_i, P_j, pi, G_i, G_j):
     """The thermal-energy equation (J/kg/s), (N,):
     ``symmetric`` (the reading): ``de_i/dt = ½ Σ_j m_j (P_i G_i + P_j G_j + Π Ḡ) u_ij``;
     ``asymmetric``: ``de_i/dt = P_i Σ_j m_j u_ij G_i + ½ Σ_j m_j Π u_ij Ḡ``.
-    Both conserve the total energy with :func:`momentum_rate`."""
-    visc = 0.5 * jnp.sum(m_j * pi * 0.5 * (G_i + G_j) * u_ij, axis=1)
+    Both conserve the total energy with :func:`momentum_rate`.  P: (N,), P_i = ``nb.own(P)``."""
+    visc = 0.5 * nb.sum(m_j * pi * 0.5 * (G_i + G_j) * u_ij)
     if form == "symmetric":
-        return 0.5 * jnp.sum(m_j * (P_i * G_i + P_j * G_j) * u_ij, axis=1) + visc
-    return P_i[:, 0] * jnp.sum(m_j * u_ij * G_i, axis=1) + visc
+        return 0.5 * nb.sum(m_j * (P_i * G_i + P_j * G_j) * u_ij) + visc
+    return P * nb.sum(m_j * u_ij * G_i) + visc
 
 
 def switch_rate(alpha, alpha_min, alpha_max, ell, c, h, div_u):
@@ -130,11 +133,11 @@ def switch_rate(alpha, alpha_min, alpha_max, ell, c, h, div_u):
     return -(alpha - alpha_min) * ell * c / h + jnp.maximum(-div_u, 0.0) * (alpha_max - alpha)
 
 
-def conductivity_rate(m_j, alpha_u, p_i, p_j, rho_bar, e_i, e_j, D):
+def conductivity_rate(nb, m_j, alpha_u, p_i, p_j, rho_bar, e_i, e_j, D):
     """Price (2008): ``de_i/dt = Σ_j m_j α_u v_u (e_i − e_j) W′_ij/ρ̄_ij``,
     ``v_u = sqrt(|p_i − p_j|/ρ̄)`` (J/kg/s), (N,); ``W′ ≤ 0``: heat flows to the colder particle."""
     v_u = jnp.sqrt(jnp.abs(p_i - p_j) / rho_bar + 1e-300)
-    return jnp.sum(m_j * alpha_u * v_u * (e_i - e_j) * D / rho_bar, axis=1)
+    return nb.sum(m_j * alpha_u * v_u * (e_i - e_j) * D / rho_bar)
 
 
 #: Newton iterations of the adaptive h–ρ fixed point per evaluation, from the last density
@@ -150,12 +153,15 @@ def make_rates(scene: GasScene, m, h_fixed, live):
     iteration); ``e`` (ideal gas); ``alpha`` (switch).  rates: the time
     derivatives of the integrated quantities (``u``, and ``rho``, ``e``,
     ``alpha`` as declared; the integrator drifts ``x`` with ``u``), zero on the
-    frozen reservoir particles (``live`` = 0).  derived: ``rho``, ``p``, ``c``, ``h`` at this evaluation.
+    frozen reservoir particles (``live`` = 0).  derived: ``rho``, ``p``, ``c``, ``h`` at this evaluation,
+    and the pairs' own account: ``n_far`` (particles that needed far rows) and ``far_missed`` ((N,) bool:
+    a far pair inside a support at the final h that the rows did not hold).
     m, h_fixed, live: (N,) masses (kg/m²: per unit cross-section in 1D), fixed
     smoothing lengths (m; unused with adaptive h) and the live mask."""
     kernel = scene.kernel_obj
     eos = scene.eos
-    window = scene.n_window
+    window, near, capacity = scene.n_window, scene.n_near, scene.n_far_capacity
+    reach = kernel.support * SKIN
     adaptive = scene.h == "adaptive"
     summation = scene.density == "summation"
     switch = scene.switch is not None
@@ -164,13 +170,14 @@ def make_rates(scene: GasScene, m, h_fixed, live):
 
     def rates(state, params: GasParams):
         x, u = state["x"], state["u"]
-        nb = neighbours(x, window)
-        valid = nb.valid
-        dx = x[:, None] - x[nb.j]
-        m_j = jnp.where(valid, m[nb.j], 0.0)
+        h_start = smoothing_length(scene.eta, m, state["rho"]) if adaptive else h_fixed
+        nb = neighbours(x, h_start, window, near, capacity, reach)
+        valid, of, own = nb.valid, nb.of, nb.own
+        dx = own(x) - of(x)
+        m_j = jnp.where(valid, of(m), 0.0)
 
         def terms(h, need_w):
-            return kernel_terms(kernel, dx, valid, h[:, None], h[nb.j], need_w)
+            return kernel_terms(kernel, dx, valid, own(h), of(h), need_w)
 
         if summation:
             with jax.named_scope("summation"):
@@ -179,11 +186,11 @@ def make_rates(scene: GasScene, m, h_fixed, live):
                     for _ in range(SUMMATION_NEWTON):
                         h = smoothing_length(scene.eta, m, rho)
                         kt = terms(h, True)
-                        f = rho - summation_density(m_j, kt.W_i, m, h, kernel)
-                        rho = rho - f / grad_h_omega(m_j, kt.dWdh_i, m, rho, h, kernel)
+                        f = rho - summation_density(nb, m_j, kt.W_i, m, h, kernel)
+                        rho = rho - f / grad_h_omega(nb, m_j, kt.dWdh_i, m, rho, h, kernel)
                 else:
                     kt0 = terms(h_fixed, True)
-                    rho = summation_density(m_j, kt0.W_i, m, h_fixed, kernel)
+                    rho = summation_density(nb, m_j, kt0.W_i, m, h_fixed, kernel)
                 rho = jnp.where(live > 0, rho, state["rho"])
         else:
             rho = state["rho"]
@@ -191,45 +198,48 @@ def make_rates(scene: GasScene, m, h_fixed, live):
         kt = terms(h, adaptive)
         if adaptive:
             with jax.named_scope("grad_h"):
-                omega = grad_h_omega(m_j, kt.dWdh_i, m, rho, h, kernel)
+                omega = grad_h_omega(nb, m_j, kt.dWdh_i, m, rho, h, kernel)
         else:
             omega = jnp.ones_like(rho)
         with jax.named_scope("eos"):
             p = eos.pressure(rho, state.get("e"))
             c = eos.sound_speed(rho, p)
-        u_ij = u[:, None] - u[nb.j]
-        rho_bar = 0.5 * (rho[:, None] + rho[nb.j])
+        u_ij = own(u) - of(u)
+        rho_bar = 0.5 * (own(rho) + of(rho))
         with jax.named_scope("viscosity"):
-            h_bar = 0.5 * (h[:, None] + h[nb.j])
-            c_bar = 0.5 * (c[:, None] + c[nb.j])
+            h_bar = 0.5 * (own(h) + of(h))
+            c_bar = 0.5 * (own(c) + of(c))
             if switch:
-                a_ij = 0.5 * (state["alpha"][:, None] + state["alpha"][nb.j])
+                a_ij = 0.5 * (own(state["alpha"]) + of(state["alpha"]))
                 b_ij = params.beta * a_ij / params.alpha_max
             else:
                 a_ij, b_ij = params.alpha, params.beta
             pi = jnp.where(valid, monaghan_pi(u_ij * dx, dx * dx, h_bar, c_bar, rho_bar, a_ij, b_ij), 0.0)
         P = p / (omega * rho * rho)
-        P_i, P_j = P[:, None], P[nb.j]
-        out = {"u": momentum_rate(m_j, P_i, P_j, pi, kt.G_i, kt.G_j)}
+        P_i, P_j = own(P), of(P)
+        out = {"u": momentum_rate(nb, m_j, P_i, P_j, pi, kt.G_i, kt.G_j)}
         need_div = switch or not summation
         if need_div:
-            drho = continuity_rate(m_j, u_ij, kt.G_i, omega)
+            drho = continuity_rate(nb, m_j, u_ij, kt.G_i, omega)
             if not summation:
                 out["rho"] = drho
         if energy:
             with jax.named_scope("energy"):
-                de = energy_rate(scene.energy, m_j, u_ij, P_i, P_j, pi, kt.G_i, kt.G_j)
+                de = energy_rate(nb, scene.energy, m_j, u_ij, P, P_i, P_j, pi, kt.G_i, kt.G_j)
                 if conduct:
                     with jax.named_scope("conductivity"):
                         e = state["e"]
-                        de = de + conductivity_rate(m_j, params.alpha_u, p[:, None], p[nb.j], rho_bar,
-                                                    e[:, None], e[nb.j], kt.D)
+                        de = de + conductivity_rate(nb, m_j, params.alpha_u, own(p), of(p), rho_bar,
+                                                    own(e), of(e), kt.D)
                 out["e"] = de
         if switch:
             with jax.named_scope("switch"):
                 out["alpha"] = switch_rate(state["alpha"], params.alpha_min, params.alpha_max, params.ell, c, h,
                                            -drho / rho)
         out = {k: v * live for k, v in out.items()}
-        return out, {"rho": rho, "p": p, "c": c, "h": h}
+        # only the summation's Newton steps change h within an evaluation; otherwise the selection's h is the final one
+        missed = far_missed(x, h, nb, near, window, kernel.support) if (summation and adaptive) \
+            else jnp.zeros(x.shape, bool)
+        return out, {"rho": rho, "p": p, "c": c, "h": h, "n_far": nb.n_far, "far_missed": missed}
 
     return rates

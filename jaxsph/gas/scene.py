@@ -19,6 +19,7 @@ tube stay quiet), and they are never part of an error norm.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -106,6 +107,8 @@ class GasScene:
     integrator: str = "kdk"
     exact: str = "riemann"
     window: int | None = None
+    near: int | None = None
+    far_capacity: int | None = None
     buffer: int | None = None
     dtype: str = "float64"
 
@@ -133,6 +136,16 @@ class GasScene:
     @property
     def n_window(self) -> int:
         return window_for(self) if self.window is None else int(self.window)
+
+    @property
+    def n_near(self) -> int:
+        """Offsets each side every particle holds (the rest of the window in far rows)."""
+        return _pair_rows(self)[0]
+
+    @property
+    def n_far_capacity(self) -> int:
+        """Particles the far rows hold (0 where the near rows are the whole window)."""
+        return _pair_rows(self)[1]
 
     @property
     def n_buffer(self) -> int:
@@ -225,6 +238,80 @@ def window_for(scene: GasScene) -> int:
     return int(math.ceil(WINDOW_MARGIN * scene.kernel_obj.support * scene.eta * ratio)) + 1
 
 
+def near_for(scene: GasScene) -> int:
+    """Offsets each side every particle holds: a support ``R h`` with the far
+    selection's skin (:data:`~jaxsph.gas.neighbours.SKIN`) spans ``R η SKIN``
+    spacings of gas whose density is locally uniform, plus one."""
+    from .neighbours import SKIN
+
+    return int(math.ceil(scene.kernel_obj.support * scene.eta * SKIN - 1e-9)) + 1
+
+
+#: the far rows hold this many times the most particles the exact solution has needing them
+FAR_MARGIN = 1.5
+
+
+@functools.lru_cache(maxsize=64)
+def _pair_rows(scene: GasScene) -> tuple[int, int]:
+    """``(near, far capacity)``: the scene's, or sized (:func:`near_for`,
+    :func:`far_capacity_for`); the whole window in near rows where the far
+    rows would hold more than a quarter of the particles (they then cost more
+    than the offsets they leave out)."""
+    window = scene.n_window
+    near = min(window, near_for(scene) if scene.near is None else int(scene.near))
+    if near >= window:
+        return window, 0
+    cap = far_capacity_for(scene, near) if scene.far_capacity is None else int(scene.far_capacity)
+    if scene.near is None and scene.far_capacity is None and 4 * cap > scene.n + 2 * scene.n_buffer:
+        return window, 0
+    return near, cap
+
+
+def far_capacity_for(scene: GasScene, near: int | None = None) -> int:
+    """Particles the far rows hold: :data:`FAR_MARGIN` times the most that
+    need far pairs (:func:`~jaxsph.gas.neighbours.far_need`, with its skin)
+    when the particles sit where the exact solution carries them, at
+    t = 0, ¼, ½, ¾ and 1 of ``t_end`` (each particle at its mass coordinate in
+    the exact density, its h from that density): the exact jumps are sharper
+    than SPH's, so this bounds what the run meets.  At least 8."""
+    from .neighbours import SKIN
+    from .particles import particles
+
+    pt = particles(scene)
+    near, window = (scene.n_near if near is None else near), scene.n_window
+    reach = scene.kernel_obj.support * SKIN
+    dl, dr = scene.spacings
+    mu = np.cumsum(pt.m) - 0.5 * pt.m                      # each particle's mass coordinate
+    most = 0
+    times = (0.0,) if scene.exact == "none" else tuple(f * scene.t_end for f in (0.0, 0.25, 0.5, 0.75, 1.0))
+    for t in times:
+        if t == 0.0:
+            x, rho = pt.x, pt.rho
+        else:
+            lo = pt.x[0] - 0.5 * dl + scene.left[1] * t       # the ends move with their own states
+            hi = pt.x[-1] + 0.5 * dr + scene.right[1] * t
+            g = np.linspace(lo, hi, 32 * pt.x.size + 1)
+            rg = exact(scene, g, t)[0]
+            cum = np.concatenate([[0.0], np.cumsum(0.5 * (rg[1:] + rg[:-1]) * np.diff(g))])
+            x = np.interp(mu, cum, g)
+            rho = exact(scene, x, t)[0]
+        h = scene.eta * pt.m / rho if scene.h == "adaptive" else pt.h
+        most = max(most, int(np.sum(_far_need_np(x, h, near, window, reach))))
+    return max(8, int(math.ceil(FAR_MARGIN * most)))
+
+
+def _far_need_np(x, h, near, window, reach):
+    n = x.size
+    need = np.zeros(n, bool)
+    for k in range(near + 1, window + 1):
+        if k >= n:
+            break
+        hit = x[k:] - x[:-k] < reach * np.maximum(h[k:], h[:-k])
+        need[:-k] |= hit
+        need[k:] |= hit
+    return need
+
+
 def exact(scene: GasScene, x, t: float, derivative: bool = False):
     """The exact ``(ρ, u, p)`` at positions ``x`` (m) and time ``t`` (s), numpy
     (and their x-derivatives, almost everywhere, with ``derivative``)."""
@@ -312,6 +399,10 @@ def check(scene: GasScene) -> GasScene:
                          "(choose eos ideal_gas, or run it without an exact solution)")
     if scene.window is not None:
         _num("window", scene.window, 1, 10**4, strict_lo=False, integer=True)
+    if scene.near is not None:
+        _num("near", scene.near, 1, 10**4, strict_lo=False, integer=True)
+    if scene.far_capacity is not None:
+        _num("far_capacity", scene.far_capacity, 1, 10**6, strict_lo=False, integer=True)
     if scene.buffer is not None:
         _num("buffer", scene.buffer, 0, 10**4, strict_lo=False, integer=True)
     if scene.n_steps > 10**7:

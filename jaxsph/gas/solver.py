@@ -34,7 +34,9 @@ __all__ = ["GasResult", "Particles", "particles", "default_params", "make_run", 
 BAD_WHAT = ("particles crossed (their order is lost: the viscosity did not keep the streams apart)",
             "a neighbour left the pair window (the compression exceeds what the window holds: raise `window`)",
             "the density is not finite", "the velocity is not finite", "the thermal energy is not finite",
-            "the density is not positive", "the thermal energy is negative")
+            "the density is not positive", "the thermal energy is negative",
+            "more particles needed far pairs than the far rows hold (raise `far_capacity`)",
+            "a pair past the near offsets inside a support was not in the far rows (raise `near`)")
 
 
 class GasResult(NamedTuple):
@@ -43,7 +45,9 @@ class GasResult(NamedTuple):
     without the energy equation), alpha (the switch's α_i, or None), h (m).
     first_bad_step: the first step a check failed (``NO_BAD_STEP`` if none),
     bad_code: which check (:data:`BAD_WHAT`), bad_index: the particle (index
-    into these arrays) for a crossing or a window overflow."""
+    into these arrays) for a crossing, a window overflow or a missed far pair.
+    max_far: the most particles that needed far rows at one evaluation (of
+    ``scene.n_far_capacity``: how full the far rows ran)."""
 
     x: jax.Array
     u: jax.Array
@@ -55,6 +59,7 @@ class GasResult(NamedTuple):
     first_bad_step: jax.Array
     bad_code: jax.Array
     bad_index: jax.Array
+    max_far: jax.Array
 
 
 def _dtype(scene: GasScene):
@@ -83,16 +88,20 @@ def _initial_state(scene: GasScene, pt: Particles, dtype):
     return {k: jnp.asarray(v, dtype) for k, v in s.items()}
 
 
-def _checks(scene, state, h):
-    """The run's checks at one evaluation: a (7,) bool vector (:data:`BAD_WHAT`) and the particle of a pair check."""
-    crossed, overflow = window_check(state["x"], h, scene.n_window, scene.kernel_obj.support)
+def _checks(scene, state, d):
+    """The run's checks at one evaluation (``d``: the rates' derived values): a (9,) bool vector
+    (:data:`BAD_WHAT`) and the particle of a pair check."""
+    crossed, overflow = window_check(state["x"], d["h"], scene.n_window, scene.kernel_obj.support)
+    missed = d["far_missed"]
     e = state.get("e")
     fin = [jnp.all(jnp.isfinite(state["rho"])), jnp.all(jnp.isfinite(state["u"])),
            jnp.all(jnp.isfinite(e)) if e is not None else jnp.asarray(True)]
     any_crossed, any_overflow = jnp.any(crossed), jnp.any(overflow)
     flags = jnp.stack([any_crossed, any_overflow, ~fin[0], ~fin[1], ~fin[2], jnp.any(state["rho"] <= 0),
-                       jnp.any(e < 0) if e is not None else jnp.asarray(False)])
+                       jnp.any(e < 0) if e is not None else jnp.asarray(False),
+                       d["n_far"] > scene.n_far_capacity, jnp.any(missed)])
     where = jnp.where(any_crossed, jnp.argmax(crossed), jnp.argmax(overflow) if overflow.size else 0)
+    where = jnp.where(any_crossed | any_overflow, where, jnp.argmax(missed))
     return flags, where.astype(jnp.int32)
 
 
@@ -114,12 +123,12 @@ def make_run(scene: GasScene):
     integrated = ["u"] + (["rho"] if not summation else []) + (["e"] if scene.eos.energy else []) \
         + (["alpha"] if scene.switch is not None else [])
 
-    def bad_update(bad, n, state, h):
-        step, code, idx = bad
-        flags, where = _checks(scene, state, h)
+    def bad_update(bad, n, state, d):
+        step, code, idx, most = bad
+        flags, where = _checks(scene, state, d)
         hit = jnp.any(flags) & (step == NO_BAD_STEP)
         return (jnp.where(hit, n, step), jnp.where(hit, jnp.argmax(flags).astype(jnp.int32), code),
-                jnp.where(hit, where, idx))
+                jnp.where(hit, where, idx), jnp.maximum(most, d["n_far"]))
 
     def run(params: GasParams) -> GasResult:
         dt = params.dt
@@ -127,8 +136,8 @@ def make_run(scene: GasScene):
         r0, d0 = rates(s0, params)
         if summation:
             s0 = dict(s0, rho=d0["rho"])
-        bad0 = (jnp.asarray(NO_BAD_STEP, jnp.int32), jnp.asarray(0, jnp.int32), jnp.asarray(0, jnp.int32))
-        bad0 = bad_update(bad0, jnp.asarray(0, jnp.int32), s0, d0["h"])
+        bad0 = tuple(jnp.asarray(v, jnp.int32) for v in (NO_BAD_STEP, 0, 0, 0))
+        bad0 = bad_update(bad0, jnp.asarray(0, jnp.int32), s0, d0)
 
         if scene.integrator == "kdk":
             @jax.checkpoint  # under reverse mode only the carries are stored: memory flat in the pair count
@@ -141,7 +150,7 @@ def make_run(scene: GasScene):
                 new = dict(pred, **{k: half[k] + 0.5 * dt * r_new[k] for k in integrated})
                 if summation:
                     new["rho"] = d["rho"]
-                return (new, r_new, bad_update(bad, n, new, d["h"])), None
+                return (new, r_new, bad_update(bad, n, new, d)), None
 
             (s, _, bad), _ = lax.scan(step, (s0, r0, bad0), jnp.arange(1, n_steps + 1, dtype=jnp.int32))
         else:
@@ -158,7 +167,7 @@ def make_run(scene: GasScene):
                 new_half = {k: half[k] + dt * r[k] for k in integrated}
                 if summation:
                     new_half["_rho"] = d["rho"]
-                return (new_half, x + dt * new_half["u"], r, bad_update(bad, n, dict(now, rho=d["rho"]), d["h"])), None
+                return (new_half, x + dt * new_half["u"], r, bad_update(bad, n, dict(now, rho=d["rho"]), d)), None
 
             if summation:
                 half0["_rho"] = s0["rho"]
@@ -168,7 +177,7 @@ def make_run(scene: GasScene):
             if summation:
                 s["rho"] = half["_rho"]
         _, d = rates(s, params)
-        bad = bad_update(bad, jnp.asarray(n_steps, jnp.int32), dict(s, rho=d["rho"]), d["h"])
+        bad = bad_update(bad, jnp.asarray(n_steps, jnp.int32), dict(s, rho=d["rho"]), d)
         return GasResult(s["x"], s["u"], d["rho"], d["p"], s.get("e"), s.get("alpha"), d["h"], *bad)
 
     return run
@@ -186,6 +195,10 @@ def raise_if_bad(scene: GasScene, res: GasResult) -> GasResult:
         return res
     code, idx = int(res.bad_code), int(res.bad_index)
     where = f" (particles {idx} and {idx + (1 if code == 0 else scene.n_window + 1)})" if code in (0, 1) else ""
+    if code == 7:
+        where = f" ({int(res.max_far)} particles at once; the far rows hold {scene.n_far_capacity})"
+    elif code == 8:
+        where = f" (particle {idx}; near = {scene.n_near} offsets)"
     raise SimulationError(f"{scene.name}: the run went bad at step {step} of {scene.n_steps} "
                           f"(t = {step * scene.dt:.4g} s): {BAD_WHAT[code]}{where}")
 
