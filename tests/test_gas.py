@@ -74,15 +74,18 @@ def test_a_wider_window_gives_the_same_numbers():
 @pytest.mark.parametrize("density", ["continuity", "summation"])
 def test_near_and_far_rows_give_the_whole_window_s_numbers(density):
     """The split pairs (every particle's near offsets, far rows for the few beside a jump) sum
-    exactly the pairs of the whole window: the same run to round-off (measured 5e-13)."""
+    exactly the pairs of the whole window: the same run to round-off, the sums' order changed at
+    each of the run's steps (1e-14 a step allowed; measured 2.6e-12 after 468 steps of the
+    continuity density, 5e-13 with summation)."""
     sc = gas.sod(**SMALL, density=density)
     assert sc.n_near < sc.n_window and sc.n_far_capacity > 0
     a = gas.simulate(sc)
     b = gas.simulate(sc.replace(near=sc.n_window))
     assert sc.replace(near=sc.n_window).n_far_capacity == 0
     assert 0 < int(a.max_far) <= sc.n_far_capacity and int(b.max_far) == 0
+    tol = 1e-14 * sc.n_steps
     for f in ("x", "u", "rho", "p", "e"):
-        np.testing.assert_allclose(np.asarray(getattr(a, f)), np.asarray(getattr(b, f)), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(getattr(a, f)), np.asarray(getattr(b, f)), rtol=tol, atol=tol)
 
 
 def test_the_rows_hold_every_pair_inside_a_support():
@@ -111,24 +114,24 @@ def test_the_rows_hold_every_pair_inside_a_support():
 
 def test_far_rows_too_few_are_reported():
     sc = gas.sod(**SMALL, far_capacity=4)
-    with pytest.raises(SimulationError, match=r"step 0 .*far rows hold.*\((\d+) particles at once; the far rows hold 4\)"):
+    with pytest.raises(SimulationError, match=r"step 1 .*far rows hold.*\((\d+) particles at once; the far rows hold 4\)"):
         gas.simulate(sc)
 
 
-def test_a_far_pair_the_rows_miss_is_named():
-    """h growing past the selection's skin within an evaluation (as only the summation's
-    Newton steps can) leaves a far pair out of the rows: far_missed names its particles."""
-    from jaxsph.gas.neighbours import SKIN, far_missed, neighbours
+def test_an_h_grown_past_the_skin_is_named():
+    """The far rows are selected with R max(h_i, h_j) times the skin at the h an evaluation
+    starts from; an h grown past it (as only the summation's Newton steps can) is named, and
+    the selection with the grown h indeed needs a far row the start's did not have."""
+    from jaxsph.gas.neighbours import SKIN, far_need, neighbours, skin_exceeded
 
     x = jnp.arange(40.0)
     h = jnp.ones(40)
     nb = neighbours(x, h, 10, 4, 8, 2.0 * SKIN)
-    assert int(nb.n_far) == 0
-    assert not bool(jnp.any(far_missed(x, h, nb, 4, 10, 2.0)))
+    assert int(nb.n_far) == 0 and not bool(jnp.any(skin_exceeded(h, h * SKIN, nb)))
     grown = h.at[20].set(3.0)                     # support 6: offsets 5 of particle 20 are inside it
-    missed = np.asarray(far_missed(x, grown, nb, 4, 10, 2.0))
-    assert set(np.nonzero(missed)[0].tolist()) == {15, 20, 25}
-
+    assert np.nonzero(np.asarray(skin_exceeded(h, grown, nb)))[0].tolist() == [20]
+    assert set(np.nonzero(np.asarray(far_need(x, grown, 4, 10, 2.0)))[0].tolist()) == {15, 20, 25}
+    assert not bool(jnp.any(skin_exceeded(h, grown, neighbours(x, h, 10))))  # the whole window holds them
 
 def test_a_compression_beyond_the_window_is_reported_with_its_step():
     """Noh with fixed h compresses its gas 4x: a window of 6 (enough for the streams, 2.4

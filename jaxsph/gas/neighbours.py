@@ -27,9 +27,9 @@ index offsets: this is the one function a 2D/3D cell list would replace
 The pairs' honesty, pair by pair so that a run can name the particles:
 :func:`window_check` reports particles that crossed (order lost) or a
 neighbour inside a support just past the window; :attr:`Neighbours.n_far`
-against the capacity reports a far list too small; :func:`far_missed` reports
-a far pair inside a support (at the evaluation's final h) of a particle the
-selection left out.
+against the capacity reports a far list too small; :func:`skin_exceeded`
+reports an h that grew past the selection's skin within an evaluation (where
+a far pair inside a support could have been left out).
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Neighbours", "neighbours", "far_need", "far_missed", "window_check", "SKIN", "pairs_inside", "n_slots"]
+__all__ = ["Neighbours", "neighbours", "far_need", "skin_exceeded", "window_check", "SKIN", "pairs_inside", "n_slots"]
 
 #: the far selection's margin on the support: an h may grow this much within one evaluation
 #: (the summation density's Newton steps; Sod changes h by under 1% a step) and its pairs stay listed
@@ -101,14 +101,12 @@ def far_need(x, h, near: int, window: int, reach: float):
     if k.size == 0 or n <= near + 1:
         return jnp.zeros((n,), bool)
     i = np.arange(n)[:, None]
-    jr = i + k[None, :]
-    inr = jr < n
-    jr = np.minimum(jr, n - 1)
-    hit = jnp.asarray(inr) & (x[jr] - x[:, None] < reach * jnp.maximum(h[:, None], h[jr]))  # pair (i, i+k)
-    # the same pairs from their right particle j: (j − k, j), read from row j − k of ``hit``
-    jl = i - k[None, :]
-    back = hit[np.maximum(jl, 0), np.broadcast_to(np.arange(k.size), jl.shape)] & jnp.asarray(jl >= 0)
-    return jnp.any(hit, axis=1) | jnp.any(back, axis=1)
+    need = jnp.zeros((n,), bool)
+    for j, ok in ((i + k[None, :], i + k[None, :] < n), (i - k[None, :], i - k[None, :] >= 0)):
+        j = np.clip(j, 0, n - 1)                    # pairs (i, i + k), then (i − k, i)
+        hit = jnp.asarray(ok) & (jnp.abs(x[j] - x[:, None]) < reach * jnp.maximum(h[:, None], h[j]))
+        need = need | jnp.any(hit, axis=1)
+    return need
 
 
 def neighbours(x, h, window: int, near: int | None = None, capacity: int = 0, reach: float = 2.0) -> Neighbours:
@@ -146,14 +144,15 @@ def neighbours(x, h, window: int, near: int | None = None, capacity: int = 0, re
     return Neighbours(owner, jall, vall, n_far, capacity * per)
 
 
-def far_missed(x, h, nb: Neighbours, near: int, window: int, support: float):
-    """Particles with a far pair inside ``support · max(h_i, h_j)`` at the
-    final h that have no far rows: ``(N,)`` bool (all False without far rows)."""
-    n = x.shape[0]
+def skin_exceeded(h_start, h, nb: Neighbours):
+    """Particles whose h grew past the selection's skin within the evaluation,
+    ``h_i > SKIN · h_start_i``: ``(N,)`` bool (all False without far rows).
+    Where none did, ``R max(h_i, h_j) <= R · SKIN · max(h_start)`` for every
+    pair, so the far rows, selected with that reach, hold every far pair
+    inside a support at the final h."""
     if nb.n_far_rows == 0:
-        return jnp.zeros((n,), bool)
-    listed = jnp.zeros((n,), bool).at[nb.owner[n:]].max(jnp.any(nb.valid[n:], axis=1), mode="drop")
-    return far_need(x, h, near, window, support) & ~listed
+        return jnp.zeros(h.shape, bool)
+    return h > SKIN * h_start
 
 
 def window_check(x, h, window: int, support: float):

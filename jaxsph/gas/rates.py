@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .neighbours import SKIN, far_missed, neighbours
+from .neighbours import SKIN, neighbours, skin_exceeded
 from .scene import GasScene
 
 __all__ = ["GasParams", "smoothing_length", "kernel_terms", "summation_density", "grad_h_omega", "continuity_rate",
@@ -146,7 +146,7 @@ SUMMATION_NEWTON = 3
 
 
 def make_rates(scene: GasScene, m, h_fixed, live):
-    """The rate function of the scene: ``f(state, params) -> (rates, derived)``.
+    """The rate function of the scene: ``f(state, params, whole_window=False) -> (rates, derived)``.
 
     state: dict of (N,) arrays — ``x``, ``u``; ``rho`` (continuity density, or
     the last summation density with adaptive h, where it starts the h–ρ
@@ -154,8 +154,11 @@ def make_rates(scene: GasScene, m, h_fixed, live):
     derivatives of the integrated quantities (``u``, and ``rho``, ``e``,
     ``alpha`` as declared; the integrator drifts ``x`` with ``u``), zero on the
     frozen reservoir particles (``live`` = 0).  derived: ``rho``, ``p``, ``c``, ``h`` at this evaluation,
-    and the pairs' own account: ``n_far`` (particles that needed far rows) and ``far_missed`` ((N,) bool:
-    a far pair inside a support at the final h that the rows did not hold).
+    and the pairs' own account: ``n_far`` (particles that needed far rows) and ``h_past_skin`` ((N,) bool:
+    an h grown past the far selection's skin, :func:`~jaxsph.gas.neighbours.skin_exceeded`).
+    whole_window: every particle holds the whole window (no far rows; the run's first evaluation,
+    whose summation density may move h past the far selection's skin: the initial density is
+    the states', not yet the particles' own sum).
     m, h_fixed, live: (N,) masses (kg/m²: per unit cross-section in 1D), fixed
     smoothing lengths (m; unused with adaptive h) and the live mask."""
     kernel = scene.kernel_obj
@@ -168,10 +171,10 @@ def make_rates(scene: GasScene, m, h_fixed, live):
     conduct = scene.alpha_u is not None
     energy = eos.energy
 
-    def rates(state, params: GasParams):
+    def rates(state, params: GasParams, whole_window: bool = False):
         x, u = state["x"], state["u"]
         h_start = smoothing_length(scene.eta, m, state["rho"]) if adaptive else h_fixed
-        nb = neighbours(x, h_start, window, near, capacity, reach)
+        nb = neighbours(x, h_start, window, window if whole_window else near, capacity, reach)
         valid, of, own = nb.valid, nb.of, nb.own
         dx = own(x) - of(x)
         m_j = jnp.where(valid, of(m), 0.0)
@@ -238,8 +241,7 @@ def make_rates(scene: GasScene, m, h_fixed, live):
                                            -drho / rho)
         out = {k: v * live for k, v in out.items()}
         # only the summation's Newton steps change h within an evaluation; otherwise the selection's h is the final one
-        missed = far_missed(x, h, nb, near, window, kernel.support) if (summation and adaptive) \
-            else jnp.zeros(x.shape, bool)
-        return out, {"rho": rho, "p": p, "c": c, "h": h, "n_far": nb.n_far, "far_missed": missed}
+        missed = skin_exceeded(h_start, h, nb) if (summation and adaptive) else jnp.zeros(x.shape, bool)
+        return out, {"rho": rho, "p": p, "c": c, "h": h, "n_far": nb.n_far, "h_past_skin": missed}
 
     return rates

@@ -36,7 +36,7 @@ BAD_WHAT = ("particles crossed (their order is lost: the viscosity did not keep 
             "the density is not finite", "the velocity is not finite", "the thermal energy is not finite",
             "the density is not positive", "the thermal energy is negative",
             "more particles needed far pairs than the far rows hold (raise `far_capacity`)",
-            "a pair past the near offsets inside a support was not in the far rows (raise `near`)")
+            "an h grew past the far rows' skin within one step (a far pair may be missing: raise `near`)")
 
 
 class GasResult(NamedTuple):
@@ -92,7 +92,7 @@ def _checks(scene, state, d):
     """The run's checks at one evaluation (``d``: the rates' derived values): a (9,) bool vector
     (:data:`BAD_WHAT`) and the particle of a pair check."""
     crossed, overflow = window_check(state["x"], d["h"], scene.n_window, scene.kernel_obj.support)
-    missed = d["far_missed"]
+    missed = d["h_past_skin"]
     e = state.get("e")
     fin = [jnp.all(jnp.isfinite(state["rho"])), jnp.all(jnp.isfinite(state["u"])),
            jnp.all(jnp.isfinite(e)) if e is not None else jnp.asarray(True)]
@@ -133,7 +133,7 @@ def make_run(scene: GasScene):
     def run(params: GasParams) -> GasResult:
         dt = params.dt
         s0 = _initial_state(scene, pt, dtype)
-        r0, d0 = rates(s0, params)
+        r0, d0 = rates(s0, params, whole_window=True)
         if summation:
             s0 = dict(s0, rho=d0["rho"])
         bad0 = tuple(jnp.asarray(v, jnp.int32) for v in (NO_BAD_STEP, 0, 0, 0))
