@@ -297,3 +297,9 @@ def initial_fields(scene: Scene, x):
 from .exact_gas import RiemannStar, noh_sample, riemann_sample, riemann_star, sod_exact  # noqa: E402
 
 __all__ += ["RiemannStar", "riemann_star", "riemann_sample", "noh_sample", "sod_exact"]
+
+from .exact_wave import (fubini, fubini_harmonics, harmonics_of, riemann_invariant_state, sawtooth_amplitude,  # noqa: E402
+                         sawtooth_phase, shock_formation_time, simple_wave, wave_harmonics)
+
+__all__ += ["shock_formation_time", "sawtooth_phase", "sawtooth_amplitude", "simple_wave", "fubini",
+            "fubini_harmonics", "wave_harmonics", "harmonics_of", "riemann_invariant_state"]
