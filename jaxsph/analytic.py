@@ -293,7 +293,7 @@ def initial_fields(scene: Scene, x):
     return p, u
 
 
-# The exact solutions of the compressible gas (docs/physics.md §9) live in their own module, numpy only.
+# The exact solutions of the compressible gas (docs/physics.md §12) live in their own module, numpy only.
 from .exact_gas import RiemannStar, noh_sample, riemann_sample, riemann_star, sod_exact  # noqa: E402
 
 __all__ += ["RiemannStar", "riemann_star", "riemann_sample", "noh_sample", "sod_exact"]

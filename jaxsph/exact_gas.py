@@ -1,4 +1,4 @@
-"""Exact solutions of the compressible gas (docs/physics.md §9): the Riemann
+"""Exact solutions of the compressible gas (docs/physics.md §12): the Riemann
 problem of an ideal gas and Noh's planar implosion.
 
 Knows nothing of SPH and works on numpy arrays (the exact solution is a

@@ -37,3 +37,10 @@ def test_shock_speed(tmp_path):
     _run(["shock_speed.py", "--repeats", "1"], tmp_path)
     res = json.loads((tmp_path / "shock_speed.json").read_text())
     assert set(res["grad_vs_forward"]) == {"grad_forward", "grad_reverse"} and res["pairs_per_s"]["linear"] > 0
+
+
+@pytest.mark.slow
+def test_steepening_forms_quick(tmp_path):
+    _run(["steepening_forms.py", "--quick"], tmp_path)
+    rows = json.loads((tmp_path / "steepening_forms.json").read_text())["forms"]
+    assert rows[0]["form"] == "consistent" and rows[0]["errors"][1]["rms_u"] < 2e-3

@@ -1,4 +1,4 @@
-"""Equations of state of the gas (docs/physics.md §9), each a frozen dataclass
+"""Equations of state of the gas (docs/physics.md §12), each a frozen dataclass
 declared by a scene.
 
 ``pressure(rho, e)`` gives p (Pa) from the absolute density ρ (kg/m³) and the

@@ -1,4 +1,4 @@
-"""Errors of a gas run against its exact solution (docs/physics.md §9).
+"""Errors of a gas run against its exact solution (docs/physics.md §12).
 
 Both L1 forms of each field, named apart:
 - ``l1_<f>``: the integral ``∫|f − f_exact| dx ≈ Σ_i V_i |f_i − f_exact(x_i)|``

@@ -1,4 +1,4 @@
-"""Pairs that follow the particles (docs/physics.md §9): fixed shapes under
+"""Pairs that follow the particles (docs/physics.md §12): fixed shapes under
 ``jit``, recomputed from the positions at every evaluation.
 
 In 1D the particles keep their order, so each particle's neighbours lie

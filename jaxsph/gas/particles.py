@@ -1,4 +1,4 @@
-"""The initial particles of a gas tube (docs/physics.md §9): two lattices of
+"""The initial particles of a gas tube (docs/physics.md §12): two lattices of
 equal spacing either side of the diaphragm, each continued past its end by
 reservoir particles.  numpy, static."""
 from __future__ import annotations
@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .scene import GasScene
+from .scene import GasScene, lattice
 
 __all__ = ["Particles", "particles"]
 
@@ -34,10 +34,7 @@ def particles(scene: GasScene) -> Particles:
     side continued past its end by ``n_buffer`` reservoir particles."""
     dl, dr = scene.spacings
     b = scene.n_buffer
-    xl = scene.x_min + (np.arange(-b, scene.n_left) + 0.5) * dl
-    xr = scene.x_diaphragm + (np.arange(0, scene.n_right + b) + 0.5) * dr
-    x = np.concatenate([xl, xr])
-    left = np.arange(x.size) < xl.size
+    x, left = lattice(scene)
     st = np.where(left[:, None], np.asarray(scene.left, float)[None, :], np.asarray(scene.right, float)[None, :])
     m = st[:, 0] * np.where(left, dl, dr)
     inside = np.zeros(x.size, bool)

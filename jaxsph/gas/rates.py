@@ -1,4 +1,4 @@
-"""The compressible gas's SPH rates (docs/physics.md §9), each equation in one
+"""The compressible gas's SPH rates (docs/physics.md §12), each equation in one
 function, and :func:`make_rates`, which composes the ones a scene declares.
 
 Shapes: per-particle arrays are ``(N,)``; pair arrays are ``(R, M)``: rows

@@ -1,5 +1,5 @@
 """A gas scene: a 1D tube of particles with two initial states, its equation
-of state, what its step computes, and its exact solution (docs/physics.md §9).
+of state, what its step computes, and its exact solution (docs/physics.md §12).
 
 A :class:`GasScene` is a frozen dataclass: everything static about a run.
 What it declares decides what is compiled: the energy equation only for an
@@ -251,6 +251,18 @@ def near_for(scene: GasScene) -> int:
 FAR_MARGIN = 1.5
 
 
+def lattice(scene: GasScene):
+    """The initial positions (m, numpy (N,)): ``n_left`` and ``n_right`` cell centres either side
+    of the diaphragm, each side continued by ``n_buffer`` reservoir particles; and the mask of the
+    left side's."""
+    dl, dr = scene.spacings
+    b = scene.n_buffer
+    xl = scene.x_min + (np.arange(-b, scene.n_left) + 0.5) * dl
+    xr = scene.x_diaphragm + (np.arange(0, scene.n_right + b) + 0.5) * dr
+    x = np.concatenate([xl, xr])
+    return x, np.arange(x.size) < xl.size
+
+
 @functools.lru_cache(maxsize=64)
 def _pair_rows(scene: GasScene) -> tuple[int, int]:
     """``(near, far capacity)``: the scene's, or sized (:func:`near_for`,
@@ -275,27 +287,28 @@ def far_capacity_for(scene: GasScene, near: int | None = None) -> int:
     the exact density, its h from that density): the exact jumps are sharper
     than SPH's, so this bounds what the run meets.  At least 8."""
     from .neighbours import SKIN
-    from .particles import particles
 
-    pt = particles(scene)
+    x0, left = lattice(scene)
+    dl, dr = scene.spacings
+    rho0 = np.where(left, scene.left[0], scene.right[0])
+    m = rho0 * np.where(left, dl, dr)
     near, window = (scene.n_near if near is None else near), scene.n_window
     reach = scene.kernel_obj.support * SKIN
-    dl, dr = scene.spacings
-    mu = np.cumsum(pt.m) - 0.5 * pt.m                      # each particle's mass coordinate
+    mu = np.cumsum(m) - 0.5 * m                            # each particle's mass coordinate
     most = 0
     times = (0.0,) if scene.exact == "none" else tuple(f * scene.t_end for f in (0.0, 0.25, 0.5, 0.75, 1.0))
     for t in times:
         if t == 0.0:
-            x, rho = pt.x, pt.rho
+            x, rho = x0, rho0
         else:
-            lo = pt.x[0] - 0.5 * dl + scene.left[1] * t       # the ends move with their own states
-            hi = pt.x[-1] + 0.5 * dr + scene.right[1] * t
-            g = np.linspace(lo, hi, 32 * pt.x.size + 1)
+            lo = x0[0] - 0.5 * dl + scene.left[1] * t       # the ends move with their own states
+            hi = x0[-1] + 0.5 * dr + scene.right[1] * t
+            g = np.linspace(lo, hi, 32 * x0.size + 1)
             rg = exact(scene, g, t)[0]
             cum = np.concatenate([[0.0], np.cumsum(0.5 * (rg[1:] + rg[:-1]) * np.diff(g))])
             x = np.interp(mu, cum, g)
             rho = exact(scene, x, t)[0]
-        h = scene.eta * pt.m / rho if scene.h == "adaptive" else pt.h
+        h = scene.eta * m / (rho if scene.h == "adaptive" else rho0)
         most = max(most, int(np.sum(_far_need_np(x, h, near, window, reach))))
     return max(8, int(math.ceil(FAR_MARGIN * most)))
 

@@ -1,5 +1,5 @@
 """The gas solver: initial particles, the two integrators' ``init``/``step``,
-one ``lax.scan`` to the end time, and the run's honesty (docs/physics.md §9).
+one ``lax.scan`` to the end time, and the run's honesty (docs/physics.md §12).
 
 Data flows one way: :class:`~jaxsph.gas.scene.GasScene` → particles → rates
 (:mod:`jaxsph.gas.rates`, pairs that follow the particles) → step → scan →

@@ -1,0 +1,76 @@
+"""The steepening sine against its exact solution (Fubini before the shock, the weak-shock
+solution after it): the consistent form's accuracy, its convergence, the background-pressure
+error of the symmetric form, and the viscosity the shock needs."""
+import jax
+import numpy as np
+import pytest
+
+from jaxsph import SimulationError
+from jaxsph.gas.steepening import simulate_wave, steepening, wave_errors
+
+jax.config.update("jax_enable_x64", True)
+
+
+def _err(**kw):
+    sc = steepening(**kw)
+    return wave_errors(sc, simulate_wave(sc))
+
+
+def test_before_the_shock_the_consistent_form_meets_fubini():
+    """Air, u0 = 10 m/s, 400 particles a wavelength, h = Δx (docs/steepening.md's choice):
+    RMS(u − u_exact)/u0 7.6e-4 at σ = 0.5 (goal 2e-3) and 1.90e-2 at σ = 0.9 (goal 2e-2);
+    the pressure's error over ρ0 c0 u0 the same."""
+    e5, e9 = _err(sigma_end=0.5), _err(sigma_end=0.9)
+    assert e5["rms_u"] < 2e-3 and e9["rms_u"] < 2e-2
+    assert abs(e5["rms_p"] / e5["rms_u"] - 1) < 0.05
+    # the harmonics Fubini gives: the second and third within 1% at sigma 0.5
+    b, be = np.array(e5["harmonics"][:3]), np.array(e5["harmonics_exact"][:3])
+    np.testing.assert_allclose(b, be, rtol=1e-2)
+
+
+def test_the_error_falls_as_the_square_of_the_spacing_before_the_shock():
+    """σ = 0.5: 200 → 400 → 800 particles a wavelength; the fitted order is 2 (measured 2.0)."""
+    n = np.array([200, 400, 800])
+    e = np.array([_err(sigma_end=0.5, particles=int(k))["rms_u"] for k in n])
+    order = -np.polyfit(np.log(n), np.log(e), 1)[0]
+    assert 1.7 < order < 2.4, (e, order)
+
+
+def test_the_symmetric_form_carries_the_background_pressure_s_error():
+    """The symmetric momentum form sums the absolute pressure P0 + δp: its zeroth-order error
+    on the background, ~(kh)² P0/(ρ0 c0 u0), is 3e-2 of u0 already at σ = 0.1, against the
+    consistent form's 3e-4 (only differences of δp enter)."""
+    sym, con = _err(sigma_end=0.1, form="symmetric"), _err(sigma_end=0.1)
+    assert sym["rms_u"] > 1e-2 > 30 * con["rms_u"]
+
+
+def test_float32_evolves_the_perturbation():
+    """δρ, not ρ: at 0.5 m/s (δρ/ρ0 = 1.5e-3) over 7,318 steps float32's error is float64's to
+    1e-5 u0 (measured 6e-6: 5.2046e-2 and 5.2052e-2, the error itself the long run's dispersion)."""
+    kw = dict(sigma_end=0.2, amplitude=0.5, particles=100, alpha=0.02)
+    a, b = _err(**kw), _err(**kw, dtype="float32")
+    assert abs(b["rms_u"] - a["rms_u"]) < 3e-5  # float32 round-off, 6e-8 a step, as a random walk: 5e-6
+
+
+def test_after_the_shock_the_viscosity_is_the_physics():
+    """σ = 3: without viscosity the wave breaks into noise (its peak 3x the sawtooth's); with
+    Monaghan α 0.2 the first two harmonics are within 1% and 3% of the weak-shock solution's
+    (measured −0.5%, −1.8%) and L1(u)/u0 is 2.2e-2."""
+    none, visc = _err(sigma_end=3.0), _err(sigma_end=3.0, alpha=0.2)
+    assert none["peak"] > 2 * none["peak_exact"] and none["l1_u"] > 0.2
+    b, be = np.array(visc["harmonics"][:3]), np.array(visc["harmonics_exact"][:3])
+    assert abs(b[0] / be[0] - 1) < 0.01 and abs(b[1] / be[1] - 1) < 0.03
+    assert visc["l1_u"] < 0.03 and abs(visc["peak_exact"] - 0.7596) < 0.01
+
+
+def test_a_run_that_goes_unstable_names_its_step():
+    with pytest.raises(SimulationError, match=r"step \d+ of \d+ \(sigma = .*\): (particles crossed|a value is not finite)"):
+        simulate_wave(steepening(sigma_end=0.2, courant=1.9, particles=100))
+
+
+@pytest.mark.parametrize("field,value", [("eos", "ideal_gas"), ("form", "x"), ("amplitude", 0.0),
+                                         ("amplitude", 1e4), ("particles", 10), ("sigma_end", -1.0),
+                                         ("courant", 0.0), ("eta", 0.0), ("alpha", -1.0), ("dtype", "float16")])
+def test_bad_fields_are_named(field, value):
+    with pytest.raises(ValueError, match=rf"^{field}: "):
+        steepening(**{field: value})
