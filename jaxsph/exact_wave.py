@@ -79,16 +79,21 @@ def _phi_of_xi(xi, sigma: float):
     return phi
 
 
-def simple_wave(xi, sigma: float):
+def simple_wave(xi, sigma: float, derivative: bool = False):
     """``u/u0`` of the exact solution at phases ``xi = k (x − c0 t)`` (any shape, radians) and
     time σ: the implicit solution before the shock, the weak-shock solution after it (the value
-    at ``ξ = ±π`` itself, on the shock, is 0: the jump's mean)."""
+    at ``ξ = ±π`` itself, on the shock, is 0: the jump's mean).  derivative: also ``dw/dξ =
+    cos φ/(1 + σ cos φ)`` (the shock's delta function left out: almost everywhere)."""
     xi = np.asarray(xi, np.float64)
     z = np.mod(xi + np.pi, 2 * np.pi) - np.pi                   # (−π, π]
     s = np.sign(z)
     a = np.abs(z)
-    w = s * np.sin(_phi_of_xi(np.minimum(a, np.pi), float(sigma)))
-    return np.where(a >= np.pi, 0.0, w)
+    phi = _phi_of_xi(np.minimum(a, np.pi), float(sigma))
+    w = np.where(a >= np.pi, 0.0, s * np.sin(phi))
+    if not derivative:
+        return w
+    d = 1.0 + sigma * np.cos(phi)
+    return w, np.where((a >= np.pi) | (d <= 0), 0.0, np.cos(phi) / np.where(d <= 0, 1.0, d))
 
 
 def fubini(xi, sigma: float, n_terms: int = 200):

@@ -20,7 +20,7 @@ SCENE_BAD = {
 }
 #: the gas tubes' options: refused for an acoustic scene (any value), and bad values for a tube
 GAS_OPTS = ["--particles", "--eta", "--smoothing", "--density", "--energy", "--alpha-min", "--alpha-max", "--ell",
-            "--alpha-u", "--t-end", "--window", "--near", "--far-capacity"]
+            "--alpha-u", "--t-end", "--window", "--near", "--far-capacity", "--amplitude", "--sigma", "--eos", "--form"]
 GAS_FOREIGN = {o: ["1"] for o in GAS_OPTS}
 GAS_BAD = [
     ["run", "sod", "--particles", "0"], ["run", "sod", "--particles", "x"], ["run", "sod", "--eta", "0"],
@@ -42,6 +42,15 @@ GAS_BAD = [
     ["calibrate", "sod", "--plot", "missing/out.png"],
     ["map", "sod", "--particles", "0"], ["map", "sod", "--h-ratio", "0"], ["map", "sod", "--iterations", "0"],
     ["map", "sod", "--dx", "0.1"], ["map", "sod", "--free-beta"], ["map", "sod", "--out", "FILE"],
+    ["run", "steepening", "--amplitude", "0"], ["run", "steepening", "--amplitude", "1000"],
+    ["run", "steepening", "--sigma", "-1"], ["run", "steepening", "--particles", "5"],
+    ["run", "steepening", "--eos", "ideal_gas"], ["run", "steepening", "--form", "x"],
+    ["run", "steepening", "--smoothing", "fixed"], ["run", "steepening", "--dx", "0.1"],
+    ["run", "steepening", "--alpha", "law"], ["run", "steepening", "--plot", "out.txt"],
+    ["run", "sod", "--amplitude", "3"], ["run", "noh", "--sigma", "2"],
+    ["calibrate", "steepening", "--free", "gamma"], ["calibrate", "steepening", "--mode", "forward"],
+    ["calibrate", "steepening", "--iterations", "0"], ["calibrate", "steepening", "--start", "-1,0"],
+    ["cost", "steepening"], ["map", "steepening"],
 ]
 #: "/proc/...": a folder root may write by its permission bits but cannot create a file in
 OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt", "/proc/jaxsph-out{suffix}"]

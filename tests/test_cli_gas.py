@@ -49,3 +49,22 @@ def test_map_sod_calibrates_each_point(tmp_path, capsys):
     r = rows[0]
     assert r["objective"] <= r["objective_start"] and r["sensitivity_beta"] != 0.0
     assert (tmp_path / "map.csv").exists() and (tmp_path / "map.json").exists()
+
+
+def test_run_steepening_reports_its_errors_against_fubini_and_draws_them(tmp_path, capsys):
+    png = tmp_path / "wave.png"
+    r = _json(capsys, ["run", "steepening", "--sigma", "0.5", "--particles", "200", "--json", "--plot", str(png)])
+    assert r["scene"] == "steepening" and r["particles"] == 200 and r["eos"] == "isentropic"
+    # 200 particles a wavelength at sigma 0.5: 3.1e-3 (docs/steepening.md's convergence table)
+    assert 2e-3 < r["rms_u"] < 4.5e-3 and abs(r["harmonics"][1] / r["harmonics_exact"][1] - 1) < 0.02
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lin = _json(capsys, ["run", "steepening", "--sigma", "0.1", "--particles", "100", "--eos", "linear",
+                         "--form", "symmetric", "--json"])
+    assert lin["eos"] == "linear" and lin["form"] == "symmetric" and lin["rms_u"] > 1e-2
+
+
+def test_calibrate_steepening_moves_alpha_downhill(capsys):
+    r = _json(capsys, ["calibrate", "steepening", "--sigma", "1.5", "--particles", "100", "--iterations", "3",
+                       "--start", "0.1,0", "--json"])
+    assert r["l1_u"] < r["l1_u_start"] and r["values"]["alpha"] > 0.1
+    assert abs(r["sensitivity"]["beta"]) < 0.1 * abs(r["sensitivity"]["alpha"])

@@ -94,3 +94,12 @@ def test_the_riemann_invariant_gives_a_right_going_state():
 
 def test_analytic_reexports_the_wave():
     assert analytic.simple_wave is W.simple_wave and analytic.fubini_harmonics is W.fubini_harmonics
+
+
+@pytest.mark.parametrize("sigma", [0.5, 3.0])
+def test_the_slope_is_the_branch_s(sigma):
+    xi = np.linspace(-3.0, 3.0, 301)
+    w, dw = W.simple_wave(xi, sigma, derivative=True)
+    e = 1e-6
+    fd = (W.simple_wave(xi + e, sigma) - W.simple_wave(xi - e, sigma)) / (2 * e)
+    np.testing.assert_allclose(dw, fd, rtol=1e-6, atol=1e-8)

@@ -74,3 +74,35 @@ def test_a_run_that_goes_unstable_names_its_step():
 def test_bad_fields_are_named(field, value):
     with pytest.raises(ValueError, match=rf"^{field}: "):
         steepening(**{field: value})
+
+
+def test_the_gradient_after_the_shock_is_central_differences():
+    """dJ/d(alpha, beta), J = L1(u)/u0 at σ = 1.5 (past the shock), through 2,400 steps and the
+    exact solution's slope at the particles: central differences in float64 agree to 1e-4
+    (measured 1.5e-6)."""
+    from jaxsph.gas.wave_calibrate import _objective_fn, wave_objective
+
+    sc = steepening(sigma_end=1.5, particles=100, alpha=0.3, beta=0.5)
+    th = np.array([0.3, 0.5])
+    v, g = wave_objective(sc).value_and_grad(th)
+    f = jax.jit(lambda t: _objective_fn(sc, ("alpha", "beta"))(t)[0])
+    fd = []
+    for i in range(2):
+        e = np.zeros(2)
+        e[i] = 1e-5
+        fd.append((float(f(th + e)) - float(f(th - e))) / 2e-5)
+    np.testing.assert_allclose(g, fd, rtol=1e-4)
+    assert abs(v - float(f(th))) < 1e-12 * v
+
+
+def test_calibration_moves_alpha_downhill_and_reports_beta_s_weight():
+    from jaxsph.gas.wave_calibrate import calibrate_wave
+
+    sc = steepening(sigma_end=1.5, particles=100, alpha=0.05, beta=0.0)
+    cal = calibrate_wave(sc, iterations=6)
+    assert cal.l1_u < 0.8 * cal.l1_u_start
+    assert cal.values["alpha"] > 0.05
+    # at 10 m/s (Mach 0.03) beta's term is second order in the jump: it moves J far less than alpha's
+    assert abs(cal.sensitivity["beta"]) < 0.1 * abs(cal.sensitivity["alpha"])
+    with pytest.raises(ValueError, match="free"):
+        calibrate_wave(sc, free=("gamma",))

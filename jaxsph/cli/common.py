@@ -300,7 +300,7 @@ def _preset_names() -> tuple:
 def _scene_help() -> str:
     """The scene argument's help, from the one table of presets."""
     return (f"a preset ({', '.join(_preset_names())}) or a TOML file; run and calibrate also take a gas "
-            "tube: sod, noh, strong_tube")
+            "tube (sod, noh, strong_tube) and the steepening sine (steepening)")
 
 
 #: one rule for --dx in every subcommand: the scene's h/dx is kept (h scales with dx) unless --h is given
@@ -346,17 +346,30 @@ _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "
                  "sensors", "sensor_stride", "snapshots", "walls", "kernel_correction", "jitter")
 
 
+#: the acoustic options a gas scene (a tube, the steepening sine) has no use for (argparse dest -> flag)
+ACOUSTIC_ONLY = MappingProxyType({"dx": "--dx", "h": "--h", "source_drive": "--source-drive", "dt_scale": "--dt-scale",
+                  "end_time": "--end-time", "moving": "--fixed/--moving", "sensors": "--sensors",
+                  "sensor_stride": "--sensor-stride", "snapshots": "--snapshots", "walls": "--walls",
+                  "absorber": "--absorber", "kernel_correction": "--kernel-correction", "jitter": "--jitter",
+                  "viscosity": "--viscosity", "law_file": "--law", "devices": "--devices", "target": "--target",
+                  "starts": "--starts", "also": "--also", "omegas": "--omegas", "robust": "--robust",
+                  "history": "--history", "resume": "--resume"})
+
+
+
 #: the gas tubes' own options (argparse dest -> flag): refused for an acoustic scene
 GAS_ONLY = MappingProxyType({"particles": "--particles", "eta": "--eta", "smoothing": "--smoothing", "density": "--density",
             "energy": "--energy", "switch": "--switch", "alpha_min": "--alpha-min", "alpha_max": "--alpha-max",
             "ell": "--ell", "alpha_u": "--alpha-u", "t_end": "--t-end", "window": "--window", "near": "--near", "far_capacity": "--far-capacity",
-            "weight": "--weight"})
+            "weight": "--weight", "amplitude": "--amplitude", "sigma": "--sigma", "eos_kind": "--eos",
+            "form": "--form"})
 
 
 def _refuse_gas_options(args) -> None:
     given = [flag for dest, flag in GAS_ONLY.items() if getattr(args, dest, None) not in (None, False)]
     if given:
-        raise ValueError(f"{given[0]}: an option of the gas scenes (sod, noh, strong_tube), not of {args.scene!r}")
+        raise ValueError(f"{given[0]}: an option of the gas scenes (sod, noh, strong_tube, steepening), "
+                         f"not of {args.scene!r}")
 
 
 def build_scene(args, viscous: bool = False):

@@ -11,25 +11,23 @@ import json
 import time
 from types import MappingProxyType
 
-from .common import EXIT_OK, Progress, _float, _int, _x64, check_output_file
+from .common import ACOUSTIC_ONLY, EXIT_OK, Progress, _float, _int, _x64, check_output_file
 
 __all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_run_gas", "cmd_calibrate_gas",
            "cmd_cost_gas", "cmd_map_gas"]
 
 GAS_SCENES = ("sod", "noh", "strong_tube")
 
-#: the acoustic options a gas scene has no use for (argparse dest -> flag)
-_ACOUSTIC_ONLY = MappingProxyType({"dx": "--dx", "h": "--h", "source_drive": "--source-drive", "dt_scale": "--dt-scale",
-                  "end_time": "--end-time", "moving": "--fixed/--moving", "sensors": "--sensors",
-                  "sensor_stride": "--sensor-stride", "snapshots": "--snapshots", "walls": "--walls",
-                  "absorber": "--absorber", "kernel_correction": "--kernel-correction", "jitter": "--jitter",
-                  "viscosity": "--viscosity", "law_file": "--law", "devices": "--devices", "target": "--target",
-                  "starts": "--starts", "also": "--also", "omegas": "--omegas", "robust": "--robust",
-                  "history": "--history", "resume": "--resume"})
-
+_ACOUSTIC_ONLY = ACOUSTIC_ONLY
 
 def is_gas(args) -> bool:
-    return getattr(args, "scene", None) in GAS_SCENES
+    """A gas tube or the steepening sine (which :mod:`jaxsph.cli.wave` runs)."""
+    from .wave import WAVE_SCENES
+
+    return getattr(args, "scene", None) in GAS_SCENES + WAVE_SCENES
+
+
+_WAVE_ONLY = MappingProxyType({"amplitude": "--amplitude", "sigma": "--sigma", "eos_kind": "--eos", "form": "--form"})
 
 
 def add_gas_options(p) -> None:
@@ -52,11 +50,21 @@ def add_gas_options(p) -> None:
                    "the rest of the window in far rows)")
     g.add_argument("--far-capacity", dest="far_capacity", type=_int("--far-capacity"),
                    help="gas: particles the far rows hold (default sized from the exact solution)")
+    w = p.add_argument_group("the steepening sine (steepening)")
+    w.add_argument("--amplitude", type=_float("--amplitude"), help="steepening: velocity amplitude u0 (m/s; 10)")
+    w.add_argument("--sigma", type=_float("--sigma"), help="steepening: end time over the shock-formation time (0.5)")
+    w.add_argument("--eos", dest="eos_kind", choices=["isentropic", "linear"],
+                   help="steepening: isentropic air (default) or the linear equation of state")
+    w.add_argument("--form", choices=["consistent", "symmetric"], help="steepening: the momentum and continuity form")
 
 
 def build_gas_scene(args):
     """The gas preset with the options given (``ValueError`` naming a bad field or a foreign option)."""
     from .. import gas
+
+    wave = [flag for dest, flag in _WAVE_ONLY.items() if getattr(args, dest, None) is not None]
+    if wave:
+        raise ValueError(f"{wave[0]}: an option of the steepening sine, not of the gas scene {args.scene!r}")
 
     given = [flag for dest, flag in _ACOUSTIC_ONLY.items()
              if getattr(args, dest, None) is not None and (dest == "moving" or getattr(args, dest) is not False)]
@@ -118,6 +126,10 @@ def _pair_rate(scene, res, run_s: float) -> dict:
 
 
 def cmd_run_gas(args) -> int:
+    from .wave import cmd_run_wave, is_wave
+
+    if is_wave(args):
+        return cmd_run_wave(args)
     jax = _x64()
     import numpy as np
 
@@ -173,6 +185,10 @@ def cmd_run_gas(args) -> int:
 
 
 def cmd_calibrate_gas(args) -> int:
+    from .wave import cmd_calibrate_wave, is_wave
+
+    if is_wave(args):
+        return cmd_calibrate_wave(args)
     _x64()
     from ..gas.calibrate import calibrate_gas
 
@@ -226,8 +242,17 @@ def cmd_calibrate_gas(args) -> int:
     return EXIT_OK
 
 
+def _no_wave(args, what: str) -> None:
+    from .wave import is_wave
+
+    if is_wave(args):
+        raise ValueError(f"scene: {what} of the steepening sine is not built yet (docs/steepening.md); "
+                         f"{what} takes sod, noh, strong_tube or an acoustic scene")
+
+
 def cmd_cost_gas(args) -> int:
     """``jaxsph cost sod``: L1(ρ) against run time (OUT/shock_cost.csv, .json, .md, .png)."""
+    _no_wave(args, "cost")
     _x64()
     import matplotlib
 
@@ -294,6 +319,7 @@ _MAP_ACOUSTIC = MappingProxyType({"m_dx": "--dx", "m_kernel": "--kernel", "m_cou
 
 def cmd_map_gas(args) -> int:
     """``jaxsph map sod --particles 160,320 --h-ratio 1.0,1.2``: α*, β* per point (OUT/map.csv, .json, .png)."""
+    _no_wave(args, "the map")
     _x64()
     import os
 

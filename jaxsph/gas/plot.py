@@ -8,7 +8,7 @@ from ..io import atomic_savefig
 from .particles import particles
 from .scene import GasScene, exact
 
-__all__ = ["plot_gas", "plot_gas_calibration"]
+__all__ = ["plot_gas", "plot_gas_calibration", "plot_wave"]
 
 
 def plot_gas(scene: GasScene, res, path, title: str = "") -> None:
@@ -67,4 +67,42 @@ def plot_gas_calibration(history, names, path, title: str = "") -> None:
     fig.suptitle(title)
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def plot_wave(scene, res, err: dict, path) -> None:
+    """The steepening sine at its end: u/u0 against the phase k(x − c0 t) beside the exact
+    solution, and the harmonics' amplitudes |B_n| against σ, Fubini's and the weak-shock
+    solution's curves (n = 1..5) with the run's values at its σ as markers (one PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..exact_wave import simple_wave, wave_harmonics
+
+    x, u = np.asarray(res.x), np.asarray(res.u)
+    xi = np.mod(scene.k * (x - scene.c0 * scene.t_end) + np.pi, 2 * np.pi) - np.pi
+    order = np.argsort(xi)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    g = np.linspace(-np.pi, np.pi, 2001)
+    a.plot(g, simple_wave(g, scene.sigma_end), "k-", lw=1, label="exact")
+    a.plot(xi[order], u[order] / scene.amplitude, ".", ms=3, label="SPH")
+    a.set_xlabel("phase k(x − c0 t)")
+    a.set_ylabel("u / u0")
+    a.set_title(f"σ = {scene.sigma_end:g}, u0 = {scene.amplitude:g} m/s, {scene.particles} particles/λ")
+    a.legend()
+    top = max(1.5, 1.2 * scene.sigma_end)
+    s = np.linspace(0.0, top, 200)
+    curves = np.array([wave_harmonics(v, 5) for v in s])
+    for n in range(5):
+        line, = b.plot(s, np.abs(curves[:, n]), lw=1, label=f"B{n + 1}")
+        b.plot([scene.sigma_end], [abs(err["harmonics"][n])], "o", color=line.get_color())
+    b.axvline(1.0, color="0.7", lw=0.8)
+    b.set_xlabel("σ = t / t_s")
+    b.set_ylabel("|B_n|")
+    b.set_title("harmonics: theory (lines), SPH (dots)")
+    b.legend()
+    fig.tight_layout()
+    atomic_savefig(fig, path)
     plt.close(fig)

@@ -39,7 +39,7 @@ from ..kernels import get_kernel
 from ..solver.types import NO_BAD_STEP, SimulationError
 
 __all__ = ["SteepeningScene", "steepening", "check_steepening", "WaveParams", "WaveResult", "wave_params",
-           "make_wave_run", "simulate_wave", "wave_errors", "FORMS", "AIR"]
+           "make_wave_run", "simulate_wave", "raise_if_bad_wave", "wave_errors", "FORMS", "AIR"]
 
 FORMS = ("consistent", "symmetric")
 #: air at 20 °C: γ, P0 (Pa), ρ0 (kg/m³)
@@ -323,7 +323,11 @@ WAVE_BAD = ("particles crossed", "a value is not finite or the density not posit
 def simulate_wave(scene: SteepeningScene, params: WaveParams | None = None) -> WaveResult:
     """Run to σ_end (compiled once per scene); ``SimulationError`` naming the step where it went bad."""
     scene = check_steepening(scene)
-    res = _wave_program(scene)(wave_params(scene) if params is None else params)
+    return raise_if_bad_wave(scene, _wave_program(scene)(wave_params(scene) if params is None else params))
+
+
+def raise_if_bad_wave(scene: SteepeningScene, res: WaveResult) -> WaveResult:
+    """``SimulationError`` naming the first bad step (and its σ) and what went wrong; the result otherwise."""
     step = int(res.first_bad_step)
     if step != NO_BAD_STEP:
         raise SimulationError(f"{scene.name}: the run went bad at step {step} of {scene.n_steps} "

@@ -1,0 +1,126 @@
+"""The steepening sine on the command line: ``jaxsph run steepening --amplitude 10 --sigma 0.5``
+and ``jaxsph calibrate steepening --sigma 3 --free alpha,beta`` (docs/steepening.md).
+
+Its options: ``--amplitude`` (u0, m/s), ``--sigma`` (the end time over the shock-formation
+time), ``--eos`` (isentropic air, linear), ``--form`` (consistent, symmetric), with the gas
+scenes' ``--particles`` (a wavelength's), ``--eta``, and ``--alpha``, ``--beta``, ``--courant``,
+``--kernel``, ``--float32``; every other scene option is refused by name.
+"""
+from __future__ import annotations
+
+import json
+import time
+
+from .common import ACOUSTIC_ONLY, EXIT_OK, Progress, _x64, check_output_file
+
+__all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "cmd_run_wave", "cmd_calibrate_wave"]
+
+WAVE_SCENES = ("steepening",)
+#: the options the steepening sine takes (argparse dest -> its field)
+_WAVE_FIELDS = (("amplitude", "amplitude"), ("sigma", "sigma_end"), ("eos_kind", "eos"), ("form", "form"),
+                ("particles", "particles"), ("eta", "eta"), ("alpha", "alpha"), ("beta", "beta"),
+                ("courant", "courant"), ("kernel", "kernel"))
+#: the tubes' options the sine has no use for (argparse dest -> flag); the acoustic ones are gas.py's
+_TUBE_ONLY = (("smoothing", "--smoothing"), ("density", "--density"), ("energy", "--energy"), ("switch", "--switch"),
+              ("alpha_min", "--alpha-min"), ("alpha_max", "--alpha-max"), ("ell", "--ell"), ("alpha_u", "--alpha-u"),
+              ("t_end", "--t-end"), ("window", "--window"), ("near", "--near"), ("far_capacity", "--far-capacity"),
+              ("integrator", "--integrator"), ("weight", "--weight"))
+
+def is_wave(args) -> bool:
+    return getattr(args, "scene", None) in WAVE_SCENES
+
+
+def build_wave_scene(args):
+    """The steepening preset with the options given (``ValueError`` naming a bad field, or an
+    option the scene does not take)."""
+    from ..gas.steepening import steepening
+
+    given = [flag for dest, flag in (*_TUBE_ONLY, *ACOUSTIC_ONLY.items())
+             if getattr(args, dest, None) is not None and (dest == "moving" or getattr(args, dest) is not False)]
+    if given:
+        raise ValueError(f"{given[0]}: not an option of the scene 'steepening' (its options: --amplitude, --sigma, "
+                         "--eos, --form, --particles, --eta, --alpha, --beta, --courant, --kernel, --float32)")
+    if getattr(args, "alpha", None) == "law":
+        raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the steepening sine a number")
+    ch = {field: getattr(args, dest) for dest, field in _WAVE_FIELDS if getattr(args, dest, None) is not None}
+    if getattr(args, "float32", False):
+        ch["dtype"] = "float32"
+    return steepening(**ch)
+
+
+def _summary(scene) -> dict:
+    return {"scene": scene.name, "eos": scene.eos, "form": scene.form, "amplitude": scene.amplitude,
+            "mach": scene.amplitude / scene.c0, "wavelength": scene.wavelength, "particles": scene.particles,
+            "kernel": scene.kernel, "eta": scene.eta, "alpha": scene.alpha, "beta": scene.beta,
+            "sigma": scene.sigma_end, "t_shock": scene.t_shock, "t_end": scene.t_end, "n_steps": scene.n_steps,
+            "dt": scene.dt, "courant": scene.courant, "dtype": scene.dtype}
+
+
+def cmd_run_wave(args) -> int:
+    jax = _x64()
+    from ..gas.steepening import _wave_program, raise_if_bad_wave, wave_errors, wave_params
+
+    scene = build_wave_scene(args)
+    if getattr(args, "plot", None):
+        check_output_file("--plot", args.plot, ".png")
+    params = wave_params(scene)
+    t0 = time.perf_counter()
+    compiled = _wave_program(scene).lower(params).compile()
+    t1 = time.perf_counter()
+    res = jax.block_until_ready(compiled(params))
+    t2 = time.perf_counter()
+    raise_if_bad_wave(scene, res)
+    err = wave_errors(scene, res)
+    out = {**_summary(scene), **err, "compile_s": t1 - t0, "run_s": t2 - t1}
+    if getattr(args, "plot", None):
+        from ..gas.plot import plot_wave
+
+        plot_wave(scene, res, err, args.plot)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"{scene.name}: u0 {scene.amplitude:g} m/s (Mach {out['mach']:.3g}), {scene.particles} particles a "
+              f"wavelength, {scene.n_steps} steps to sigma {scene.sigma_end:g} (t {scene.t_end:.4g} s)")
+        print(f"  RMS(u - u_exact)/u0 {err['rms_u']:.4e}, RMS(p - p_exact)/(rho0 c0 u0) {err['rms_p']:.4e}, "
+              f"L1(u)/u0 {err['l1_u']:.4e}, peak {err['peak']:.4f} (exact {err['peak_exact']:.4f})")
+        print("  harmonics B1-B3: " + ", ".join(f"{b:.4f} ({e:.4f})" for b, e in
+                                               zip(err["harmonics"][:3], err["harmonics_exact"][:3])))
+        print(f"  compile {out['compile_s']:.2f} s, run {out['run_s']:.3f} s")
+    return EXIT_OK
+
+
+def cmd_calibrate_wave(args) -> int:
+    _x64()
+    from ..gas.wave_calibrate import calibrate_wave
+
+    scene = build_wave_scene(args)
+    free = tuple(f.strip() for f in args.free.split(",") if f.strip())
+    if args.iterations < 1:
+        raise ValueError(f"--iterations: got {args.iterations}; expected an integer >= 1")
+    lr = 0.5 if args.lr is None else args.lr
+    if not lr > 0:
+        raise ValueError(f"--lr: got {lr}; expected a number > 0")
+    if getattr(args, "mode", None) not in (None, "reverse"):
+        raise ValueError(f"--mode: the steepening sine's gradient is reverse mode; got {args.mode!r}")
+    prog = Progress(args.quiet or args.json)
+    prog.update(0, args.iterations, "iterations")
+
+    def cb(rec):
+        prog.update(rec["iteration"] + 1, args.iterations, "iterations", note=f"L1(u)/u0 {rec['l1_u']:.4e}")
+
+    cal = calibrate_wave(scene, free, start=args.start, iterations=args.iterations, learning_rate=lr,
+                         optimizer=args.optimizer, callback=cb)
+    prog.close()
+    out = {"scene": scene.name, "free": list(free), "values": cal.values, "l1_u": cal.l1_u,
+           "l1_u_start": cal.l1_u_start, "sensitivity": cal.sensitivity, "errors": cal.errors,
+           "errors_start": cal.errors_start, "iterations": len(cal.history), "converged": cal.converged,
+           "stop": cal.stop, "setup": _summary(scene)}
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"{scene.name}: " + ", ".join(f"{k} = {v:.4g}" for k, v in cal.values.items())
+              + f"  (L1(u)/u0 {cal.l1_u:.4e}, from {cal.l1_u_start:.4e})")
+        print("  sensitivity (scale * dJ/dtheta / J at the start): "
+              + ", ".join(f"{k} {v:+.3g}" for k, v in cal.sensitivity.items()))
+        print(f"  {cal.stop}")
+    return EXIT_OK
