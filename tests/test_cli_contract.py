@@ -50,7 +50,9 @@ GAS_BAD = [
     ["run", "sod", "--amplitude", "3"], ["run", "noh", "--sigma", "2"],
     ["calibrate", "steepening", "--free", "gamma"], ["calibrate", "steepening", "--mode", "forward"],
     ["calibrate", "steepening", "--iterations", "0"], ["calibrate", "steepening", "--start", "-1,0"],
-    ["cost", "steepening"], ["map", "steepening"],
+    ["cost", "steepening"], ["map", "steepening", "--amplitude", "0"], ["map", "steepening", "--periods", "0"],
+    ["map", "steepening", "--h-ratio", "1"], ["map", "steepening", "--iterations", "0"],
+    ["map", "sod", "--amplitude", "1"], ["map", "propagation", "--periods", "2"],
 ]
 #: "/proc/...": a folder root may write by its permission bits but cannot create a file in
 OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt", "/proc/jaxsph-out{suffix}"]
@@ -83,7 +85,7 @@ BAD = {
             "--integrator": ["euler"], "--motion": ["sideways"], "--jitter": ["-0.1", "0.9"], "--omega": ["0", "x"],
             "--beta": ["-1", "x"], "--end-time": ["100", "0"], "--out": OUT_DIR_BAD,
             "--cluster": ["localhost:8786", "x"], "--dim": ["4", "0", "x", "1.5"], "--particles": ["1", "x"],
-            "--iterations": ["1", "x"]},
+            "--iterations": ["1", "x"], "--amplitude": ["1", "x"], "--periods": ["2", "x"]},
 }
 FLAGS = {"--quiet", "--debug", "--json", "--float32", "--fixed", "--moving", "--resume", "--overwrite", "--extrapolate", "--quick", "--force-free", "--free-beta", "--switch",
          "-h", "--help"}

@@ -68,3 +68,14 @@ def test_calibrate_steepening_moves_alpha_downhill(capsys):
                        "--start", "0.1,0", "--json"])
     assert r["l1_u"] < r["l1_u_start"] and r["values"]["alpha"] > 0.1
     assert abs(r["sensitivity"]["beta"]) < 0.1 * abs(r["sensitivity"]["alpha"])
+
+
+def test_map_steepening_finds_beta_only_where_the_sound_is_loud(tmp_path, capsys):
+    """Three wavelengths of travel, 100 particles a wavelength: at Mach 1e-4 (still linear,
+    σ 2e-3) β_Π moves J by under 1e-3 of itself; at Mach 0.1 (σ 2.3, past the shock) by percent."""
+    rows = _json(capsys, ["map", "steepening", "--amplitude", "0.0344,34.4", "--particles", "100",
+                          "--iterations", "3", "--json", "--out", str(tmp_path / "m")])
+    quiet, loud = rows
+    assert quiet["status"] == loud["status"] == "ok" and quiet["sigma"] < 0.01 < 2 < loud["sigma"]
+    assert abs(quiet["dj_beta"]) < 1e-3 < 1e-2 < abs(loud["dj_beta"])
+    assert (tmp_path / "m" / "map.csv").read_text().startswith("amplitude,mach,particles")

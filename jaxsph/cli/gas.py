@@ -319,7 +319,13 @@ _MAP_ACOUSTIC = MappingProxyType({"m_dx": "--dx", "m_kernel": "--kernel", "m_cou
 
 def cmd_map_gas(args) -> int:
     """``jaxsph map sod --particles 160,320 --h-ratio 1.0,1.2``: α*, β* per point (OUT/map.csv, .json, .png)."""
-    _no_wave(args, "the map")
+    from .wave import cmd_map_wave, is_wave
+
+    if is_wave(args):
+        return cmd_map_wave(args)
+    if getattr(args, "m_amplitude", None) is not None or getattr(args, "periods", None) is not None:
+        raise ValueError(f"{'--amplitude' if args.m_amplitude is not None else '--periods'}: an option of the "
+                         f"steepening sine's map, not of {args.scene!r}")
     _x64()
     import os
 

@@ -43,7 +43,10 @@ def cmd_map(args) -> int:
         return cmd_map_gas(args)
     if args.m_particles is not None or args.iterations is not None:
         raise ValueError(f"{'--particles' if args.m_particles is not None else '--iterations'}: an option of the "
-                         f"gas scenes' map (sod, noh, strong_tube), not of {args.scene!r}")
+                         f"gas scenes' map (sod, noh, strong_tube, steepening), not of {args.scene!r}")
+    if args.m_amplitude is not None or args.periods is not None:
+        raise ValueError(f"{'--amplitude' if args.m_amplitude is not None else '--periods'}: an option of the "
+                         f"steepening sine's map, not of {args.scene!r}")
     _x64()
     from ..io import atomic_write_csv, atomic_write_text
     from ..viscosity_law import fit_law
@@ -170,6 +173,10 @@ def add_parser(sub):
                    help="gas tubes: comma-separated particle counts left of the diaphragm (default 80,160)")
     m.add_argument("--iterations", type=_int("--iterations"),
                    help="gas tubes: calibration iterations per point (default 25)")
+    m.add_argument("--amplitude", dest="m_amplitude", type=_floats("--amplitude"),
+                   help="steepening: comma-separated velocity amplitudes u0 (m/s; default 0.0344,0.344,3.44,34.4)")
+    m.add_argument("--periods", type=_float("--periods"),
+                   help="steepening: wavelengths every point travels (default 3)")
     m.add_argument("--json", action="store_true")
     _add_common(m)
     return m

@@ -13,7 +13,7 @@ import time
 
 from .common import ACOUSTIC_ONLY, EXIT_OK, Progress, _x64, check_output_file
 
-__all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "cmd_run_wave", "cmd_calibrate_wave"]
+__all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "cmd_run_wave", "cmd_calibrate_wave", "cmd_map_wave"]
 
 WAVE_SCENES = ("steepening",)
 #: the options the steepening sine takes (argparse dest -> its field)
@@ -123,4 +123,59 @@ def cmd_calibrate_wave(args) -> int:
         print("  sensitivity (scale * dJ/dtheta / J at the start): "
               + ", ".join(f"{k} {v:+.3g}" for k, v in cal.sensitivity.items()))
         print(f"  {cal.stop}")
+    return EXIT_OK
+
+
+def cmd_map_wave(args) -> int:
+    """``jaxsph map steepening --amplitude 0.0344,34.4 --particles 100,200``: α*, β* and their
+    identifiability per (amplitude, particles a wavelength) (OUT/map.csv, .json)."""
+    _x64()
+    import os
+
+    from ..gas.wave_map import WAVE_MAP_COLUMNS, wave_map
+    from ..io import atomic_write_csv, atomic_write_text
+    from .common import Unstable, check_output_dir
+    from .gas import _MAP_ACOUSTIC
+
+    given = [f for d, f in _MAP_ACOUSTIC.items() if getattr(args, d, None) not in (None, False)]
+    if getattr(args, "h_ratio", None) is not None:
+        given.append("--h-ratio")
+    if given:
+        raise ValueError(f"{given[0]}: not an option of the steepening sine's map (its options: --amplitude, "
+                         "--particles, --periods, --iterations, --float32, --out, --json)")
+    amplitudes = args.m_amplitude or (0.0344, 0.344, 3.44, 34.4)
+    particles = args.m_particles or (100, 200, 400)
+    periods = 3.0 if args.periods is None else args.periods
+    iterations = 12 if args.iterations is None else args.iterations
+    if iterations < 1:
+        raise ValueError(f"--iterations: got {iterations}; expected an integer >= 1")
+    if args.out:
+        check_output_dir("--out", args.out)
+    prog = Progress(args.quiet or args.json)
+    rows = wave_map(amplitudes, particles, periods=periods, iterations=iterations,
+                    progress=lambda k, n, label: prog.update(k, n, "points", label),
+                    dtype="float32" if args.float32 else "float64")
+    prog.close()
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        atomic_write_csv(os.path.join(args.out, "map.csv"), rows, WAVE_MAP_COLUMNS)
+        atomic_write_text(os.path.join(args.out, "map.json"), json.dumps(rows, indent=1))
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        print(f"steepening: every point {periods:g} wavelengths; dJ = relative change of L1(u)/u0 when alpha "
+              "moves by 0.1, beta by 1, from the optimum")
+        print("| u0 m/s | Mach | particles/wavelength | sigma | alpha* | beta* | L1(u)/u0 start -> end | dJ alpha | dJ beta |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            if r["status"] != "ok":
+                print(f"| {r['amplitude']:g} | {r['mach']:.2g} | {r['particles']} | {r['sigma']:.3g} | "
+                      f"{r['status']}: {r['problem']} |")
+                continue
+            print(f"| {r['amplitude']:g} | {r['mach']:.2g} | {r['particles']} | {r['sigma']:.3g} | {r['alpha']:.3g} | "
+                  f"{r['beta']:.3g} | {r['l1_u_start']:.3e} -> {r['l1_u']:.3e} | {100 * r['dj_alpha']:+.2f}% | "
+                  f"{100 * r['dj_beta']:+.3f}% |")
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        raise Unstable(f"{len(bad)} of {len(rows)} points went bad (rows written): {bad[0]['problem']}")
     return EXIT_OK
