@@ -165,8 +165,9 @@ def cmd_map_wave(args) -> int:
     else:
         print(f"steepening: every point {periods:g} wavelengths; dJ = relative change of L1(u)/u0 when alpha "
               "moves by 0.1, beta by 1, from the optimum")
-        print("| u0 m/s | Mach | particles/wavelength | sigma | alpha* | beta* | L1(u)/u0 start -> end | dJ alpha | dJ beta |")
-        print("|---|---|---|---|---|---|---|---|---|")
+        print("| u0 m/s | Mach | particles/wavelength | sigma | alpha* | beta* | L1(u)/u0 start -> end | dJ alpha | "
+              "dJ beta | converged |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             if r["status"] != "ok":
                 print(f"| {r['amplitude']:g} | {r['mach']:.2g} | {r['particles']} | {r['sigma']:.3g} | "
@@ -174,7 +175,7 @@ def cmd_map_wave(args) -> int:
                 continue
             print(f"| {r['amplitude']:g} | {r['mach']:.2g} | {r['particles']} | {r['sigma']:.3g} | {r['alpha']:.3g} | "
                   f"{r['beta']:.3g} | {r['l1_u_start']:.3e} -> {r['l1_u']:.3e} | {100 * r['dj_alpha']:+.2f}% | "
-                  f"{100 * r['dj_beta']:+.3f}% |")
+                  f"{100 * r['dj_beta']:+.3f}% | {'yes' if r['converged'] else 'no'} |")
     bad = [r for r in rows if r["status"] != "ok"]
     if bad:
         raise Unstable(f"{len(bad)} of {len(rows)} points went bad (rows written): {bad[0]['problem']}")
