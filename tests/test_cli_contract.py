@@ -50,7 +50,8 @@ GAS_BAD = [
     ["run", "sod", "--amplitude", "3"], ["run", "noh", "--sigma", "2"],
     ["calibrate", "steepening", "--free", "gamma"], ["calibrate", "steepening", "--mode", "forward"],
     ["calibrate", "steepening", "--iterations", "0"], ["calibrate", "steepening", "--start", "-1,0"],
-    ["cost", "steepening"], ["map", "steepening", "--amplitude", "0"], ["map", "steepening", "--periods", "0"],
+    ["cost", "steepening", "--repeats", "0"], ["cost", "steepening", "--out", "FILE"],
+    ["map", "steepening", "--amplitude", "0"], ["map", "steepening", "--periods", "0"],
     ["map", "steepening", "--h-ratio", "1"], ["map", "steepening", "--iterations", "0"],
     ["map", "sod", "--amplitude", "1"], ["map", "propagation", "--periods", "2"],
 ]

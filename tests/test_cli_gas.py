@@ -1,6 +1,8 @@
 """The gas tubes on the command line: run and calibrate, their JSON, their exit codes."""
 import json
 
+import pytest
+
 from jaxsph.cli import main
 
 
@@ -70,6 +72,7 @@ def test_calibrate_steepening_moves_alpha_downhill(capsys):
     assert abs(r["sensitivity"]["beta"]) < 0.1 * abs(r["sensitivity"]["alpha"])
 
 
+@pytest.mark.slow
 def test_map_steepening_finds_beta_only_where_the_sound_is_loud(tmp_path, capsys):
     """Three wavelengths of travel, 100 particles a wavelength: at Mach 1e-4 (still linear,
     σ 2e-3) β_Π moves J by under 1e-3 of itself; at Mach 0.1 (σ 2.3, past the shock) by percent."""

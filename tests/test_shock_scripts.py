@@ -44,3 +44,12 @@ def test_steepening_forms_quick(tmp_path):
     _run(["steepening_forms.py", "--quick"], tmp_path)
     rows = json.loads((tmp_path / "steepening_forms.json").read_text())["forms"]
     assert rows[0]["form"] == "consistent" and rows[0]["errors"][1]["rms_u"] < 2e-3
+
+
+@pytest.mark.slow
+def test_cost_steepening_quick(tmp_path, capsys):
+    from jaxsph.cli import main
+
+    assert main(["cost", "steepening", "--quick", "--repeats", "1", "--out", str(tmp_path), "--quiet"]) == 0
+    data = json.loads((tmp_path / "steepening_cost.json").read_text())
+    assert len(data["rows"]) == 16 and (tmp_path / "steepening_cost.png").read_bytes()[:4] == b"\x89PNG"

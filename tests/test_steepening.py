@@ -95,6 +95,7 @@ def test_the_gradient_after_the_shock_is_central_differences():
     assert abs(v - float(f(th))) < 1e-12 * v
 
 
+@pytest.mark.slow
 def test_calibration_moves_alpha_downhill_and_reports_beta_s_weight():
     from jaxsph.gas.wave_calibrate import calibrate_wave
 
@@ -106,3 +107,18 @@ def test_calibration_moves_alpha_downhill_and_reports_beta_s_weight():
     assert abs(cal.sensitivity["beta"]) < 0.1 * abs(cal.sensitivity["alpha"])
     with pytest.raises(ValueError, match="free"):
         calibrate_wave(sc, free=("gamma",))
+
+
+@pytest.mark.slow
+def test_what_accuracy_costs_converges_at_second_order_before_the_shock_and_first_after():
+    """jaxsph cost steepening's rows at 50 and 100 particles a wavelength: the consistent form's
+    error halves twice per doubling before the shock and once after it (measured 1.97 and 0.97
+    over 50-200); the symmetric form does not converge (its background error)."""
+    from jaxsph.gas.wave_cost import wave_cost, wave_orders
+
+    rows = wave_cost(repeats=1, counts=(50, 100))
+    assert all(r["status"] == "ok" and r["run_s"] > 0 for r in rows) and len(rows) == 16
+    o = wave_orders(rows)
+    assert 1.6 < o["before the shock (sigma 0.5): base: consistent, cubic, h = dx"] < 2.4
+    assert 0.7 < o["after the shock (sigma 3, alpha 0.276): base: consistent, cubic, h = dx"] < 1.3
+    assert abs(o["before the shock (sigma 0.5): symmetric form"]) < 0.3

@@ -357,6 +357,15 @@ ACOUSTIC_ONLY = MappingProxyType({"dx": "--dx", "h": "--h", "source_drive": "--s
 
 
 
+#: the acoustic map's options a gas map (a tube's, the steepening sine's) has no use for (argparse dest -> flag)
+MAP_ACOUSTIC = MappingProxyType({"m_dx": "--dx", "m_kernel": "--kernel", "m_courant": "--courant",
+                                  "m_integrator": "--integrator", "m_moving": "--motion/--moving/--fixed",
+                                  "m_jitter": "--jitter", "omega": "--omega", "m_dim": "--dim",
+                                  "free_beta": "--free-beta", "end_time": "--end-time", "resume": "--resume",
+                                  "cluster": "--cluster"})
+
+
+
 #: the gas tubes' own options (argparse dest -> flag): refused for an acoustic scene
 GAS_ONLY = MappingProxyType({"particles": "--particles", "eta": "--eta", "smoothing": "--smoothing", "density": "--density",
             "energy": "--energy", "switch": "--switch", "alpha_min": "--alpha-min", "alpha_max": "--alpha-max",

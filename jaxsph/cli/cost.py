@@ -166,10 +166,10 @@ def add_parser(sub):
 
     full = [p for p, m in COST_PRESETS.items() if m == "full"]
     quick = [p for p, m in COST_PRESETS.items() if m == "quick"]
-    co.add_argument("scene", nargs="?", default="all", choices=["all", *COST_PRESETS, *GAS_SCENES],
+    co.add_argument("scene", nargs="?", default="all", choices=["all", *COST_PRESETS, *GAS_SCENES, "steepening"],
                     help=f"a preset ({', '.join(full)}; with --quick also {', '.join(quick)}), a gas tube "
-                         f"({', '.join(GAS_SCENES)}), or all (the default: propagation and interference, the study's "
-                         "scenes)")
+                         f"({', '.join(GAS_SCENES)}), the steepening sine, or all (the default: propagation and "
+                         "interference, the study's scenes)")
     co.add_argument("--quick", action="store_true", help="end time / 10 and fewer variants")
     co.add_argument("--repeats", type=_int("--repeats"), default=3)
     co.add_argument("--out", default="cost", metavar="DIR")

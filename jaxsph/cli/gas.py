@@ -11,7 +11,7 @@ import json
 import time
 from types import MappingProxyType
 
-from .common import ACOUSTIC_ONLY, EXIT_OK, Progress, _float, _int, _x64, check_output_file
+from .common import ACOUSTIC_ONLY, EXIT_OK, MAP_ACOUSTIC, Progress, _float, _int, _x64, check_output_file
 
 __all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_run_gas", "cmd_calibrate_gas",
            "cmd_cost_gas", "cmd_map_gas"]
@@ -242,17 +242,12 @@ def cmd_calibrate_gas(args) -> int:
     return EXIT_OK
 
 
-def _no_wave(args, what: str) -> None:
-    from .wave import is_wave
-
-    if is_wave(args):
-        raise ValueError(f"scene: {what} of the steepening sine is not built yet (docs/steepening.md); "
-                         f"{what} takes sod, noh, strong_tube or an acoustic scene")
-
-
 def cmd_cost_gas(args) -> int:
     """``jaxsph cost sod``: L1(ρ) against run time (OUT/shock_cost.csv, .json, .md, .png)."""
-    _no_wave(args, "cost")
+    from .wave import cmd_cost_wave, is_wave
+
+    if is_wave(args):
+        return cmd_cost_wave(args)
     _x64()
     import matplotlib
 
@@ -309,13 +304,7 @@ def cmd_cost_gas(args) -> int:
     return EXIT_OK
 
 
-#: the acoustic map's options a gas map has no use for (argparse dest -> flag)
-_MAP_ACOUSTIC = MappingProxyType({"m_dx": "--dx", "m_kernel": "--kernel", "m_courant": "--courant",
-                                  "m_integrator": "--integrator", "m_moving": "--motion/--moving/--fixed",
-                                  "m_jitter": "--jitter", "omega": "--omega", "m_dim": "--dim",
-                                  "free_beta": "--free-beta", "end_time": "--end-time", "resume": "--resume",
-                                  "cluster": "--cluster"})
-
+_MAP_ACOUSTIC = MAP_ACOUSTIC
 
 def cmd_map_gas(args) -> int:
     """``jaxsph map sod --particles 160,320 --h-ratio 1.0,1.2``: α*, β* per point (OUT/map.csv, .json, .png)."""

@@ -11,9 +11,10 @@ from __future__ import annotations
 import json
 import time
 
-from .common import ACOUSTIC_ONLY, EXIT_OK, Progress, _x64, check_output_file
+from .common import ACOUSTIC_ONLY, EXIT_OK, MAP_ACOUSTIC, Progress, _x64, check_output_file
 
-__all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "cmd_run_wave", "cmd_calibrate_wave", "cmd_map_wave"]
+__all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "cmd_run_wave", "cmd_calibrate_wave", "cmd_map_wave",
+           "cmd_cost_wave"]
 
 WAVE_SCENES = ("steepening",)
 #: the options the steepening sine takes (argparse dest -> its field)
@@ -135,9 +136,7 @@ def cmd_map_wave(args) -> int:
     from ..gas.wave_map import WAVE_MAP_COLUMNS, wave_map
     from ..io import atomic_write_csv, atomic_write_text
     from .common import Unstable, check_output_dir
-    from .gas import _MAP_ACOUSTIC
-
-    given = [f for d, f in _MAP_ACOUSTIC.items() if getattr(args, d, None) not in (None, False)]
+    given = [f for d, f in MAP_ACOUSTIC.items() if getattr(args, d, None) not in (None, False)]
     if getattr(args, "h_ratio", None) is not None:
         given.append("--h-ratio")
     if given:
@@ -179,4 +178,66 @@ def cmd_map_wave(args) -> int:
     bad = [r for r in rows if r["status"] != "ok"]
     if bad:
         raise Unstable(f"{len(bad)} of {len(rows)} points went bad (rows written): {bad[0]['problem']}")
+    return EXIT_OK
+
+
+def cmd_cost_wave(args) -> int:
+    """``jaxsph cost steepening``: the error against run time before and after the shock
+    (OUT/steepening_cost.csv, .json, .md, .png)."""
+    _x64()
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..gas.wave_cost import REGIMES, WAVE_VARIANTS, wave_cost, wave_orders
+    from ..io import atomic_savefig, atomic_write_csv, atomic_write_text
+    from .common import Unstable, check_output_dir
+
+    if args.repeats < 1:
+        raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 1 (runs timed per setting)")
+    check_output_dir("--out", args.out)
+    prog = Progress(args.quiet, delay=0.0)
+    rows = wave_cost(quick=args.quick, repeats=args.repeats,
+                     progress=lambda k, n, label: prog.update(k, n, "settings", label))
+    prog.close()
+    order = wave_orders(rows)
+    cols = ("regime", "variant", "particles", "n_steps", "status", "problem", "metric", "error", "run_s", "compile_s")
+    os.makedirs(args.out, exist_ok=True)
+    atomic_write_csv(os.path.join(args.out, "steepening_cost.csv"), rows, cols)
+    atomic_write_text(os.path.join(args.out, "steepening_cost.json"),
+                      json.dumps(dict(rows=rows, orders=order), indent=1))
+    md = [f"steepening: the error against run time (medians of {args.repeats}; before the shock RMS(u)/u0, "
+          "after it L1(u)/u0)", "",
+          "| regime | variant | particles/wavelength | steps | status | error | run s |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['regime']} | {r['variant']} | {r['particles']} | {r['n_steps']} | {r['status']} | "
+                  + (f"{r['error']:.3e}" if r["status"] == "ok" else "") + f" | {r['run_s']:.3f} |")
+    md += ["", "| regime, variant | convergence order |", "|---|---|"]
+    md += [f"| {k} | {'-' if v is None else f'{v:.2f}'} |" for k, v in order.items()]
+    atomic_write_text(os.path.join(args.out, "steepening_cost.md"), "\n".join(md) + "\n")
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    for ax, (reg, _, metric) in zip(axes, REGIMES):
+        for i, (label, _) in enumerate(WAVE_VARIANTS):
+            g = [r for r in rows if r["regime"] == reg and r["variant"] == label and r["status"] == "ok"]
+            if g:
+                o = order[f"{reg}: {label}"]
+                ax.loglog([r["run_s"] for r in g], [r["error"] for r in g], "o-", color=f"C{i}",
+                          label=label + ("" if o is None else f" (order {o:.2f})"))
+        ax.set_xlabel("run time (s)")
+        ax.set_ylabel("RMS(u - u_exact)/u0" if metric == "rms_u" else "L1(u)/u0")
+        ax.set_title(reg)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle("steepening: what accuracy costs")
+    fig.tight_layout()
+    atomic_savefig(fig, os.path.join(args.out, "steepening_cost.png"), dpi=110)
+    plt.close(fig)
+    print("\n".join(md))
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        raise Unstable(f"{len(bad)} of {len(rows)} settings went bad (rows and files written): "
+                       + "; ".join(f"{r['variant']} at {r['particles']}: {r['problem']}" for r in bad[:3]))
     return EXIT_OK
