@@ -15,7 +15,7 @@ def _json(capsys, argv):
 
 def test_run_sod_reports_its_named_errors_and_writes_its_figure(tmp_path, capsys):
     png = tmp_path / "sod.png"
-    r = _json(capsys, ["run", "sod", "--particles", "80", "--json", "--plot", str(png)])
+    r = _json(capsys, ["run", "sod", "--particles", "80", "--near", "4", "--json", "--plot", str(png)])
     assert r["n_particles"] == 90 and r["n_left"] == 80 and r["n_right"] == 10
     for k in ("l1_rho", "mean_rho", "l1_u", "l1_p", "tv_excess_u", "run_s", "compile_s", "signal_speed", "window"):
         assert k in r

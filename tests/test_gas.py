@@ -76,8 +76,9 @@ def test_near_and_far_rows_give_the_whole_window_s_numbers(density):
     """The split pairs (every particle's near offsets, far rows for the few beside a jump) sum
     exactly the pairs of the whole window: the same run to round-off, the sums' order changed at
     each of the run's steps (1e-14 a step allowed; measured 2.6e-12 after 468 steps of the
-    continuity density, 5e-13 with summation)."""
-    sc = gas.sod(**SMALL, density=density)
+    continuity density, 5e-13 with summation).  A run this short defaults to the whole window
+    (FAR_ROWS_FROM): near=4 asks for the rows."""
+    sc = gas.sod(**SMALL, density=density, near=4)
     assert sc.n_near < sc.n_window and sc.n_far_capacity > 0
     a = gas.simulate(sc)
     b = gas.simulate(sc.replace(near=sc.n_window))
@@ -94,7 +95,7 @@ def test_the_rows_hold_every_pair_inside_a_support():
     from jaxsph.gas.neighbours import SKIN, neighbours, pairs_inside
     from jaxsph.gas.particles import particles
 
-    sc = gas.sod(**SMALL)
+    sc = gas.sod(**SMALL, near=4)
     pt = particles(sc)
     rng = np.random.default_rng(3)
     for x, h in ((pt.x, pt.h), (pt.x + 0.2 * rng.uniform(-1, 1, pt.x.size) * pt.h / sc.eta, pt.h * rng.uniform(0.8, 1.25, pt.x.size))):
@@ -113,7 +114,7 @@ def test_the_rows_hold_every_pair_inside_a_support():
 
 
 def test_far_rows_too_few_are_reported():
-    sc = gas.sod(**SMALL, far_capacity=4)
+    sc = gas.sod(**SMALL, near=4, far_capacity=4)
     with pytest.raises(SimulationError, match=r"step 1 .*far rows hold.*\((\d+) particles at once; the far rows hold 4\)"):
         gas.simulate(sc)
 

@@ -63,10 +63,9 @@ class Neighbours(NamedTuple):
 
     def own(self, a):
         """Row particle's values of a per-particle ``(N,)`` array: ``(R, 1)``."""
-        n = a.shape[0]
-        if self.owner.shape[0] == n:
+        if self.far_rows == 0:
             return a[:, None]
-        return jnp.concatenate([a, a[self.owner[n:]]])[:, None]
+        return a[self.owner][:, None]
 
     def of(self, a):
         """Neighbours' values of a per-particle ``(N,)`` array: ``(R, M)``."""
@@ -74,11 +73,11 @@ class Neighbours(NamedTuple):
 
     def sum(self, pair):
         """``Σ_j`` of a pair array ``(R, M)``, per particle: ``(N,)``."""
-        n = self.n_particles
         s = jnp.sum(pair, axis=1)
-        if s.shape[0] == n:
+        if self.far_rows == 0:
             return s
-        return s[:n].at[self.owner[n:]].add(s[n:])
+        n = self.n_particles
+        return s[:n] + jnp.zeros_like(s[:n]).at[self.owner[n:]].add(s[n:])
 
     @property
     def n_particles(self) -> int:

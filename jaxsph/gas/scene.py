@@ -263,13 +263,24 @@ def lattice(scene: GasScene):
     return x, np.arange(x.size) < xl.size
 
 
+#: the whole window's slot-steps (particles x 2 window x steps) from which a scene's default pairs are
+#: near and far rows: those compile in about twice the time (3.4-4.2 s against 2.1 s for a 180-particle
+#: Sod) and run Sod 2.2-2.9x faster, so below this a run (or a short calibration) is quicker whole
+#: (docs/shocks.md, Speed); Sod 180 particles to t 0.2 has 5.4e6, 360 1.9e7, 640 | 80 to t 0.15 5.4e7
+FAR_ROWS_FROM = 1e7
+
+
 @functools.lru_cache(maxsize=64)
 def _pair_rows(scene: GasScene) -> tuple[int, int]:
     """``(near, far capacity)``: the scene's, or sized (:func:`near_for`,
-    :func:`far_capacity_for`); the whole window in near rows where the far
-    rows would hold more than a quarter of the particles (they then cost more
-    than the offsets they leave out)."""
+    :func:`far_capacity_for`); the whole window in near rows for a short run
+    (:data:`FAR_ROWS_FROM`) and where the far rows would hold more than a
+    quarter of the particles (they then cost more than the offsets they leave
+    out)."""
     window = scene.n_window
+    n_all = scene.n + 2 * scene.n_buffer
+    if scene.near is None and n_all * 2 * window * scene.n_steps < FAR_ROWS_FROM:
+        return window, 0
     near = min(window, near_for(scene) if scene.near is None else int(scene.near))
     if near >= window:
         return window, 0
