@@ -1,7 +1,7 @@
 """The steepening sine's forms, smoothing lengths and viscosities against the exact solution
 (docs/steepening.md): the tables its choices rest on.
 
-    python scripts/steepening_forms.py [--out steepening_forms] [--quick]
+    python scripts/steepening_forms.py [--out steepening_forms] [--quick] [--quiet]
 
 1. form x equation of state: RMS(u - u_exact)/u0 at sigma = 0.1, 0.5, 0.9 (400 particles a
    wavelength, u0 = 10 m/s, cubic, h = dx);
@@ -9,7 +9,7 @@
 3. convergence before the shock: 200, 400, 800 particles at sigma 0.5 and 0.9, fitted order;
 4. after the shock, sigma = 3: Monaghan alpha, beta against the weak-shock solution: L1(u)/u0,
    the peak, the first three harmonics' relative errors.
---quick runs the first table's first row only.  Writes OUT/steepening_forms.md and .json
+--quick runs the first table's first row only; --quiet drops the progress on stderr.  Writes OUT/steepening_forms.md and .json
 (atomically).
 """
 from __future__ import annotations
@@ -46,6 +46,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="steepening_forms")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
     md, data = [], {}
     md += ["| form | eos | sigma 0.1 | 0.5 | 0.9 |", "|---|---|---|---|---|"]
@@ -56,7 +57,8 @@ def main(argv=None):
         es = [_err(form=form, eos=eos, sigma_end=s) for s in (0.1, 0.5, 0.9)]
         data["forms"].append(dict(form=form, eos=eos, errors=es))
         md.append(f"| {form} | {eos} | " + " | ".join(_f(e) for e in es) + " |")
-        print(md[-1], file=sys.stderr, flush=True)
+        if not a.quiet:
+            print(md[-1], file=sys.stderr, flush=True)
     if not a.quick:
         md += ["", "| kernel | h/dx | sigma 0.5 | 0.9 |", "|---|---|---|---|"]
         data["smoothing"] = []
