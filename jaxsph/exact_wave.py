@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["shock_formation_time", "sawtooth_phase", "sawtooth_amplitude", "simple_wave", "fubini",
-           "fubini_harmonics", "wave_harmonics", "harmonics_of", "riemann_invariant_state"]
+           "fubini_harmonics", "wave_harmonics", "harmonics_of", "riemann_invariant_state", "riemann_part", "harmonic_magnitudes",
+           "driven_wave", "fubini_retarded"]
 
 
 def shock_formation_time(u0: float, k: float, beta: float) -> float:
@@ -145,6 +146,16 @@ def harmonics_of(xi, w, n: int = 10):
     return (1.0 / np.pi) * np.sum(0.5 * (g[:, 1:] + g[:, :-1]) * np.diff(x)[None, :], axis=1)
 
 
+def harmonic_magnitudes(theta, w, n: int = 10):
+    """Magnitudes ``|c_m| = |(1/π) ∫ w e^(−imθ) dθ|`` (m = 1..n) of samples ``w`` at phases
+    ``theta`` ((N,), one period): :func:`harmonics_of`'s rule on both the sine and the cosine,
+    so a shift of phase does not change them.  For ``w = Σ B_m sin(mθ)``, ``|B_m|``."""
+    b = harmonics_of(theta, w, n)
+    a = np.array([harmonics_of(np.asarray(theta, np.float64) + np.pi / (2 * m), w, n)[m - 1]
+                  for m in range(1, n + 1)])
+    return np.hypot(a, b)
+
+
 def riemann_invariant_state(u, eos: str, c0: float, rho0: float, gamma: float = 1.4, p0: float = 0.0):
     """The density and pressure of a right-going simple wave of velocity u (m/s), from its
     Riemann invariant: isentropic ``c = c0 + (γ − 1) u/2``, ``ρ = ρ0 (c/c0)^(2/(γ−1))``,
@@ -159,3 +170,70 @@ def riemann_invariant_state(u, eos: str, c0: float, rho0: float, gamma: float = 
         rho = rho0 * np.exp(u / c0)
         return rho, c0 * c0 * (rho - rho0)
     raise ValueError(f"eos: 'isentropic' or 'linear'; got {eos!r}")
+
+
+def riemann_part(rho, eos: str, c0: float, rho0: float, gamma: float = 1.4):
+    """The density's part of the right-going Riemann invariant ``J+ = u + R(ρ)``,
+    ``R(ρ) = ∫_ρ0^ρ c/ρ' dρ'`` (m/s): linear EOS ``c0 ln(ρ/ρ0)``; isentropic
+    ``2 (c − c0)/(γ − 1)``, ``c = c0 (ρ/ρ0)^((γ−1)/2)``.  A simple wave has ``u = R(ρ)``."""
+    rho = np.asarray(rho, np.float64)
+    if eos == "isentropic":
+        return 2.0 * c0 * np.expm1(0.5 * (gamma - 1.0) * np.log(rho / rho0)) / (gamma - 1.0)
+    if eos == "linear":
+        return c0 * np.log(rho / rho0)
+    raise ValueError(f"eos: 'isentropic' or 'linear'; got {eos!r}")
+
+
+def driven_wave(x, t, u_edge: float, omega: float, c0: float, beta: float, emitted=None, iterations: int = 90):
+    """The exact simple wave a driven boundary launches into gas at rest (docs/physics.md §13).
+
+    The boundary (the source strip's inner edge, a Lagrangian point) starts at x = 0 at t = 0
+    and moves with ``u_e(τ) = u_edge sin(ωτ)``, so it sits at ``X_e(τ) = (u_edge/ω)(1 − cos ωτ)``;
+    it emits the velocity ``u_b(τ) = emitted(τ)`` (m/s; default ``u_e(τ)``), which the gas
+    carries unchanged along the characteristic ``x = X_e(τ) + (c0 + β u_b(τ))(t − τ)`` (exact
+    for a simple wave: the isentropic gas's ``c + u`` is ``c0 + (γ+1)u/2``, the linear EOS's
+    ``c0 + u``).  For each (x, t) the emission time τ ∈ [0, t] is found by bisection (the
+    characteristic's position falls monotonically with τ until characteristics cross, at about
+    ``x̄ = c0²/(β ω u_edge)``).  x, t: broadcastable arrays (m, s).  Returns ``(u, tau, ok)``:
+    u (m/s; 0 ahead of the front ``x ≥ c0 t``), τ (s), and ``ok`` False where the point lies
+    behind the boundary or past the crossing of characteristics (there the wave has shocked)."""
+    x, t = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(t, np.float64))
+    ub = (lambda tau: u_edge * np.sin(omega * tau)) if emitted is None else emitted
+
+    def pos(tau):
+        return u_edge / omega * (1.0 - np.cos(omega * tau)) + (c0 + beta * ub(tau)) * (t - tau)
+
+    lo, hi = np.zeros_like(t), t.copy()          # pos(lo) = c0 t >= x >= pos(hi) = X_e(t)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        right = pos(mid) >= x
+        lo, hi = np.where(right, mid, lo), np.where(right, hi, mid)
+    tau = 0.5 * (lo + hi)
+    ahead = x >= c0 * t
+    tau = np.where(ahead, 0.0, tau)
+    u = np.where(ahead, 0.0, ub(tau))
+    eps = 1e-7 / omega
+    slope = (pos(tau + eps) - pos(tau - eps)) / (2 * eps)
+    behind = x < u_edge / omega * (1.0 - np.cos(omega * t))
+    ok = ahead | (~behind & (slope < 0) & (np.abs(pos(tau) - x) <= 1e-9 * (1.0 + np.abs(x))))
+    return u, tau, ok
+
+
+def fubini_retarded(x, t, u0: float, omega: float, c0: float, beta: float, n_terms: int = 200):
+    """Fubini's solution for a boundary driven at ``u0 sin(ωt)``, in retarded time
+    ``θ = ω (t − x/c0)`` and distance ``σ = x/x̄``, ``x̄ = c0²/(β ω u0)``:
+    ``u/u0 = Σ_n 2 J_n(nσ)/(nσ) sin(nθ)`` (0 ahead of the front θ < 0; σ < 1).  It solves
+    ``w = sin(θ + σ w)``, the driven wave to first order in the Mach number u0/c0 (the boundary's
+    displacement and ``1/(c0 + β u) ≈ (1 − β u/c0)/c0`` dropped).  Returns u (m/s)."""
+    from scipy.special import jv
+
+    x, t = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(t, np.float64))
+    sigma = x * beta * omega * u0 / c0**2
+    if np.any(sigma >= 1):
+        raise ValueError(f"x: Fubini's series holds before the shock, x < x_bar = {c0**2 / (beta * omega * u0):.4g} m; "
+                         f"got x up to {float(np.max(x)):.4g} m")
+    theta = omega * (t - x / c0)
+    n = np.arange(1, n_terms + 1)
+    s = np.maximum(sigma, 1e-300)[..., None]
+    b = np.where(sigma[..., None] > 0, 2.0 * jv(n, n * s) / (n * s), (n == 1).astype(np.float64))
+    return np.where(theta < 0, 0.0, u0 * np.sum(b * np.sin(theta[..., None] * n), axis=-1))

@@ -67,7 +67,7 @@ def test_nothing_imports_upward():
              "jaxsph.identify": 2, "jaxsph.sweeps": 2,
              "jaxsph.reflection": 2,
              "jaxsph.plotting": 2, "jaxsph.io": 0,
-             "jaxsph.optimise": 2, "jaxsph.gas": 1, "jaxsph.gas.solver": 1, "jaxsph.gas.steepening": 1, "jaxsph.gas.calibrate": 2, "jaxsph.gas.wave_calibrate": 2, "jaxsph.gas.plot": 2, "jaxsph.gas.cost": 3, "jaxsph.gas.map": 3, "jaxsph.gas.wave_map": 3, "jaxsph.gas.wave_cost": 3, "jaxsph": 4, "jaxsph.__main__": 5}
+             "jaxsph.optimise": 2, "jaxsph.gas": 1, "jaxsph.gas.solver": 1, "jaxsph.gas.steepening": 1, "jaxsph.gas.driven": 1, "jaxsph.gas.calibrate": 2, "jaxsph.gas.wave_calibrate": 2, "jaxsph.gas.plot": 2, "jaxsph.gas.cost": 3, "jaxsph.gas.map": 3, "jaxsph.gas.wave_map": 3, "jaxsph.gas.wave_cost": 3, "jaxsph": 4, "jaxsph.__main__": 5}
     for m in graph:
         if m.startswith("jaxsph.solver"):
             layer[m] = 1

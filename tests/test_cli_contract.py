@@ -54,6 +54,13 @@ GAS_BAD = [
     ["map", "steepening", "--amplitude", "0"], ["map", "steepening", "--periods", "0"],
     ["map", "steepening", "--h-ratio", "1"], ["map", "steepening", "--iterations", "0"],
     ["map", "sod", "--amplitude", "1"], ["map", "propagation", "--periods", "2"],
+    ["run", "driven", "--amplitude", "0"], ["run", "driven", "--amplitude", "1e6"],
+    ["run", "driven", "--source-drive", "p"], ["run", "driven", "--particles", "100"],
+    ["run", "driven", "--sigma", "1"], ["run", "driven", "--dx", "-1"], ["run", "driven", "--window", "3"],
+    ["run", "driven", "--sensors", "3"], ["run", "driven", "--plot", "out.txt"],
+    ["calibrate", "driven"], ["map", "driven"], ["run", "driven", "--switch"], ["run", "driven", "--ell", "0.1"],
+    ["run", "steepening", "--alpha-min", "-1"], ["run", "steepening", "--alpha-min", "2", "--alpha-max", "1"],
+    ["calibrate", "steepening", "--switch", "--free", "alpha"], ["calibrate", "steepening", "--free", "ell"],
 ]
 #: "/proc/...": a folder root may write by its permission bits but cannot create a file in
 OUT_FILE_BAD = ["DIR", "missing/out{suffix}", "out.txt", "/proc/jaxsph-out{suffix}"]

@@ -82,3 +82,16 @@ def test_map_steepening_finds_beta_only_where_the_sound_is_loud(tmp_path, capsys
     assert quiet["status"] == loud["status"] == "ok" and quiet["sigma"] < 0.01 < 2 < loud["sigma"]
     assert abs(quiet["dj_beta"]) < 1e-3 < 1e-2 < abs(loud["dj_beta"])
     assert (tmp_path / "m" / "map.csv").read_text().startswith("amplitude,mach,particles")
+
+
+def test_run_driven_reports_the_finite_amplitude_errors_and_the_study_s_drive_exits_3(tmp_path, capsys):
+    png = tmp_path / "driven.png"
+    r = _json(capsys, ["run", "driven", "--amplitude", "5000", "--dx", "0.1", "--json", "--plot", str(png)])
+    assert r["scene"] == "driven" and r["source_drive"] == "riemann" and r["n_particles"] == 1001
+    # docs/steepening.md: at dx 0.1 (h = dx) 6.2e-3 (5e-4 behind the front), the linear wave 0.117 off
+    assert r["rms_u"] < 1e-2 and r["rms_u_behind"] < 1e-3 and r["rms_linear"] > 0.1
+    assert abs(r["u0"] - 5000 / 340.0) < 1e-12 and len(r["sensors"]) == 4
+    assert png.stat().st_size > 10_000
+    rc = main(["run", "driven", "--source-drive", "pu", "--dx", "0.1", "--end-time", "0.08"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "particles crossed" in err and "step" in err

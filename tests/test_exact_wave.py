@@ -103,3 +103,41 @@ def test_the_slope_is_the_branch_s(sigma):
     e = 1e-6
     fd = (W.simple_wave(xi + e, sigma) - W.simple_wave(xi - e, sigma)) / (2 * e)
     np.testing.assert_allclose(dw, fd, rtol=1e-6, atol=1e-8)
+
+
+def test_the_driven_wave_solves_its_characteristics_and_is_fubini_to_first_order_in_mach():
+    """The boundary's simple wave: every point's emission time solves x = X_e(τ) + (c0 + β u)(t − τ);
+    at a vanishing amplitude it is the linear wave (to its distortion σ = x/x̄); Fubini's series in retarded time differs from
+    it by a first-order term in the Mach number (halving u0 at the same σ halves the difference)."""
+    c0, om, beta = 340.0, 50.0, 1.2
+    x = np.linspace(0.0, 120.0, 241)
+    t = 0.4
+    u0 = 15.0
+    u, tau, ok = W.driven_wave(x, t, u0, om, c0, beta)
+    xe = u0 / om * (1 - np.cos(om * tau))
+    assert ok[1:].all() and not ok[0]                                  # x = 0 lies behind the moved edge
+    pos = xe + (c0 + beta * u) * (t - tau)
+    assert np.max(np.abs(pos - x)[(x < c0 * t) & ok]) < 1e-9
+    tiny, _, _ = W.driven_wave(x, t, 1e-4, om, c0, beta)
+    lin = np.where(x < c0 * t, 1e-4 * np.sin(om * (t - x / c0)), 0.0)
+    assert np.max(np.abs(tiny - lin)) / 1e-4 < 2 * x[-1] * beta * om * 1e-4 / c0**2     # 2 sigma at the end
+    diffs = []
+    for amp, xmax in ((3.75, 240.0), (1.875, 480.0)):                 # the same sigma range, x/x_bar <= 0.38
+        xs = np.linspace(1.0, xmax, 300)
+        ts = xmax / c0 + 2 * np.pi / om
+        ue, _, _ = W.driven_wave(xs, ts, amp, om, c0, beta)
+        diffs.append(np.max(np.abs(W.fubini_retarded(xs, ts, amp, om, c0, beta) - ue)) / amp)
+    assert 1.9 < diffs[0] / diffs[1] < 2.1                            # 2.04 (at 15 and 7.5 m/s: 1.62)
+    with pytest.raises(ValueError, match="x_bar"):
+        W.fubini_retarded(np.array([1e4]), 40.0, u0, om, c0, beta)
+
+
+def test_harmonic_magnitudes_ignore_the_phase_and_the_invariant_inverts_the_state():
+    th = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    for shift in (0.0, 0.7, 2.0):
+        w = 0.6 * np.sin(th + shift) + 0.25 * np.cos(2 * (th + shift)) + 0.05 * np.sin(3 * (th + shift))
+        assert np.max(np.abs(W.harmonic_magnitudes(th, w, 4) - [0.6, 0.25, 0.05, 0.0])) < 1e-13
+    u = np.linspace(-30, 30, 13)
+    for eos in ("isentropic", "linear"):
+        rho, _ = W.riemann_invariant_state(u, eos, 343.0, 1.2, 1.4, 101325.0)
+        assert np.max(np.abs(W.riemann_part(rho, eos, 343.0, 1.2, 1.4) - u)) < 1e-11

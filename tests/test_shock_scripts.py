@@ -53,3 +53,19 @@ def test_cost_steepening_quick(tmp_path, capsys):
     assert main(["cost", "steepening", "--quick", "--repeats", "1", "--out", str(tmp_path), "--quiet"]) == 0
     data = json.loads((tmp_path / "steepening_cost.json").read_text())
     assert len(data["rows"]) == 16 and (tmp_path / "steepening_cost.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+def test_steepening_stability_quick(tmp_path):
+    """At 100 particles a wavelength the sine keeps its accuracy to about C 0.54 and goes bad
+    (particles cross) at C 2."""
+    _run(["steepening_stability.py", "--quick"], tmp_path)
+    rows = json.loads((tmp_path / "steepening_stability.json").read_text())
+    assert 0.3 < rows[0]["c_max"] < 1.0 and rows[0]["bad_at"] == 2.0 and "crossed" in rows[0]["bad_why"]
+
+
+@pytest.mark.slow
+def test_driven_wave_quick(tmp_path):
+    _run(["driven_wave.py", "--quick"], tmp_path)
+    rows = json.loads((tmp_path / "driven_wave.json").read_text())["drive"]
+    assert rows[0]["rms_u"] < 1e-2 and rows[0]["rms_linear"] > 0.1

@@ -2,6 +2,7 @@
 solution after it): the consistent form's accuracy, its convergence, the background-pressure
 error of the symmetric form, and the viscosity the shock needs."""
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -122,3 +123,44 @@ def test_what_accuracy_costs_converges_at_second_order_before_the_shock_and_firs
     assert 1.6 < o["before the shock (sigma 0.5): base: consistent, cubic, h = dx"] < 2.4
     assert 0.7 < o["after the shock (sigma 3, alpha 0.276): base: consistent, cubic, h = dx"] < 1.3
     assert abs(o["before the shock (sigma 0.5): symmetric form"]) < 0.3
+
+
+def test_the_switch_raises_alpha_at_the_shock_and_lets_it_decay_elsewhere():
+    """Morris & Monaghan's α_i: its rate is zero at α_min without compression, pulls α towards
+    α_max where the flow compresses and back to α_min at ℓ c/h.  After the shock (σ 1.5) α_i
+    peaks at the shock and the smooth wave keeps α_min; but the peak is 0.098 of α_max 1
+    (docs/steepening.md): a particle crosses this weak shock in about 4h/c0, while α rises at the
+    rate |∇·u| ~ Δu/4h, Δu/c0 = 0.04 times slower."""
+    from jaxsph.gas.steepening import switch_rate
+
+    r = np.asarray(switch_rate(jnp.array([0.1, 0.1, 0.5]), jnp.array([0.0, -200.0, 0.0]), 340.0, 0.01, 0.1, 1.0, 0.1))
+    np.testing.assert_allclose(r, [0.0, 200.0 * 0.9, -0.4 * 0.1 * 340.0 / 0.01], rtol=1e-14)
+    sc = steepening(sigma_end=1.5, particles=200, switch=True, alpha_min=0.05, alpha_max=1.0)
+    res = simulate_wave(sc)
+    a, x, u = (np.asarray(v) for v in (res.alpha, res.x, res.u))
+    dudx = np.gradient(u, x)
+    shock = np.argmin(dudx)                         # the steepest fall of u
+    assert abs(int(np.argmax(a)) - shock) <= 4 and 0.08 < a.max() < 0.2 and np.median(a) < 0.055
+    assert a.min() >= 0.05 - 1e-12
+    off = simulate_wave(sc.replace(switch=False, alpha=0.05))   # the constant floor alone rings more
+    assert wave_errors(sc, res)["peak"] < wave_errors(sc, off)["peak"]
+
+
+def test_the_switch_s_gradient_is_central_differences():
+    """dJ/d(α_min, α_max, ℓ) through the switch, σ 1.5, 100 particles: central differences
+    in float64 to 1e-4."""
+    from jaxsph.gas.wave_calibrate import _objective_fn, wave_objective
+
+    free = ("alpha_min", "alpha_max", "ell")
+    sc = steepening(sigma_end=1.5, particles=100, switch=True, alpha_min=0.2, alpha_max=0.6, ell=0.05)
+    th = np.array([0.2, 0.6, 0.05])
+    v, g = wave_objective(sc, free).value_and_grad(th)
+    f = jax.jit(lambda t: _objective_fn(sc, free)(t)[0])
+    fd = []
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1e-5
+        fd.append((float(f(th + e)) - float(f(th - e))) / 2e-5)
+    np.testing.assert_allclose(g, fd, rtol=1e-4, atol=1e-6 * v)
+    with pytest.raises(ValueError, match="switch"):
+        wave_objective(steepening(sigma_end=1.5, particles=100), free)

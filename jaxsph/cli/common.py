@@ -322,7 +322,7 @@ def _add_scene_options(p, positional=True):
     p.add_argument("--h", type=_float("--h"), help="smoothing length (m); default the scene's h/dx times --dx")
     p.add_argument("--kernel", help="cubic, quintic or gaussian")
     p.add_argument("--integrator", help="liu or symplectic")
-    p.add_argument("--source-drive", dest="source_drive", help="pu (set p and u) or p (set p only)")
+    p.add_argument("--source-drive", dest="source_drive", help="pu (set p and u) or p (set p only); driven: pu or riemann (density of the simple wave)")
     p.add_argument("--dt-scale", dest="dt_scale", help="h (dt = C h/c0) or dx (dt = C dx/c0)")
     p.add_argument("--end-time", dest="end_time", type=_float("--end-time"), help="end time T (s)")
     g = p.add_mutually_exclusive_group()

@@ -40,7 +40,7 @@ def add_gas_options(p) -> None:
     g.add_argument("--density", choices=["continuity", "summation"], help="gas: density by continuity or summation")
     g.add_argument("--energy", choices=["symmetric", "asymmetric"], help="gas: form of the thermal-energy equation")
     g.add_argument("--switch", action="store_true", help="gas: the Morris-Monaghan viscosity switch (alpha_i per particle)")
-    g.add_argument("--alpha-min", dest="alpha_min", type=_float("--alpha-min"), help="gas: the switch's alpha_min (0.1)")
+    g.add_argument("--alpha-min", dest="alpha_min", type=_float("--alpha-min"), help="gas: the switch's alpha_min (0.1; steepening 0)")
     g.add_argument("--alpha-max", dest="alpha_max", type=_float("--alpha-max"), help="gas: the switch's alpha_max (1)")
     g.add_argument("--ell", type=_float("--ell"), help="gas: the switch's decay constant (0.1)")
     g.add_argument("--alpha-u", dest="alpha_u", type=_float("--alpha-u"), help="gas: artificial conductivity (Price 2008)")
@@ -51,7 +51,8 @@ def add_gas_options(p) -> None:
     g.add_argument("--far-capacity", dest="far_capacity", type=_int("--far-capacity"),
                    help="gas: particles the far rows hold (default sized from the exact solution)")
     w = p.add_argument_group("the steepening sine (steepening)")
-    w.add_argument("--amplitude", type=_float("--amplitude"), help="steepening: velocity amplitude u0 (m/s; 10)")
+    w.add_argument("--amplitude", type=_float("--amplitude"), help="steepening: velocity amplitude u0 (m/s; 10); "
+                   "driven: the source strip's pressure amplitude P_A (Pa; 5000)")
     w.add_argument("--sigma", type=_float("--sigma"), help="steepening: end time over the shock-formation time (0.5)")
     w.add_argument("--eos", dest="eos_kind", choices=["isentropic", "linear"],
                    help="steepening: isentropic air (default) or the linear equation of state")

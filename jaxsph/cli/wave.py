@@ -4,7 +4,10 @@ and ``jaxsph calibrate steepening --sigma 3 --free alpha,beta`` (docs/steepening
 Its options: ``--amplitude`` (u0, m/s), ``--sigma`` (the end time over the shock-formation
 time), ``--eos`` (isentropic air, linear), ``--form`` (consistent, symmetric), with the gas
 scenes' ``--particles`` (a wavelength's), ``--eta``, and ``--alpha``, ``--beta``, ``--courant``,
-``--kernel``, ``--float32``; every other scene option is refused by name.
+``--kernel``, ``--switch`` (``--alpha-min``, ``--alpha-max``, ``--ell``), ``--float32``; every other
+scene option is refused by name.  ``jaxsph run driven --amplitude 5000``: the propagation scene
+driven loud (``--source-drive``, ``--eos``, ``--form``, ``--dx``, ``--eta``, ``--end-time``,
+``--alpha``, ``--beta``, ``--courant``, ``--kernel``, ``--float32``), run only.
 """
 from __future__ import annotations
 
@@ -13,22 +16,61 @@ import time
 
 from .common import ACOUSTIC_ONLY, EXIT_OK, MAP_ACOUSTIC, Progress, _x64, check_output_file
 
-__all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "cmd_run_wave", "cmd_calibrate_wave", "cmd_map_wave",
+__all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "build_driven_scene", "cmd_run_driven", "cmd_run_wave", "cmd_calibrate_wave", "cmd_map_wave",
            "cmd_cost_wave"]
 
-WAVE_SCENES = ("steepening",)
+WAVE_SCENES = ("steepening", "driven")
 #: the options the steepening sine takes (argparse dest -> its field)
 _WAVE_FIELDS = (("amplitude", "amplitude"), ("sigma", "sigma_end"), ("eos_kind", "eos"), ("form", "form"),
                 ("particles", "particles"), ("eta", "eta"), ("alpha", "alpha"), ("beta", "beta"),
-                ("courant", "courant"), ("kernel", "kernel"))
+                ("courant", "courant"), ("kernel", "kernel"), ("switch", "switch"), ("alpha_min", "alpha_min"),
+                ("alpha_max", "alpha_max"), ("ell", "ell"))
+#: the switch's options (the sine takes them, the driven scene does not)
+_SWITCH = (("switch", "--switch"), ("alpha_min", "--alpha-min"), ("alpha_max", "--alpha-max"), ("ell", "--ell"))
 #: the tubes' options the sine has no use for (argparse dest -> flag); the acoustic ones are gas.py's
-_TUBE_ONLY = (("smoothing", "--smoothing"), ("density", "--density"), ("energy", "--energy"), ("switch", "--switch"),
-              ("alpha_min", "--alpha-min"), ("alpha_max", "--alpha-max"), ("ell", "--ell"), ("alpha_u", "--alpha-u"),
+_TUBE_ONLY = (("smoothing", "--smoothing"), ("density", "--density"), ("energy", "--energy"), ("alpha_u", "--alpha-u"),
               ("t_end", "--t-end"), ("window", "--window"), ("near", "--near"), ("far_capacity", "--far-capacity"),
               ("integrator", "--integrator"), ("weight", "--weight"))
 
+#: the options the driven scene takes (argparse dest -> its field)
+_DRIVEN_FIELDS = (("amplitude", "amplitude"), ("eos_kind", "eos"), ("form", "form"), ("dx", "dx"), ("eta", "eta"),
+                  ("end_time", "end_time"), ("source_drive", "source_drive"), ("alpha", "alpha"), ("beta", "beta"),
+                  ("courant", "courant"), ("kernel", "kernel"))
+_DRIVEN_TAKES = ("--amplitude, --source-drive, --eos, --form, --dx, --eta, --end-time, --alpha, --beta, --courant, "
+                 "--kernel, --float32")
+
+
 def is_wave(args) -> bool:
     return getattr(args, "scene", None) in WAVE_SCENES
+
+
+def _given(args, table):
+    return [flag for dest, flag in table if getattr(args, dest, None) is not None
+            and (dest == "moving" or getattr(args, dest) is not False)]
+
+
+def build_driven_scene(args):
+    """The driven scene with the options given (``ValueError`` naming a bad field, or an option
+    the scene does not take)."""
+    from ..gas.driven import driven
+
+    own = {dest for dest, _ in _DRIVEN_FIELDS}
+    given = _given(args, [(d, f) for d, f in (*_TUBE_ONLY, *_SWITCH, *ACOUSTIC_ONLY.items(),
+                                              ("particles", "--particles"), ("sigma", "--sigma")) if d not in own])
+    if given:
+        raise ValueError(f"{given[0]}: not an option of the scene 'driven' (its options: {_DRIVEN_TAKES})")
+    if getattr(args, "alpha", None) == "law":
+        raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the driven scene a number")
+    ch = {field: getattr(args, dest) for dest, field in _DRIVEN_FIELDS if getattr(args, dest, None) is not None}
+    if getattr(args, "float32", False):
+        ch["dtype"] = "float32"
+    return driven(**ch)
+
+
+def _run_only(args, command):
+    if args.scene == "driven":
+        raise ValueError(f"{command}: the driven scene is run against its exact solution (jaxsph run driven); "
+                         "calibrate, map and cost take the steepening sine")
 
 
 def build_wave_scene(args):
@@ -36,14 +78,18 @@ def build_wave_scene(args):
     option the scene does not take)."""
     from ..gas.steepening import steepening
 
-    given = [flag for dest, flag in (*_TUBE_ONLY, *ACOUSTIC_ONLY.items())
-             if getattr(args, dest, None) is not None and (dest == "moving" or getattr(args, dest) is not False)]
+    if args.scene == "driven":
+        return build_driven_scene(args)
+    given = _given(args, (*_TUBE_ONLY, *ACOUSTIC_ONLY.items()))
     if given:
         raise ValueError(f"{given[0]}: not an option of the scene 'steepening' (its options: --amplitude, --sigma, "
-                         "--eos, --form, --particles, --eta, --alpha, --beta, --courant, --kernel, --float32)")
+                         "--eos, --form, --particles, --eta, --alpha, --beta, --courant, --kernel, --switch, "
+                         "--alpha-min, --alpha-max, --ell, --float32)")
     if getattr(args, "alpha", None) == "law":
         raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the steepening sine a number")
     ch = {field: getattr(args, dest) for dest, field in _WAVE_FIELDS if getattr(args, dest, None) is not None}
+    if any(k in ch for k in ("alpha_min", "alpha_max", "ell")):
+        ch["switch"] = True                     # a switch parameter turns it on, as for the tubes
     if getattr(args, "float32", False):
         ch["dtype"] = "float32"
     return steepening(**ch)
@@ -51,13 +97,59 @@ def build_wave_scene(args):
 
 def _summary(scene) -> dict:
     return {"scene": scene.name, "eos": scene.eos, "form": scene.form, "amplitude": scene.amplitude,
+            **({"switch": {"alpha_min": scene.alpha_min, "alpha_max": scene.alpha_max, "ell": scene.ell}}
+               if scene.switch else {}),
             "mach": scene.amplitude / scene.c0, "wavelength": scene.wavelength, "particles": scene.particles,
             "kernel": scene.kernel, "eta": scene.eta, "alpha": scene.alpha, "beta": scene.beta,
             "sigma": scene.sigma_end, "t_shock": scene.t_shock, "t_end": scene.t_end, "n_steps": scene.n_steps,
             "dt": scene.dt, "courant": scene.courant, "dtype": scene.dtype}
 
 
+def cmd_run_driven(args) -> int:
+    """``jaxsph run driven --amplitude 5000``: the propagation scene driven loud, against its
+    exact finite-amplitude solution (docs/steepening.md)."""
+    jax = _x64()
+    from ..gas.driven import _driven_program, driven_errors, driven_params, raise_if_bad_driven
+
+    scene = build_driven_scene(args)
+    if getattr(args, "plot", None):
+        check_output_file("--plot", args.plot, ".png")
+    params = driven_params(scene)
+    t0 = time.perf_counter()
+    compiled = _driven_program(scene).lower(params).compile()
+    t1 = time.perf_counter()
+    res = jax.block_until_ready(compiled(params))
+    t2 = time.perf_counter()
+    raise_if_bad_driven(scene, res)
+    err = driven_errors(scene, res)
+    out = {"scene": scene.name, "eos": scene.eos, "source_drive": scene.source_drive, "form": scene.form,
+           "amplitude": scene.amplitude, "u0": scene.u0, "omega": scene.omega, "dx": scene.dx, "eta": scene.eta,
+           "alpha": scene.alpha, "beta": scene.beta, "end_time": scene.end_time, "n_steps": scene.n_steps,
+           "n_particles": int(scene.sites.size), "dtype": scene.dtype, **err,
+           "compile_s": t1 - t0, "run_s": t2 - t1}
+    if getattr(args, "plot", None):
+        from ..gas.plot import plot_driven
+
+        plot_driven(scene, res, err, args.plot)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"driven: P_A {scene.amplitude:g} Pa (u0 {scene.u0:.4g} m/s, Mach {err['mach']:.3g}), drive "
+              f"{scene.source_drive}, x_bar {scene.x_bar:.4g} m, {out['n_particles']} particles, {scene.n_steps} steps")
+        print(f"  over [0, {err['x_max']:.4g}] m: RMS(u - u_exact)/u0 {err['rms_u']:.4e}, RMS(p - p_exact)/P_A "
+              f"{err['rms_p']:.4e}; the linear wave is off by {err['rms_linear']:.4e}, Fubini (retarded time) "
+              f"by {err['rms_fubini']:.4e}")
+        for q in err["sensors"]:
+            print(f"  x {q['x']:g} m (sigma {q['sigma']:.3f}): |B1-B3| " + ", ".join(
+                f"{b:.4f} ({e:.4f}, Fubini {f:.4f})" for b, e, f in
+                zip(q["harmonics"][:3], q["harmonics_exact"][:3], q["harmonics_fubini"][:3])))
+        print(f"  compile {out['compile_s']:.2f} s, run {out['run_s']:.3f} s")
+    return EXIT_OK
+
+
 def cmd_run_wave(args) -> int:
+    if args.scene == "driven":
+        return cmd_run_driven(args)
     jax = _x64()
     from ..gas.steepening import _wave_program, raise_if_bad_wave, wave_errors, wave_params
 
@@ -91,6 +183,7 @@ def cmd_run_wave(args) -> int:
 
 
 def cmd_calibrate_wave(args) -> int:
+    _run_only(args, "calibrate")
     _x64()
     from ..gas.wave_calibrate import calibrate_wave
 
@@ -130,6 +223,7 @@ def cmd_calibrate_wave(args) -> int:
 def cmd_map_wave(args) -> int:
     """``jaxsph map steepening --amplitude 0.0344,34.4 --particles 100,200``: α*, β* and their
     identifiability per (amplitude, particles a wavelength) (OUT/map.csv, .json)."""
+    _run_only(args, "map")
     _x64()
     import os
 

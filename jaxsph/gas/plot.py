@@ -8,7 +8,7 @@ from ..io import atomic_savefig
 from .particles import particles
 from .scene import GasScene, exact
 
-__all__ = ["plot_gas", "plot_gas_calibration", "plot_wave"]
+__all__ = ["plot_gas", "plot_gas_calibration", "plot_wave", "plot_driven"]
 
 
 def plot_gas(scene: GasScene, res, path, title: str = "") -> None:
@@ -103,6 +103,50 @@ def plot_wave(scene, res, err: dict, path) -> None:
     b.set_ylabel("|B_n|")
     b.set_title("harmonics: theory (lines), SPH (dots)")
     b.legend()
+    fig.tight_layout()
+    atomic_savefig(fig, path)
+    plt.close(fig)
+
+
+def plot_driven(scene, res, err: dict, path) -> None:
+    """The driven scene at its end: δp/P_A against x, SPH beside the exact finite-amplitude
+    solution and the linear wave; and the harmonics' magnitudes |B_n| (n = 1..5) against
+    σ = x/x̄, Fubini's curves with the sensors' SPH values as markers (one PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..exact_wave import fubini_harmonics
+    from .driven import exact_driven_at
+
+    x, dp = np.asarray(res.x, np.float64), np.asarray(res.dp, np.float64)
+    t = scene.end_time
+    field = scene.sites > 0
+    _, pe, ok = exact_driven_at(scene, x, t)
+    lin = np.where(x < scene.c0 * t, scene.amplitude * np.sin(scene.omega * (t - x / scene.c0)), 0.0)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4))
+    a.plot(x, lin / scene.amplitude, color="0.6", lw=1, label="linear wave")
+    a.plot(x[field & ok], pe[field & ok] / scene.amplitude, "k-", lw=1, label="exact")
+    a.plot(x, dp / scene.amplitude, ".", ms=2, label="SPH")
+    a.axvspan(-scene.strip, 0.0, color="0.9", label="source strip")
+    a.set_xlabel("x (m)")
+    a.set_ylabel("δp / P_A")
+    a.set_title(f"t = {t:g} s, P_A = {scene.amplitude:g} Pa (Mach {scene.u0 / scene.c0:.3g}), "
+                f"drive {scene.source_drive}")
+    a.legend(fontsize=8)
+    s = np.linspace(0.0, 0.99, 200)
+    curves = np.array([np.abs(fubini_harmonics(v, 5)) for v in s])
+    for n in range(5):
+        line, = b.plot(s, curves[:, n], lw=1, label=f"B{n + 1} (Fubini)")
+        b.plot([q["sigma"] for q in err["sensors"]], [q["harmonics"][n] for q in err["sensors"]], "o",
+               color=line.get_color())
+    b.set_xlabel("σ = x / x̄")
+    b.set_ylabel("|B_n|")
+    b.set_yscale("log")
+    b.set_ylim(1e-4, 1.5)
+    b.set_title("harmonics at the sensors: Fubini (lines), SPH (dots)")
+    b.legend(fontsize=7)
     fig.tight_layout()
     atomic_savefig(fig, path)
     plt.close(fig)

@@ -39,7 +39,7 @@ from ..kernels import get_kernel
 from ..solver.types import NO_BAD_STEP, SimulationError
 
 __all__ = ["SteepeningScene", "steepening", "check_steepening", "WaveParams", "WaveResult", "wave_params",
-           "make_wave_run", "simulate_wave", "raise_if_bad_wave", "wave_errors", "FORMS", "AIR"]
+           "make_wave_run", "wave_rates", "switch_rate", "simulate_wave", "raise_if_bad_wave", "wave_errors", "FORMS", "AIR"]
 
 FORMS = ("consistent", "symmetric")
 #: air at 20 °C: γ, P0 (Pa), ρ0 (kg/m³)
@@ -57,7 +57,10 @@ class SteepeningScene:
     sigma_end: the end time over the shock-formation time ``t_s = 1/(β k u0)``.
     courant: ``Δt = C h/(c0 + 2 u0)``.  kernel, eta: the kernel and h/Δx (fixed h).
     form: ``"consistent"`` or ``"symmetric"``.  alpha, beta: Monaghan α_Π, β_Π.
-    dtype: ``"float64"`` or ``"float32"``."""
+    dtype: ``"float64"`` or ``"float32"``.  switch: the Morris & Monaghan switch on
+    (:func:`switch_rate`): each particle's α_i starts at ``alpha_min`` (the sine starts smooth)
+    and α_Π is ``(α_i + α_j)/2``, β_Π ``beta`` times that over ``alpha_max``; ``alpha`` is then
+    unused.  alpha_min, alpha_max, ell: the switch's parameters (traced)."""
 
     name: str = "steepening"
     eos: str = "isentropic"
@@ -72,6 +75,10 @@ class SteepeningScene:
     alpha: float = 0.0
     beta: float = 0.0
     dtype: str = "float64"
+    switch: bool = False
+    alpha_min: float = 0.0
+    alpha_max: float = 1.0
+    ell: float = 0.1
 
     def replace(self, **changes) -> "SteepeningScene":
         return check_steepening(dataclasses.replace(self, **changes))
@@ -83,6 +90,11 @@ class SteepeningScene:
     @property
     def rho0(self) -> float:
         return AIR[2]
+
+    @property
+    def p0(self) -> float:
+        """The background pressure P0 (Pa)."""
+        return AIR[1]
 
     @property
     def c0(self) -> float:
@@ -155,10 +167,14 @@ def check_steepening(scene: SteepeningScene) -> SteepeningScene:
     num("sigma_end", 0.0, 100.0)
     num("courant", 0.0, 2.0)
     num("eta", 0.0, 10.0)
-    for f in ("alpha", "beta"):
+    for f in ("alpha", "beta", "alpha_min", "alpha_max", "ell"):
         v = getattr(scene, f)
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0):
             raise _bad(f, v, "must be a finite number >= 0")
+    if not isinstance(scene.switch, bool):
+        raise _bad("switch", scene.switch, "must be True or False")
+    if scene.switch and not scene.alpha_min <= scene.alpha_max:
+        raise _bad("alpha_max", scene.alpha_max, f"must be at least alpha_min = {scene.alpha_min:g}")
     if 2 * scene.window + 1 > scene.particles:
         raise _bad("particles", scene.particles, f"must exceed the support's 2 x {scene.window} + 1 neighbours")
     if scene.n_steps > 10**7:
@@ -172,16 +188,21 @@ def steepening(**changes) -> SteepeningScene:
 
 
 class WaveParams(NamedTuple):
-    """Traced inputs: Monaghan α_Π, β_Π and the time step Δt (s)."""
+    """Traced inputs: Monaghan α_Π, β_Π, the time step Δt (s), and the switch's α_min, α_max
+    and ℓ (used where the scene's switch is on)."""
 
     alpha: jax.Array
     beta: jax.Array
     dt: jax.Array
+    alpha_min: jax.Array = 0.0
+    alpha_max: jax.Array = 1.0
+    ell: jax.Array = 0.1
 
 
 class WaveResult(NamedTuple):
     """The state at the end: x (m, unwrapped), u (m/s), drho (kg/m³), dp (Pa), all (N,);
-    first_bad_step (``NO_BAD_STEP`` if none) and bad_code (0 crossed, 1 not finite)."""
+    first_bad_step (``NO_BAD_STEP`` if none) and bad_code (0 crossed, 1 not finite); alpha:
+    the switch's α_i (N,) (empty without it)."""
 
     x: jax.Array
     u: jax.Array
@@ -189,6 +210,7 @@ class WaveResult(NamedTuple):
     dp: jax.Array
     first_bad_step: jax.Array
     bad_code: jax.Array
+    alpha: jax.Array = None
 
 
 def _dtype(scene):
@@ -197,7 +219,8 @@ def _dtype(scene):
 
 def wave_params(scene: SteepeningScene) -> WaveParams:
     f = functools.partial(jnp.asarray, dtype=_dtype(scene))
-    return WaveParams(f(scene.alpha), f(scene.beta), f(scene.dt))
+    return WaveParams(f(scene.alpha), f(scene.beta), f(scene.dt), f(scene.alpha_min), f(scene.alpha_max),
+                      f(scene.ell))
 
 
 def initial_wave(scene: SteepeningScene):
@@ -205,22 +228,22 @@ def initial_wave(scene: SteepeningScene):
     masses ``ρ Δx``: numpy (x, u, drho, dp, m)."""
     x = (np.arange(scene.particles) + 0.5) * scene.dx
     u = scene.amplitude * np.sin(scene.k * x)
-    rho, p = riemann_invariant_state(u, scene.eos, scene.c0, scene.rho0, scene.gamma, AIR[1])
-    dp = p - AIR[1] if scene.eos == "isentropic" else p
+    rho, p = riemann_invariant_state(u, scene.eos, scene.c0, scene.rho0, scene.gamma, scene.p0)
+    dp = p - scene.p0 if scene.eos == "isentropic" else p
     return x, u, rho - scene.rho0, dp, rho * scene.dx
 
 
 def pressure_perturbation(scene: SteepeningScene, drho):
     """``δp = p(ρ0 + δρ) − P0`` (Pa): isentropic ``P0 expm1(γ log1p(δρ/ρ0))``, linear ``c0² δρ``."""
     if scene.eos == "isentropic":
-        return AIR[1] * jnp.expm1(scene.gamma * jnp.log1p(drho / scene.rho0))
+        return scene.p0 * jnp.expm1(scene.gamma * jnp.log1p(drho / scene.rho0))
     return scene.c0**2 * drho
 
 
 def sound_speed(scene: SteepeningScene, drho, dp):
     """Local sound speed (m/s): ``sqrt(γ (P0 + δp)/(ρ0 + δρ))`` or c0."""
     if scene.eos == "isentropic":
-        return jnp.sqrt(scene.gamma * (AIR[1] + dp) / (scene.rho0 + drho))
+        return jnp.sqrt(scene.gamma * (scene.p0 + dp) / (scene.rho0 + drho))
     return jnp.full_like(drho, scene.c0)
 
 
@@ -246,41 +269,66 @@ def viscous_acceleration(m_j, pi, G):
     return -jnp.sum(m_j * pi * G, axis=1)
 
 
+def switch_rate(alpha_i, div_u, c, h, alpha_min, alpha_max, ell):
+    """Morris & Monaghan (1997): ``dα_i/dt = −(α_i − α_min) ℓ c_i/h + max(−∇·u_i, 0)(α_max − α_i)``
+    (1/s), (N,): α_i, ∇·u_i (1/s), c_i (m/s) (N,); h (m); α_min, α_max, ℓ dimensionless."""
+    return -(alpha_i - alpha_min) * ell * c / h + jnp.maximum(-div_u, 0.0) * (alpha_max - alpha_i)
+
+
+def wave_rates(scene, x, u, drho, m, m_j, J, valid, params, period=None, alpha_i=None):
+    """The rates ``(du/dt (m/s²), dδρ/dt (kg/m³/s), dα/dt (1/s) or None)``, (N,) each, of the
+    scene's form (:func:`consistent_rates` or :func:`symmetric_rates`) plus Monaghan's viscosity
+    (:func:`viscous_acceleration`), over the pairs ``(i, J[i, k])``: x, u, drho, m (N,);
+    m_j = m[J], J (N, M) int; valid (N, M) bool or None (every pair); period: the box length
+    for the minimum image, or None (open ends).  h is the scene's ``h`` (fixed); ``params``
+    carries α_Π, β_Π.  alpha_i: the switch's α per particle (N,), or None (α_Π constant):
+    then α_Π = (α_i + α_j)/2, β_Π = β α_Π/α_max, and dα/dt is :func:`switch_rate` with
+    ``∇·u_i = −(dδρ_i/dt)/ρ_i``."""
+    from .rates import monaghan_pi
+
+    kern = get_kernel(scene.kernel)
+    h, rho0 = scene.h, scene.rho0
+    d = x[:, None] - x[J]
+    dx = d if period is None else d - period * jnp.round(d / period)      # the minimum image
+    r = jnp.abs(dx)
+    G = kern.norms[0] * kern.dw(r / h) / h**2 * jnp.sign(dx)
+    if valid is not None:
+        G = jnp.where(valid, G, 0.0)
+    dp = pressure_perturbation(scene, drho)
+    rho = rho0 + drho
+    u_ij = u[:, None] - u[J]
+    if scene.form == "consistent":
+        du, ddrho = consistent_rates(m_j, (m / rho)[J], dx, G, u_ij, dp[:, None], dp[J], rho)
+    else:
+        p_abs = (scene.p0 if scene.eos == "isentropic" else rho0 * scene.c0**2) + dp
+        P = p_abs / rho**2
+        du, ddrho = symmetric_rates(m_j, P[:, None], P[J], G, u_ij)
+    c = sound_speed(scene, drho, dp)
+    if alpha_i is None:
+        a_ij, b_ij, dalpha = params.alpha, params.beta, None
+    else:
+        a_ij = 0.5 * (alpha_i[:, None] + alpha_i[J])
+        b_ij = params.beta * a_ij / jnp.maximum(params.alpha_max, 1e-30)
+        dalpha = switch_rate(alpha_i, -ddrho / rho, c, h, params.alpha_min, params.alpha_max, params.ell)
+    pi = monaghan_pi(u_ij * dx, dx * dx, h, 0.5 * (c[:, None] + c[J]), 0.5 * (rho[:, None] + rho[J]), a_ij, b_ij)
+    return du + viscous_acceleration(m_j, pi, G), ddrho, dalpha
+
+
 def make_wave_run(scene: SteepeningScene):
     """``run(params) -> WaveResult``: the kick-drift-kick leap-frog (u and δρ kicked half a
     step with the old rates, x drifted a whole step, the rates at the predicted state, kicked
     again) over ``scene.n_steps`` steps in one ``lax.scan``; pure, jit and grad it."""
-    from .rates import monaghan_pi
-
     scene = check_steepening(scene)
     dtype = _dtype(scene)
     x0, u0, drho0, _, m = (jnp.asarray(a, dtype) for a in initial_wave(scene))
-    n, K, L, h = scene.particles, scene.window, scene.wavelength, scene.h
-    kern = get_kernel(scene.kernel)
-    c1 = kern.norms[0]
+    n, K, L = scene.particles, scene.window, scene.wavelength
     offs = np.concatenate([np.arange(-K, 0), np.arange(1, K + 1)])
     J = jnp.asarray((np.arange(n)[:, None] + offs[None, :]) % n, jnp.int32)
     m_j = m[J]
     rho0 = scene.rho0
 
-    def rates(x, u, drho, params):
-        d = x[:, None] - x[J]
-        dx = d - L * jnp.round(d / L)                          # the minimum image
-        r = jnp.abs(dx)
-        G = c1 * kern.dw(r / h) / h**2 * jnp.sign(dx)
-        dp = pressure_perturbation(scene, drho)
-        rho = rho0 + drho
-        u_ij = u[:, None] - u[J]
-        if scene.form == "consistent":
-            du, ddrho = consistent_rates(m_j, (m / rho)[J], dx, G, u_ij, dp[:, None], dp[J], rho)
-        else:
-            p_abs = (AIR[1] if scene.eos == "isentropic" else rho0 * scene.c0**2) + dp
-            P = p_abs / rho**2
-            du, ddrho = symmetric_rates(m_j, P[:, None], P[J], G, u_ij)
-        c = sound_speed(scene, drho, dp)
-        pi = monaghan_pi(u_ij * dx, dx * dx, h, 0.5 * (c[:, None] + c[J]), 0.5 * (rho[:, None] + rho[J]),
-                         params.alpha, params.beta)
-        return du + viscous_acceleration(m_j, pi, G), ddrho
+    def rates(x, u, drho, alpha_i, params):
+        return wave_rates(scene, x, u, drho, m, m_j, J, None, params, period=L, alpha_i=alpha_i)
 
     def bad(state, n_step, flag):
         x, u, drho = state
@@ -293,21 +341,26 @@ def make_wave_run(scene: SteepeningScene):
 
     def run(params: WaveParams) -> WaveResult:
         dt = params.dt
-        a0, r0 = rates(x0, u0, drho0, params)
+        al0 = jnp.full(n, params.alpha_min, dtype) if scene.switch else None
+        a0, r0, s0 = rates(x0, u0, drho0, al0, params)
+
+        def half(v, rate):                      # a half kick; the switch's alpha is None without it
+            return None if v is None else v + 0.5 * dt * rate
 
         @jax.checkpoint
         def step(carry, k):
-            x, u, drho, a, r, flag = carry
-            uh, rh = u + 0.5 * dt * a, drho + 0.5 * dt * r
+            x, u, drho, al, a, r, sa, flag = carry
+            uh, rh, alh = half(u, a), half(drho, r), half(al, sa)
             x = x + dt * uh
-            a_new, r_new = rates(x, uh + 0.5 * dt * a, rh + 0.5 * dt * r, params)
-            u, drho = uh + 0.5 * dt * a_new, rh + 0.5 * dt * r_new
-            return (x, u, drho, a_new, r_new, bad((x, u, drho), k, flag)), None
+            a_new, r_new, s_new = rates(x, half(uh, a), half(rh, r), half(alh, sa), params)
+            u, drho, al = half(uh, a_new), half(rh, r_new), half(alh, s_new)
+            return (x, u, drho, al, a_new, r_new, s_new, bad((x, u, drho), k, flag)), None
 
         flag0 = (jnp.asarray(NO_BAD_STEP, jnp.int32), jnp.asarray(0, jnp.int32))
-        (x, u, drho, _, _, flag), _ = lax.scan(step, (x0, u0, drho0, a0, r0, flag0),
-                                              jnp.arange(1, scene.n_steps + 1, dtype=jnp.int32))
-        return WaveResult(x, u, drho, pressure_perturbation(scene, drho), *flag)
+        (x, u, drho, al, _, _, _, flag), _ = lax.scan(step, (x0, u0, drho0, al0, a0, r0, s0, flag0),
+                                                      jnp.arange(1, scene.n_steps + 1, dtype=jnp.int32))
+        return WaveResult(x, u, drho, pressure_perturbation(scene, drho), *flag,
+                          alpha=jnp.zeros(0, dtype) if al is None else al)
 
     return run
 
@@ -340,8 +393,8 @@ def exact_wave_at(scene: SteepeningScene, x, sigma: float):
     t = sigma * scene.t_shock
     w = simple_wave(scene.k * (np.asarray(x) - scene.c0 * t), sigma)
     u = scene.amplitude * w
-    rho, p = riemann_invariant_state(u, scene.eos, scene.c0, scene.rho0, scene.gamma, AIR[1])
-    return u, (p - AIR[1] if scene.eos == "isentropic" else p)
+    rho, p = riemann_invariant_state(u, scene.eos, scene.c0, scene.rho0, scene.gamma, scene.p0)
+    return u, (p - scene.p0 if scene.eos == "isentropic" else p)
 
 
 def wave_errors(scene: SteepeningScene, res: WaveResult, n_harmonics: int = 10) -> dict:

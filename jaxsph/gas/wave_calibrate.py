@@ -20,12 +20,14 @@ from ..exact_wave import simple_wave
 from ..optimise import Objective, minimise
 from .steepening import SteepeningScene, check_steepening, make_wave_run, wave_errors, wave_params
 
-__all__ = ["WAVE_FREE", "WAVE_SCALE", "exact_u", "wave_metrics", "wave_objective", "calibrate_wave",
+__all__ = ["WAVE_FREE", "SWITCH_FREE", "WAVE_SCALE", "exact_u", "wave_metrics", "wave_objective", "calibrate_wave",
            "WaveCalibration"]
 
-WAVE_FREE = ("alpha", "beta")
+WAVE_FREE = ("alpha", "beta", "alpha_min", "alpha_max", "ell")
+#: the switch's parameters (free only where the scene's switch is on, which leaves ``alpha`` unused)
+SWITCH_FREE = ("alpha_min", "alpha_max", "ell")
 #: the optimiser's coordinates are θ / scale
-WAVE_SCALE = MappingProxyType({"alpha": 0.1, "beta": 0.5})
+WAVE_SCALE = MappingProxyType({"alpha": 0.1, "beta": 0.5, "alpha_min": 0.1, "alpha_max": 0.1, "ell": 0.05})
 
 
 def exact_u(scene: SteepeningScene, x, sigma: float):
@@ -83,20 +85,26 @@ def _objective_fn(scene: SteepeningScene, free: tuple):
     return f
 
 
-def _check_free(free) -> tuple:
+def _check_free(free, scene: SteepeningScene) -> tuple:
     free = tuple(free)
     if not free or any(f not in WAVE_FREE for f in free) or len(set(free)) != len(free):
-        raise ValueError(f"free: name one or both of {list(WAVE_FREE)}, once each; got {list(free)}")
+        raise ValueError(f"free: name some of {list(WAVE_FREE)}, once each; got {list(free)}")
+    if scene.switch and "alpha" in free:
+        raise ValueError("free: with the switch on alpha_Pi is each particle's alpha_i; free alpha_min, alpha_max, "
+                         "ell (and beta) instead of alpha")
+    if not scene.switch and any(f in SWITCH_FREE for f in free):
+        raise ValueError(f"free: {[f for f in free if f in SWITCH_FREE][0]} is the switch's; turn it on (switch=True, "
+                         "--switch) or free alpha, beta")
     return free
 
 
-def wave_objective(scene: SteepeningScene, free=WAVE_FREE) -> Objective:
+def wave_objective(scene: SteepeningScene, free=("alpha", "beta")) -> Objective:
     """J over ``free`` as :func:`~jaxsph.optimise.minimise` takes it (reverse mode, the step
     rematerialised); a run that goes bad raises :class:`~jaxsph.SimulationError`."""
     from .steepening import raise_if_bad_wave
 
     scene = check_steepening(scene)
-    free = _check_free(free)
+    free = _check_free(free, scene)
     vg = jax.jit(jax.value_and_grad(_objective_fn(scene, free), has_aux=True))
     dtype = wave_params(scene).dt.dtype
 
@@ -125,13 +133,13 @@ class WaveCalibration(NamedTuple):
     stop: str
 
 
-def calibrate_wave(scene: SteepeningScene, free=WAVE_FREE, *, start=None, iterations: int = 20,
+def calibrate_wave(scene: SteepeningScene, free=("alpha", "beta"), *, start=None, iterations: int = 20,
                    learning_rate: float = 0.5, optimizer: str = "adam", callback=None) -> WaveCalibration:
     """Minimise J (module docstring) over ``free`` from ``start`` (default the scene's values)."""
     from .steepening import simulate_wave
 
     scene = check_steepening(scene)
-    free = _check_free(free)
+    free = _check_free(free, scene)
     obj = wave_objective(scene, free)
     theta0 = np.array([getattr(scene, k) for k in free], np.float64) if start is None \
         else np.asarray(start, np.float64)
