@@ -88,8 +88,8 @@ def test_run_driven_reports_the_finite_amplitude_errors_and_the_study_s_drive_ex
     png = tmp_path / "driven.png"
     r = _json(capsys, ["run", "driven", "--amplitude", "5000", "--dx", "0.1", "--json", "--plot", str(png)])
     assert r["scene"] == "driven" and r["source_drive"] == "riemann" and r["n_particles"] == 1001
-    # docs/steepening.md: at dx 0.1 (h = dx) 6.2e-3 (5e-4 behind the front), the linear wave 0.117 off
-    assert r["rms_u"] < 1e-2 and r["rms_u_behind"] < 1e-3 and r["rms_linear"] > 0.1
+    # at dx 0.1 (h = dx, Courant 0.1) 6.0e-3 (3.1e-4 behind the front), the linear wave 0.117 off
+    assert r["rms_u"] < 8e-3 and r["rms_u_behind"] < 5e-4 and r["rms_linear"] > 0.1
     assert abs(r["u0"] - 5000 / 340.0) < 1e-12 and len(r["sensors"]) == 4
     assert png.stat().st_size > 10_000
     rc = main(["run", "driven", "--source-drive", "pu", "--dx", "0.1", "--end-time", "0.08"])

@@ -18,13 +18,13 @@ def coarse():
 
 
 def test_sph_follows_the_finite_amplitude_solution_not_the_linear_one(coarse):
-    """5 kPa (Mach 0.043), Δx 0.1 m: SPH is 7.6e-3 from the exact solution (docs/steepening.md),
-    the linear wave 0.117 and Fubini's first-order series 3.4e-2 from it; the second and third
+    """5 kPa (Mach 0.043), Δx 0.1 m: SPH is 6.0e-3 from the exact solution (3.1e-4 behind the
+    front), the linear wave 0.117 and Fubini's first-order series 3.4e-2 from it; the second and third
     harmonics the distortion grows at the sensors (3% to 12% of the fundamental) match the
     exact solution's to 1% of their size, and Fubini's B_n = 2 J_n(nσ)/(nσ) to 3%."""
     sc, res = coarse
     e = driven_errors(sc, res)
-    assert e["rms_u"] < 1e-2 and e["rms_u_behind"] < 2e-3
+    assert e["rms_u"] < 8e-3 and e["rms_u_behind"] < 5e-4
     assert e["rms_linear"] > 0.1 and 0.03 < e["rms_fubini"] < 0.04
     assert e["rms_u"] < e["rms_fubini"] / 3
     assert abs(e["rms_p"] - e["rms_u"]) < 0.1 * e["rms_u"]          # the pressure follows u on the simple wave
@@ -42,7 +42,7 @@ def test_a_quieter_drive_is_closer_to_linear():
     and SPH still meets the exact solution."""
     sc = driven(dx=0.1, amplitude=500.0)
     e = driven_errors(sc, simulate_driven(sc))
-    assert 0.009 < e["rms_linear"] < 0.014 and e["rms_u_behind"] < 2e-3
+    assert 0.009 < e["rms_linear"] < 0.014 and e["rms_u_behind"] < 5e-4          # measured 1.17e-2, 2.8e-4
 
 
 def test_the_study_s_drive_has_no_exact_solution_and_says_where_it_breaks():

@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import MappingProxyType
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -346,15 +347,42 @@ _SCENE_FIELDS = ("courant", "dx", "h", "kernel", "integrator", "source_drive", "
                  "sensors", "sensor_stride", "snapshots", "walls", "kernel_correction", "jitter")
 
 
-#: the acoustic options a gas scene (a tube, the steepening sine) has no use for (argparse dest -> flag)
-ACOUSTIC_ONLY = MappingProxyType({"dx": "--dx", "h": "--h", "source_drive": "--source-drive", "dt_scale": "--dt-scale",
-                  "end_time": "--end-time", "moving": "--fixed/--moving", "sensors": "--sensors",
-                  "sensor_stride": "--sensor-stride", "snapshots": "--snapshots", "walls": "--walls",
-                  "absorber": "--absorber", "kernel_correction": "--kernel-correction", "jitter": "--jitter",
-                  "viscosity": "--viscosity", "law_file": "--law", "devices": "--devices", "target": "--target",
-                  "starts": "--starts", "also": "--also", "omegas": "--omegas", "robust": "--robust",
-                  "history": "--history", "resume": "--resume"})
+_A, _T, _S, _D = "acoustic", "tube", "steepening", "driven"
+#: every scene option a kind of scene may refuse: argparse dest -> (its flag, the kinds that take it).
+#: The kinds: acoustic (the linear scenes), tube (sod, noh, strong_tube), steepening, driven.
+#: Options every kind takes (--alpha, --beta, --courant, --kernel, --float32) are not listed.
+SCENE_OPTIONS = MappingProxyType({
+    **{d: (f, frozenset({_A})) for d, f in (
+        ("h", "--h"), ("dt_scale", "--dt-scale"), ("moving", "--fixed/--moving"), ("sensors", "--sensors"),
+        ("sensor_stride", "--sensor-stride"), ("snapshots", "--snapshots"), ("walls", "--walls"),
+        ("absorber", "--absorber"), ("kernel_correction", "--kernel-correction"), ("jitter", "--jitter"),
+        ("viscosity", "--viscosity"), ("law_file", "--law"), ("devices", "--devices"), ("target", "--target"),
+        ("starts", "--starts"), ("also", "--also"), ("omegas", "--omegas"), ("robust", "--robust"),
+        ("history", "--history"), ("resume", "--resume"))},
+    "dx": ("--dx", frozenset({_A, _D})), "source_drive": ("--source-drive", frozenset({_A, _D})),
+    "end_time": ("--end-time", frozenset({_A, _D})),
+    **{d: (f, frozenset({_T})) for d, f in (
+        ("smoothing", "--smoothing"), ("density", "--density"), ("energy", "--energy"), ("alpha_u", "--alpha-u"),
+        ("t_end", "--t-end"), ("window", "--window"), ("near", "--near"), ("far_capacity", "--far-capacity"),
+        ("weight", "--weight"))},
+    "integrator": ("--integrator", frozenset({_A, _T})),
+    **{d: (f, frozenset({_T, _S})) for d, f in (
+        ("particles", "--particles"), ("switch", "--switch"), ("alpha_min", "--alpha-min"),
+        ("alpha_max", "--alpha-max"), ("ell", "--ell"))},
+    "eta": ("--eta", frozenset({_T, _S, _D})), "sigma": ("--sigma", frozenset({_S})),
+    **{d: (f, frozenset({_S, _D})) for d, f in (("amplitude", "--amplitude"), ("eos_kind", "--eos"), ("form", "--form"))},
+})
 
+
+def refuse_options(args, kind: str, name: str) -> None:
+    """``ValueError`` naming the first option given that a scene of ``kind`` does not take, and the
+    options it does take (:data:`SCENE_OPTIONS`)."""
+    for dest, (flag, kinds) in SCENE_OPTIONS.items():
+        v = getattr(args, dest, None)
+        if kind not in kinds and v is not None and (dest == "moving" or v is not False):
+            takes = [f for f, ks in SCENE_OPTIONS.values() if kind in ks]
+            raise ValueError(f"{flag}: not an option of the scene {name!r} (its options: "
+                             + ", ".join(takes + ["--alpha", "--beta", "--courant", "--kernel", "--float32"]) + ")")
 
 
 #: the acoustic map's options a gas map (a tube's, the steepening sine's) has no use for (argparse dest -> flag)
@@ -364,21 +392,6 @@ MAP_ACOUSTIC = MappingProxyType({"m_dx": "--dx", "m_kernel": "--kernel", "m_cour
                                   "free_beta": "--free-beta", "end_time": "--end-time", "resume": "--resume",
                                   "cluster": "--cluster"})
 
-
-
-#: the gas tubes' own options (argparse dest -> flag): refused for an acoustic scene
-GAS_ONLY = MappingProxyType({"particles": "--particles", "eta": "--eta", "smoothing": "--smoothing", "density": "--density",
-            "energy": "--energy", "switch": "--switch", "alpha_min": "--alpha-min", "alpha_max": "--alpha-max",
-            "ell": "--ell", "alpha_u": "--alpha-u", "t_end": "--t-end", "window": "--window", "near": "--near", "far_capacity": "--far-capacity",
-            "weight": "--weight", "amplitude": "--amplitude", "sigma": "--sigma", "eos_kind": "--eos",
-            "form": "--form"})
-
-
-def _refuse_gas_options(args) -> None:
-    given = [flag for dest, flag in GAS_ONLY.items() if getattr(args, dest, None) not in (None, False)]
-    if given:
-        raise ValueError(f"{given[0]}: an option of the gas scenes (sod, noh, strong_tube, steepening), "
-                         f"not of {args.scene!r}")
 
 
 def build_scene(args, viscous: bool = False):
@@ -391,7 +404,7 @@ def build_scene(args, viscous: bool = False):
     law at the scene's settings, said on stderr; ``args.law`` keeps what it said."""
     from .. import scene as S
 
-    _refuse_gas_options(args)
+    refuse_options(args, "acoustic", args.scene)
     if args.scene in S.PRESETS:
         base = None
     elif args.scene.endswith(".toml") or os.path.exists(args.scene):
@@ -448,3 +461,55 @@ def _x64():
 
 def _secs(t: float) -> str:
     return f"{t * 1e3:.3g} ms" if t < 1 else f"{t:.2f} s"
+
+
+def cost_rows(args, run_rows):
+    """The cost commands' start: ``--repeats`` checked, ``--out`` checked, progress shown:
+    ``run_rows(progress)`` -> rows."""
+    if args.repeats < 1:
+        raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 1 (runs timed per setting)")
+    check_output_dir("--out", args.out)
+    prog = Progress(args.quiet, delay=0.0)
+    rows = run_rows(lambda k, n, label: prog.update(k, n, "settings", label))
+    prog.close()
+    return rows
+
+
+def cost_outputs(out: str, stem: str, rows, cols, orders: dict, md: list, panels, title: str) -> None:
+    """Write OUT/STEM.csv, .json (rows and orders), .md and .png (atomically).  panels: one
+    ``(ylabel, title, curves)`` per axis, a curve ``(label, run_s list, error list, order)``:
+    error against run time, log-log."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io import atomic_savefig, atomic_write_csv, atomic_write_text
+
+    os.makedirs(out, exist_ok=True)
+    atomic_write_csv(os.path.join(out, f"{stem}.csv"), rows, cols)
+    atomic_write_text(os.path.join(out, f"{stem}.json"), json.dumps(dict(rows=rows, orders=orders), indent=1))
+    atomic_write_text(os.path.join(out, f"{stem}.md"), "\n".join(md) + "\n")
+    one = len(panels) == 1
+    fig, axes = plt.subplots(1, len(panels), figsize=(7.5, 5) if one else (6 * len(panels), 4.8), squeeze=False)
+    for ax, (ylabel, sub, curves) in zip(axes[0], panels):
+        for i, (label, xs, ys, o) in enumerate(curves):
+            if xs:
+                ax.loglog(xs, ys, "o-", color=f"C{i}", label=label + ("" if o is None else f" (order {o:.2f})"))
+        ax.set_xlabel("run time (s)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(sub)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    atomic_savefig(fig, os.path.join(out, f"{stem}.png"), dpi=110)
+    plt.close(fig)
+
+
+def raise_if_rows_bad(rows, describe) -> None:
+    """``Unstable`` naming the first bad rows (``describe(row)``) where any row is not ok."""
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        raise Unstable(f"{len(bad)} of {len(rows)} settings went bad (rows and files written): "
+                       + "; ".join(f"{describe(r)}: {r['problem']}" for r in bad[:3]))

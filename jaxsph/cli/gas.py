@@ -9,16 +9,14 @@ from __future__ import annotations
 
 import json
 import time
-from types import MappingProxyType
 
-from .common import ACOUSTIC_ONLY, EXIT_OK, MAP_ACOUSTIC, Progress, _float, _int, _x64, check_output_file
+from .common import EXIT_OK, MAP_ACOUSTIC, Progress, _float, _int, _x64, check_output_file, refuse_options
 
 __all__ = ["GAS_SCENES", "is_gas", "add_gas_options", "build_gas_scene", "cmd_run_gas", "cmd_calibrate_gas",
            "cmd_cost_gas", "cmd_map_gas"]
 
 GAS_SCENES = ("sod", "noh", "strong_tube")
 
-_ACOUSTIC_ONLY = ACOUSTIC_ONLY
 
 def is_gas(args) -> bool:
     """A gas tube or the steepening sine (which :mod:`jaxsph.cli.wave` runs)."""
@@ -27,7 +25,6 @@ def is_gas(args) -> bool:
     return getattr(args, "scene", None) in GAS_SCENES + WAVE_SCENES
 
 
-_WAVE_ONLY = MappingProxyType({"amplitude": "--amplitude", "sigma": "--sigma", "eos_kind": "--eos", "form": "--form"})
 
 
 def add_gas_options(p) -> None:
@@ -63,16 +60,7 @@ def build_gas_scene(args):
     """The gas preset with the options given (``ValueError`` naming a bad field or a foreign option)."""
     from .. import gas
 
-    wave = [flag for dest, flag in _WAVE_ONLY.items() if getattr(args, dest, None) is not None]
-    if wave:
-        raise ValueError(f"{wave[0]}: an option of the steepening sine, not of the gas scene {args.scene!r}")
-
-    given = [flag for dest, flag in _ACOUSTIC_ONLY.items()
-             if getattr(args, dest, None) is not None and (dest == "moving" or getattr(args, dest) is not False)]
-    if given:
-        raise ValueError(f"{given[0]}: not an option of the gas scene {args.scene!r} (its options: --particles, "
-                         "--eta, --smoothing, --density, --energy, --switch, --alpha-min, --alpha-max, --ell, "
-                         "--alpha-u, --t-end, --window, --near, --far-capacity, --alpha, --beta, --courant, --kernel, --integrator, --float32)")
+    refuse_options(args, "tube", args.scene)
     if getattr(args, "alpha", None) == "law":
         raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the gas scene a number")
     ref = gas.GAS_PRESETS[args.scene]()
@@ -250,30 +238,14 @@ def cmd_cost_gas(args) -> int:
     if is_wave(args):
         return cmd_cost_wave(args)
     _x64()
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from ..gas.cost import VARIANTS, orders, shock_cost
-    from ..io import atomic_savefig, atomic_write_csv, atomic_write_text
-    from .common import Unstable, check_output_dir
+    from .common import cost_outputs, cost_rows, raise_if_rows_bad
 
-    if args.repeats < 1:
-        raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 1 (runs timed per setting)")
-    check_output_dir("--out", args.out)
-    prog = Progress(args.quiet, delay=0.0)
-    rows = shock_cost(args.scene, quick=args.quick, repeats=args.repeats,
-                      progress=lambda k, n, label: prog.update(k, n, "settings", label))
-    prog.close()
+    rows = cost_rows(args, lambda progress: shock_cost(args.scene, quick=args.quick, repeats=args.repeats,
+                                                       progress=progress))
     order = orders(rows)
     cols = ("variant", "n", "n_left", "n_steps", "status", "problem", "l1_rho", "mean_rho", "tv_excess_u", "run_s",
             "compile_s")
-    import os
-
-    os.makedirs(args.out, exist_ok=True)
-    atomic_write_csv(os.path.join(args.out, "shock_cost.csv"), rows, cols)
-    atomic_write_text(os.path.join(args.out, "shock_cost.json"), json.dumps(dict(rows=rows, orders=order), indent=1))
     md = [f"{args.scene}: L1(rho) against run time (medians of {args.repeats})", "",
           "| variant | particles | steps | status | L1(rho) | TV excess of u | run s |", "|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -282,26 +254,14 @@ def cmd_cost_gas(args) -> int:
                   + f" {r['run_s']:.3f} |")
     md += ["", "| variant | convergence order of L1(rho) |", "|---|---|"]
     md += [f"| {k} | {'-' if v is None else f'{v:.2f}'} |" for k, v in order.items()]
-    atomic_write_text(os.path.join(args.out, "shock_cost.md"), "\n".join(md) + "\n")
-    fig, ax = plt.subplots(figsize=(7.5, 5))
-    for i, (label, _) in enumerate(VARIANTS):
+    curves = []
+    for label, _ in VARIANTS:
         g = [r for r in rows if r["variant"] == label and r["status"] == "ok"]
-        if g:
-            o = order[label]
-            ax.loglog([r["run_s"] for r in g], [r["l1_rho"] for r in g], "o-", color=f"C{i}",
-                      label=label + ("" if o is None else f" (order {o:.2f})"))
-    ax.set_xlabel("run time (s)")
-    ax.set_ylabel("L1(ρ) = ∫|ρ − ρ_exact| dx")
-    ax.set_title(f"{args.scene}: what accuracy costs")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    atomic_savefig(fig, os.path.join(args.out, "shock_cost.png"), dpi=110)
-    plt.close(fig)
+        curves.append((label, [r["run_s"] for r in g], [r["l1_rho"] for r in g], order[label]))
+    cost_outputs(args.out, "shock_cost", rows, cols, order, md, [("L1(ρ) = ∫|ρ − ρ_exact| dx", "", curves)],
+                 f"{args.scene}: what accuracy costs")
     print("\n".join(md))
-    bad = [r for r in rows if r["status"] != "ok"]
-    if bad:
-        raise Unstable(f"{len(bad)} of {len(rows)} settings went bad (rows and files written): "
-                       + "; ".join(f"{r['variant']} at {r['n']}: {r['problem']}" for r in bad[:3]))
+    raise_if_rows_bad(rows, lambda r: f"{r['variant']} at {r['n']}")
     return EXIT_OK
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import time
 
-from .common import ACOUSTIC_ONLY, EXIT_OK, MAP_ACOUSTIC, Progress, _x64, check_output_file
+from .common import EXIT_OK, MAP_ACOUSTIC, Progress, _x64, check_output_file, refuse_options
 
 __all__ = ["WAVE_SCENES", "is_wave", "build_wave_scene", "build_driven_scene", "cmd_run_driven", "cmd_run_wave", "cmd_calibrate_wave", "cmd_map_wave",
            "cmd_cost_wave"]
@@ -25,28 +25,15 @@ _WAVE_FIELDS = (("amplitude", "amplitude"), ("sigma", "sigma_end"), ("eos_kind",
                 ("particles", "particles"), ("eta", "eta"), ("alpha", "alpha"), ("beta", "beta"),
                 ("courant", "courant"), ("kernel", "kernel"), ("switch", "switch"), ("alpha_min", "alpha_min"),
                 ("alpha_max", "alpha_max"), ("ell", "ell"))
-#: the switch's options (the sine takes them, the driven scene does not)
-_SWITCH = (("switch", "--switch"), ("alpha_min", "--alpha-min"), ("alpha_max", "--alpha-max"), ("ell", "--ell"))
-#: the tubes' options the sine has no use for (argparse dest -> flag); the acoustic ones are gas.py's
-_TUBE_ONLY = (("smoothing", "--smoothing"), ("density", "--density"), ("energy", "--energy"), ("alpha_u", "--alpha-u"),
-              ("t_end", "--t-end"), ("window", "--window"), ("near", "--near"), ("far_capacity", "--far-capacity"),
-              ("integrator", "--integrator"), ("weight", "--weight"))
 
 #: the options the driven scene takes (argparse dest -> its field)
 _DRIVEN_FIELDS = (("amplitude", "amplitude"), ("eos_kind", "eos"), ("form", "form"), ("dx", "dx"), ("eta", "eta"),
                   ("end_time", "end_time"), ("source_drive", "source_drive"), ("alpha", "alpha"), ("beta", "beta"),
                   ("courant", "courant"), ("kernel", "kernel"))
-_DRIVEN_TAKES = ("--amplitude, --source-drive, --eos, --form, --dx, --eta, --end-time, --alpha, --beta, --courant, "
-                 "--kernel, --float32")
 
 
 def is_wave(args) -> bool:
     return getattr(args, "scene", None) in WAVE_SCENES
-
-
-def _given(args, table):
-    return [flag for dest, flag in table if getattr(args, dest, None) is not None
-            and (dest == "moving" or getattr(args, dest) is not False)]
 
 
 def build_driven_scene(args):
@@ -54,11 +41,7 @@ def build_driven_scene(args):
     the scene does not take)."""
     from ..gas.driven import driven
 
-    own = {dest for dest, _ in _DRIVEN_FIELDS}
-    given = _given(args, [(d, f) for d, f in (*_TUBE_ONLY, *_SWITCH, *ACOUSTIC_ONLY.items(),
-                                              ("particles", "--particles"), ("sigma", "--sigma")) if d not in own])
-    if given:
-        raise ValueError(f"{given[0]}: not an option of the scene 'driven' (its options: {_DRIVEN_TAKES})")
+    refuse_options(args, "driven", "driven")
     if getattr(args, "alpha", None) == "law":
         raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the driven scene a number")
     ch = {field: getattr(args, dest) for dest, field in _DRIVEN_FIELDS if getattr(args, dest, None) is not None}
@@ -80,11 +63,7 @@ def build_wave_scene(args):
 
     if args.scene == "driven":
         return build_driven_scene(args)
-    given = _given(args, (*_TUBE_ONLY, *ACOUSTIC_ONLY.items()))
-    if given:
-        raise ValueError(f"{given[0]}: not an option of the scene 'steepening' (its options: --amplitude, --sigma, "
-                         "--eos, --form, --particles, --eta, --alpha, --beta, --courant, --kernel, --switch, "
-                         "--alpha-min, --alpha-max, --ell, --float32)")
+    refuse_options(args, "steepening", "steepening")
     if getattr(args, "alpha", None) == "law":
         raise ValueError("--alpha: the viscosity law is the acoustic scenes'; give the steepening sine a number")
     ch = {field: getattr(args, dest) for dest, field in _WAVE_FIELDS if getattr(args, dest, None) is not None}
@@ -105,28 +84,35 @@ def _summary(scene) -> dict:
             "dt": scene.dt, "courant": scene.courant, "dtype": scene.dtype}
 
 
-def cmd_run_driven(args) -> int:
-    """``jaxsph run driven --amplitude 5000``: the propagation scene driven loud, against its
-    exact finite-amplitude solution (docs/steepening.md)."""
+def _timed_run(args, scene, program, params, raise_if_bad, errors):
+    """Check ``--plot``, compile, run (timed apart), raise a bad run's ``SimulationError``:
+    ``(result, errors, compile_s, run_s)``."""
     jax = _x64()
-    from ..gas.driven import _driven_program, driven_errors, driven_params, raise_if_bad_driven
-
-    scene = build_driven_scene(args)
     if getattr(args, "plot", None):
         check_output_file("--plot", args.plot, ".png")
-    params = driven_params(scene)
     t0 = time.perf_counter()
-    compiled = _driven_program(scene).lower(params).compile()
+    compiled = program.lower(params).compile()
     t1 = time.perf_counter()
     res = jax.block_until_ready(compiled(params))
     t2 = time.perf_counter()
-    raise_if_bad_driven(scene, res)
-    err = driven_errors(scene, res)
+    raise_if_bad(scene, res)
+    return res, errors(scene, res), t1 - t0, t2 - t1
+
+
+def cmd_run_driven(args) -> int:
+    """``jaxsph run driven --amplitude 5000``: the propagation scene driven loud, against its
+    exact finite-amplitude solution (docs/steepening.md)."""
+    _x64()
+    from ..gas.driven import _driven_program, driven_errors, driven_params, raise_if_bad_driven
+
+    scene = build_driven_scene(args)
+    res, err, compile_s, run_s = _timed_run(args, scene, _driven_program(scene), driven_params(scene),
+                                            raise_if_bad_driven, driven_errors)
     out = {"scene": scene.name, "eos": scene.eos, "source_drive": scene.source_drive, "form": scene.form,
            "amplitude": scene.amplitude, "u0": scene.u0, "omega": scene.omega, "dx": scene.dx, "eta": scene.eta,
            "alpha": scene.alpha, "beta": scene.beta, "end_time": scene.end_time, "n_steps": scene.n_steps,
            "n_particles": int(scene.sites.size), "dtype": scene.dtype, **err,
-           "compile_s": t1 - t0, "run_s": t2 - t1}
+           "compile_s": compile_s, "run_s": run_s}
     if getattr(args, "plot", None):
         from ..gas.plot import plot_driven
 
@@ -150,21 +136,13 @@ def cmd_run_driven(args) -> int:
 def cmd_run_wave(args) -> int:
     if args.scene == "driven":
         return cmd_run_driven(args)
-    jax = _x64()
+    _x64()
     from ..gas.steepening import _wave_program, raise_if_bad_wave, wave_errors, wave_params
 
     scene = build_wave_scene(args)
-    if getattr(args, "plot", None):
-        check_output_file("--plot", args.plot, ".png")
-    params = wave_params(scene)
-    t0 = time.perf_counter()
-    compiled = _wave_program(scene).lower(params).compile()
-    t1 = time.perf_counter()
-    res = jax.block_until_ready(compiled(params))
-    t2 = time.perf_counter()
-    raise_if_bad_wave(scene, res)
-    err = wave_errors(scene, res)
-    out = {**_summary(scene), **err, "compile_s": t1 - t0, "run_s": t2 - t1}
+    res, err, compile_s, run_s = _timed_run(args, scene, _wave_program(scene), wave_params(scene),
+                                            raise_if_bad_wave, wave_errors)
+    out = {**_summary(scene), **err, "compile_s": compile_s, "run_s": run_s}
     if getattr(args, "plot", None):
         from ..gas.plot import plot_wave
 
@@ -279,30 +257,12 @@ def cmd_cost_wave(args) -> int:
     """``jaxsph cost steepening``: the error against run time before and after the shock
     (OUT/steepening_cost.csv, .json, .md, .png)."""
     _x64()
-    import os
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from ..gas.wave_cost import REGIMES, WAVE_VARIANTS, wave_cost, wave_orders
-    from ..io import atomic_savefig, atomic_write_csv, atomic_write_text
-    from .common import Unstable, check_output_dir
+    from .common import cost_outputs, cost_rows, raise_if_rows_bad
 
-    if args.repeats < 1:
-        raise ValueError(f"--repeats: got {args.repeats}; expected an integer >= 1 (runs timed per setting)")
-    check_output_dir("--out", args.out)
-    prog = Progress(args.quiet, delay=0.0)
-    rows = wave_cost(quick=args.quick, repeats=args.repeats,
-                     progress=lambda k, n, label: prog.update(k, n, "settings", label))
-    prog.close()
+    rows = cost_rows(args, lambda progress: wave_cost(quick=args.quick, repeats=args.repeats, progress=progress))
     order = wave_orders(rows)
     cols = ("regime", "variant", "particles", "n_steps", "status", "problem", "metric", "error", "run_s", "compile_s")
-    os.makedirs(args.out, exist_ok=True)
-    atomic_write_csv(os.path.join(args.out, "steepening_cost.csv"), rows, cols)
-    atomic_write_text(os.path.join(args.out, "steepening_cost.json"),
-                      json.dumps(dict(rows=rows, orders=order), indent=1))
     md = [f"steepening: the error against run time (medians of {args.repeats}; before the shock RMS(u)/u0, "
           "after it L1(u)/u0)", "",
           "| regime | variant | particles/wavelength | steps | status | error | run s |", "|---|---|---|---|---|---|---|"]
@@ -311,27 +271,14 @@ def cmd_cost_wave(args) -> int:
                   + (f"{r['error']:.3e}" if r["status"] == "ok" else "") + f" | {r['run_s']:.3f} |")
     md += ["", "| regime, variant | convergence order |", "|---|---|"]
     md += [f"| {k} | {'-' if v is None else f'{v:.2f}'} |" for k, v in order.items()]
-    atomic_write_text(os.path.join(args.out, "steepening_cost.md"), "\n".join(md) + "\n")
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
-    for ax, (reg, _, metric) in zip(axes, REGIMES):
-        for i, (label, _) in enumerate(WAVE_VARIANTS):
+    panels = []
+    for reg, _, metric in REGIMES:
+        curves = []
+        for label, _ in WAVE_VARIANTS:
             g = [r for r in rows if r["regime"] == reg and r["variant"] == label and r["status"] == "ok"]
-            if g:
-                o = order[f"{reg}: {label}"]
-                ax.loglog([r["run_s"] for r in g], [r["error"] for r in g], "o-", color=f"C{i}",
-                          label=label + ("" if o is None else f" (order {o:.2f})"))
-        ax.set_xlabel("run time (s)")
-        ax.set_ylabel("RMS(u - u_exact)/u0" if metric == "rms_u" else "L1(u)/u0")
-        ax.set_title(reg)
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
-    fig.suptitle("steepening: what accuracy costs")
-    fig.tight_layout()
-    atomic_savefig(fig, os.path.join(args.out, "steepening_cost.png"), dpi=110)
-    plt.close(fig)
+            curves.append((label, [r["run_s"] for r in g], [r["error"] for r in g], order[f"{reg}: {label}"]))
+        panels.append(("RMS(u - u_exact)/u0" if metric == "rms_u" else "L1(u)/u0", reg, curves))
+    cost_outputs(args.out, "steepening_cost", rows, cols, order, md, panels, "steepening: what accuracy costs")
     print("\n".join(md))
-    bad = [r for r in rows if r["status"] != "ok"]
-    if bad:
-        raise Unstable(f"{len(bad)} of {len(rows)} settings went bad (rows and files written): "
-                       + "; ".join(f"{r['variant']} at {r['particles']}: {r['problem']}" for r in bad[:3]))
+    raise_if_rows_bad(rows, lambda r: f"{r['variant']} at {r['particles']}")
     return EXIT_OK

@@ -24,7 +24,7 @@ from .metrics import errors
 from .scene import GAS_PRESETS
 from .solver import _program, default_params, raise_if_bad
 
-__all__ = ["VARIANTS", "shock_cost", "orders"]
+__all__ = ["VARIANTS", "shock_cost", "orders", "timed_calls", "order_of"]
 
 #: a variant: its label and what it changes from the base
 VARIANTS = (("base: adaptive h, summation, cubic, kdk", {}),
@@ -33,6 +33,28 @@ VARIANTS = (("base: adaptive h, summation, cubic, kdk", {}),
             ("quintic kernel (eta 1.0)", {"kernel": "quintic", "eta": 1.0}),
             ("liu integrator", {"integrator": "liu"}))
 BASE = MappingProxyType({"h": "adaptive", "density": "summation", "kernel": "cubic", "integrator": "kdk"})
+
+
+def timed_calls(program, params, repeats: int):
+    """Compile ``program`` (a jitted function) for ``params`` apart, then call it ``repeats``
+    times (at least once): ``(the last result, compile_s, the median call's s)``."""
+    t0 = time.perf_counter()
+    exe = program.lower(params).compile()
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(exe(params))
+        times.append(time.perf_counter() - t0)
+    return res, compile_s, statistics.median(times)
+
+
+def order_of(n, err) -> float | None:
+    """The convergence order: minus the least-squares slope of log err against log n (None with
+    fewer than two points)."""
+    if len(n) < 2:
+        return None
+    return float(-np.polyfit(np.log(n), np.log(err), 1)[0])
 
 
 def shock_cost(name: str, quick: bool = False, repeats: int = 3, progress=None) -> list[dict]:
@@ -52,16 +74,7 @@ def shock_cost(name: str, quick: bool = False, repeats: int = 3, progress=None) 
             progress(k, len(todo), f"{label}, {sc.n} particles")
         row = dict(variant=label, n=sc.n, n_left=sc.n_left, n_steps=sc.n_steps, status="ok", problem="",
                    l1_rho=None, mean_rho=None, tv_excess_u=None, run_s=None, compile_s=None)
-        p = default_params(sc)
-        t0 = time.perf_counter()
-        exe = _program(sc).lower(p).compile()
-        row["compile_s"] = time.perf_counter() - t0
-        times = []
-        for _ in range(max(1, repeats)):
-            t0 = time.perf_counter()
-            res = jax.block_until_ready(exe(p))
-            times.append(time.perf_counter() - t0)
-        row["run_s"] = statistics.median(times)
+        res, row["compile_s"], row["run_s"] = timed_calls(_program(sc), default_params(sc), repeats)
         try:
             raise_if_bad(sc, res)
             e = errors(sc, res)
@@ -79,10 +92,5 @@ def orders(rows) -> dict:
     out = {}
     for label, _ in VARIANTS:
         good = [r for r in rows if r["variant"] == label and r["status"] == "ok"]
-        if len(good) < 2:
-            out[label] = None
-            continue
-        n = np.log([r["n"] for r in good])
-        e = np.log([r["l1_rho"] for r in good])
-        out[label] = float(-np.polyfit(n, e, 1)[0])
+        out[label] = order_of([r["n"] for r in good], [r["l1_rho"] for r in good])
     return out

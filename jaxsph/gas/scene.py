@@ -28,6 +28,7 @@ import numpy as np
 
 from ..kernels import get_kernel
 from .eos import EOS_KINDS, IdealGas, Linear
+from .neighbours import far_need
 
 __all__ = ["GasScene", "Switch", "sod", "noh", "strong_tube", "GAS_PRESETS", "check", "exact", "signal_speed",
            "density_range"]
@@ -320,20 +321,8 @@ def far_capacity_for(scene: GasScene, near: int | None = None) -> int:
             x = np.interp(mu, cum, g)
             rho = exact(scene, x, t)[0]
         h = scene.eta * m / (rho if scene.h == "adaptive" else rho0)
-        most = max(most, int(np.sum(_far_need_np(x, h, near, window, reach))))
+        most = max(most, int(np.sum(np.asarray(far_need(x, h, near, window, reach)))))
     return max(8, int(math.ceil(FAR_MARGIN * most)))
-
-
-def _far_need_np(x, h, near, window, reach):
-    n = x.size
-    need = np.zeros(n, bool)
-    for k in range(near + 1, window + 1):
-        if k >= n:
-            break
-        hit = x[k:] - x[:-k] < reach * np.maximum(h[k:], h[:-k])
-        need[:-k] |= hit
-        need[k:] |= hit
-    return need
 
 
 def exact(scene: GasScene, x, t: float, derivative: bool = False):

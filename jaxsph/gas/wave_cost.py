@@ -11,13 +11,8 @@ that goes bad is a row with its status and its reason, never a number.
 """
 from __future__ import annotations
 
-import statistics
-import time
-
-import jax
-import numpy as np
-
 from ..solver.types import SimulationError
+from .cost import order_of, timed_calls
 from .steepening import _wave_program, raise_if_bad_wave, steepening, wave_errors, wave_params
 
 __all__ = ["WAVE_VARIANTS", "REGIMES", "wave_cost", "wave_orders"]
@@ -47,16 +42,7 @@ def wave_cost(quick: bool = False, repeats: int = 3, progress=None, counts=None,
             progress(k, len(todo), f"{reg}, {label}, {sc.particles} particles")
         row = dict(regime=reg, variant=label, particles=sc.particles, n_steps=sc.n_steps, status="ok", problem="",
                    metric=metric, error=None, run_s=None, compile_s=None)
-        p = wave_params(sc)
-        t0 = time.perf_counter()
-        exe = _wave_program(sc).lower(p).compile()
-        row["compile_s"] = time.perf_counter() - t0
-        times = []
-        for _ in range(max(1, repeats)):
-            t0 = time.perf_counter()
-            res = jax.block_until_ready(exe(p))
-            times.append(time.perf_counter() - t0)
-        row["run_s"] = statistics.median(times)
+        res, row["compile_s"], row["run_s"] = timed_calls(_wave_program(sc), wave_params(sc), repeats)
         try:
             row["error"] = float(wave_errors(sc, raise_if_bad_wave(sc, res))[metric])
         except SimulationError as err:
@@ -74,10 +60,5 @@ def wave_orders(rows) -> dict:
     for reg, _, _ in REGIMES:
         for label, _ in WAVE_VARIANTS:
             good = [r for r in rows if r["regime"] == reg and r["variant"] == label and r["status"] == "ok"]
-            key = f"{reg}: {label}"
-            if len(good) < 2:
-                out[key] = None
-                continue
-            out[key] = float(-np.polyfit(np.log([r["particles"] for r in good]),
-                                         np.log([r["error"] for r in good]), 1)[0])
+            out[f"{reg}: {label}"] = order_of([r["particles"] for r in good], [r["error"] for r in good])
     return out
