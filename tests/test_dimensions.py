@@ -188,7 +188,8 @@ def test_presets_build_and_their_error_regions():
 
 
 # ---------------------------------------------------------------- anisotropy
-@pytest.mark.parametrize("nums,dx", [pytest.param((1, 0), 0.1, marks=pytest.mark.slow), ((1, 1), 0.1), ((2, 1), 0.1),
+@pytest.mark.parametrize("nums,dx", [pytest.param((1, 0), 0.1, marks=pytest.mark.slow), ((1, 1), 0.1),
+                                     pytest.param((2, 1), 0.1, marks=pytest.mark.slow),
                                      pytest.param((2, 1), 0.2, marks=pytest.mark.slow)])
 def test_standing_mode_phase_speed_measured_equals_the_analysis(nums, dx):
     # the mode's frequency, read from the run, against the d-dimensional dispersion analysis at the

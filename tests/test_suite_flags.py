@@ -13,6 +13,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 from conftest import SUITE_XLA_FLAG, roundoff_tol, without_suite_flag
 
 CODE = textwrap.dedent('''
@@ -49,6 +50,7 @@ def _here():
     return json.loads(buf.getvalue().strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_the_suites_compile_flag_changes_no_number():
     assert SUITE_XLA_FLAG in os.environ.get("XLA_FLAGS", "") or os.environ.get("JAXSPH_TEST_XLA_DEFAULT") == "1"
     env = dict(os.environ, XLA_FLAGS=without_suite_flag(os.environ.get("XLA_FLAGS", "")))
