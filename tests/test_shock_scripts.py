@@ -69,3 +69,4 @@ def test_driven_wave_quick(tmp_path):
     _run(["driven_wave.py", "--quick"], tmp_path)
     rows = json.loads((tmp_path / "driven_wave.json").read_text())["drive"]
     assert rows[0]["rms_u"] < 1e-2 and rows[0]["rms_linear"] > 0.1
+
