@@ -99,6 +99,18 @@ def _timed_run(args, scene, program, params, raise_if_bad, errors):
     return res, errors(scene, res), t1 - t0, t2 - t1
 
 
+def _report(args, out: dict, plot, lines: list) -> int:
+    """Draw ``--plot`` (``plot(path)``), then print ``out`` as JSON (``--json``) or ``lines`` and
+    the timings."""
+    if getattr(args, "plot", None):
+        plot(args.plot)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print("\n".join(lines + [f"  compile {out['compile_s']:.2f} s, run {out['run_s']:.3f} s"]))
+    return EXIT_OK
+
+
 def cmd_run_driven(args) -> int:
     """``jaxsph run driven --amplitude 5000``: the propagation scene driven loud, against its
     exact finite-amplitude solution (docs/steepening.md)."""
@@ -113,24 +125,17 @@ def cmd_run_driven(args) -> int:
            "alpha": scene.alpha, "beta": scene.beta, "end_time": scene.end_time, "n_steps": scene.n_steps,
            "n_particles": int(scene.sites.size), "dtype": scene.dtype, **err,
            "compile_s": compile_s, "run_s": run_s}
-    if getattr(args, "plot", None):
-        from ..gas.plot import plot_driven
+    from ..gas.plot import plot_driven
 
-        plot_driven(scene, res, err, args.plot)
-    if args.json:
-        print(json.dumps(out, indent=1))
-    else:
-        print(f"driven: P_A {scene.amplitude:g} Pa (u0 {scene.u0:.4g} m/s, Mach {err['mach']:.3g}), drive "
-              f"{scene.source_drive}, x_bar {scene.x_bar:.4g} m, {out['n_particles']} particles, {scene.n_steps} steps")
-        print(f"  over [0, {err['x_max']:.4g}] m: RMS(u - u_exact)/u0 {err['rms_u']:.4e}, RMS(p - p_exact)/P_A "
-              f"{err['rms_p']:.4e}; the linear wave is off by {err['rms_linear']:.4e}, Fubini (retarded time) "
-              f"by {err['rms_fubini']:.4e}")
-        for q in err["sensors"]:
-            print(f"  x {q['x']:g} m (sigma {q['sigma']:.3f}): |B1-B3| " + ", ".join(
-                f"{b:.4f} ({e:.4f}, Fubini {f:.4f})" for b, e, f in
-                zip(q["harmonics"][:3], q["harmonics_exact"][:3], q["harmonics_fubini"][:3])))
-        print(f"  compile {out['compile_s']:.2f} s, run {out['run_s']:.3f} s")
-    return EXIT_OK
+    lines = [f"driven: P_A {scene.amplitude:g} Pa (u0 {scene.u0:.4g} m/s, Mach {err['mach']:.3g}), drive "
+             f"{scene.source_drive}, x_bar {scene.x_bar:.4g} m, {out['n_particles']} particles, {scene.n_steps} steps",
+             f"  over [0, {err['x_max']:.4g}] m: RMS(u - u_exact)/u0 {err['rms_u']:.4e}, RMS(p - p_exact)/P_A "
+             f"{err['rms_p']:.4e}; the linear wave is off by {err['rms_linear']:.4e}, Fubini (retarded time) "
+             f"by {err['rms_fubini']:.4e}"]
+    lines += [f"  x {q['x']:g} m (sigma {q['sigma']:.3f}): |B1-B3| " + ", ".join(
+        f"{b:.4f} ({e:.4f}, Fubini {f:.4f})" for b, e, f in
+        zip(q["harmonics"][:3], q["harmonics_exact"][:3], q["harmonics_fubini"][:3])) for q in err["sensors"]]
+    return _report(args, out, lambda path: plot_driven(scene, res, err, path), lines)
 
 
 def cmd_run_wave(args) -> int:
@@ -143,21 +148,15 @@ def cmd_run_wave(args) -> int:
     res, err, compile_s, run_s = _timed_run(args, scene, _wave_program(scene), wave_params(scene),
                                             raise_if_bad_wave, wave_errors)
     out = {**_summary(scene), **err, "compile_s": compile_s, "run_s": run_s}
-    if getattr(args, "plot", None):
-        from ..gas.plot import plot_wave
+    from ..gas.plot import plot_wave
 
-        plot_wave(scene, res, err, args.plot)
-    if args.json:
-        print(json.dumps(out, indent=1))
-    else:
-        print(f"{scene.name}: u0 {scene.amplitude:g} m/s (Mach {out['mach']:.3g}), {scene.particles} particles a "
-              f"wavelength, {scene.n_steps} steps to sigma {scene.sigma_end:g} (t {scene.t_end:.4g} s)")
-        print(f"  RMS(u - u_exact)/u0 {err['rms_u']:.4e}, RMS(p - p_exact)/(rho0 c0 u0) {err['rms_p']:.4e}, "
-              f"L1(u)/u0 {err['l1_u']:.4e}, peak {err['peak']:.4f} (exact {err['peak_exact']:.4f})")
-        print("  harmonics B1-B3: " + ", ".join(f"{b:.4f} ({e:.4f})" for b, e in
-                                               zip(err["harmonics"][:3], err["harmonics_exact"][:3])))
-        print(f"  compile {out['compile_s']:.2f} s, run {out['run_s']:.3f} s")
-    return EXIT_OK
+    lines = [f"{scene.name}: u0 {scene.amplitude:g} m/s (Mach {out['mach']:.3g}), {scene.particles} particles a "
+             f"wavelength, {scene.n_steps} steps to sigma {scene.sigma_end:g} (t {scene.t_end:.4g} s)",
+             f"  RMS(u - u_exact)/u0 {err['rms_u']:.4e}, RMS(p - p_exact)/(rho0 c0 u0) {err['rms_p']:.4e}, "
+             f"L1(u)/u0 {err['l1_u']:.4e}, peak {err['peak']:.4f} (exact {err['peak_exact']:.4f})",
+             "  harmonics B1-B3: " + ", ".join(f"{b:.4f} ({e:.4f})" for b, e in
+                                             zip(err["harmonics"][:3], err["harmonics_exact"][:3]))]
+    return _report(args, out, lambda path: plot_wave(scene, res, err, path), lines)
 
 
 def cmd_calibrate_wave(args) -> int:
