@@ -1,149 +1,119 @@
-"""Where a 3D pair sum's time goes: the whole lattice per offset against slabs of axis 0 that stay
-in cache (issue 40's first measurement; docs/performance.md).
+"""The 2D/3D pair sums in blocks that stay in cache against the whole-lattice loop (issue 40;
+docs/performance.md "Pair sums in blocks").
 
-    python scripts/blocked_sums.py [--n 45] [--radius 3.1] [--rows 1,3,5,9] [--quick] [--out blocked_sums] [--quiet]
+    python scripts/blocked_sums.py [--blocks 256,1024,4096,16384] [--repeats 3] [--quick] [--out blocked_sums] [--quiet]
 
-The same arithmetic two ways, float64, on an n³ lattice of particles with a vector field u and
-the neighbours inside ``radius`` spacings (3.1: 122 neighbours, 61 unordered offsets, pulse3d's),
-the continuity sum ``Σ_j (u_i − u_j) · g_ij`` with a constant gradient per offset:
-
-- *whole*: today's layout (``jaxsph.solver.backends.Grid``): the padded lattice flattened, one
-  pass over the whole of it per unordered offset (two shifted slices of every component), the
-  pair's term added to both particles (two accumulator passes of the whole lattice);
-- *blocked*: the lattice cut into slabs of ``rows`` planes of axis 0 with their halo (a window of
-  the padded field), every ordered offset of a slab before the next (each pair computed twice,
-  once for each particle, so nothing is written outside the slab), one loop over slabs and one
-  over offsets: the program's size does not depend on n or on the reach.
-
-Both are checked equal (to round-off) and timed interleaved, medians of rounds.  Pair rates count
-unordered pairs.  Writes OUT/blocked_sums.md and .json (atomically).  --quick: n 15, rows 1, 3.
+For pulse3d (91,125 particles, 61 offsets) and pulse2d at h = 3 dx (56 offsets, past the unrolling
+limit), fixed, viscous, float64, one process: the compiled run with ``Tuning.block_sites`` at each
+block size (every ordered offset of a block of that many padded sites before the next block)
+against the same run's whole-lattice offset loop (``block_sites=None``) and against the default
+program, interleaved round by round.  Each blocked run is checked equal to the loop (relative
+1e-12).  Beside it, the two pair sums of one rates evaluation timed apart (continuity and
+momentum), the profile of where a step's time goes.  Pair rates count unordered pairs.
+Writes OUT/blocked_sums.md and .json (atomically).  --quick: pulse3d at dx 0.2, two block sizes.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
 import sys
 import time
+import warnings
 from pathlib import Path
 
-import jax
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from jax import lax  # noqa: E402
 
-from jaxsph.io import atomic_write_text  # noqa: E402
+import jaxsph as js  # noqa: E402
+from jaxsph.solver import compiled, default_effects, default_params, make_model  # noqa: E402
+from jaxsph.solver.rates import make_rates  # noqa: E402
+from jaxsph.solver.tuning import compiler_options, default_tuning  # noqa: E402
+from timing import compile_fn, machine, paired_ratio, report_args, time_interleaved, write_report  # noqa: E402
 
 
-def lattice_sums(n: int, radius: float):
-    """``(whole, make_blocked, u, pairs)``: the two programs over an n³ lattice (free faces)."""
-    K = int(np.floor(radius))
-    o = np.array([(a, b, c) for a in range(-K, K + 1) for b in range(-K, K + 1) for c in range(-K, K + 1)
-                  if 0 < a * a + b * b + c * c < radius * radius])
-    half = o[[tuple(v) > (0, 0, 0) for v in o]]
-    w = [K + 2, K, K]
-    Q = [n + 2 * p for p in w]
-    S = [Q[1] * Q[2], Q[2], 1]
-    Ltot, first, span = int(np.prod(Q)), int(np.dot(w, S)), n * S[0]
+def _extra(ap):
+    ap.add_argument("--blocks", default="256,1024,4096,16384", help="block sizes (padded sites), comma-separated")
 
-    def grads(offs):
-        q = np.linalg.norm(offs, axis=1) / 1.5
-        return jnp.asarray((np.where(q < 2, -(2 - q) ** 2, 0.0)[:, None] * offs).T)   # (3, G)
 
-    kh, kf = (jnp.asarray([int(np.dot(v, S)) for v in offs], jnp.int32) for offs in (half, o))
-    gh, gf = grads(half), grads(o)
-    L = Ltot - int(np.max(np.asarray(kh)))
-    kmax = int(np.max(np.abs(np.asarray(kf))))
+def scenes(quick: bool):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the 3D preset's box grows at a coarse dx
+        if quick:
+            yield "pulse3d dx 0.2", js.pulse3d(dx=0.2, h=0.3, end_time=0.0004, alpha=0.1, beta=0.5)
+            return
+        yield "pulse3d", js.pulse3d(end_time=0.0006, alpha=0.1, beta=0.5)
+        yield "pulse2d, h = 3 dx", js.pulse2d(dx=0.05, h=0.15, end_time=0.002, alpha=0.1, beta=0.5)
 
-    def pad(u):
-        return jnp.pad(u, ((0, 0), (w[0], w[0]), (w[1], w[1]), (w[2], w[2]))).reshape(3, Ltot)
 
-    @jax.jit
-    def whole(u):
-        up = pad(u)
-
-        def body(g, acc):
-            k = kh[g]
-            t = jnp.sum((up[:, :L] - lax.dynamic_slice_in_dim(up, k, L, axis=1)) * gh[:, g][:, None], axis=0)
-            return acc + t[first:first + span] + lax.dynamic_slice_in_dim(t, first - k, span)
-
-        acc = lax.fori_loop(0, half.shape[0], body, jnp.zeros(span))
-        return acc.reshape(n, Q[1], Q[2])[:, :n, :n]
-
-    def make_blocked(rows: int):
-        if n % rows:
-            raise ValueError(f"rows: {rows} does not divide n = {n}")
-        Lb = rows * S[0]
-
-        @jax.jit
-        def blocked(u):
-            up = pad(u)
-
-            def slab(_, b):
-                win = lax.dynamic_slice_in_dim(up, first + b * Lb - kmax, Lb + 2 * kmax, axis=1)
-                c = win[:, kmax:kmax + Lb]
-
-                def body(g, acc):
-                    nb = lax.dynamic_slice_in_dim(win, kmax + kf[g], Lb, axis=1)
-                    return acc + jnp.sum((c - nb) * gf[:, g][:, None], axis=0)
-
-                return None, lax.fori_loop(0, o.shape[0], body, jnp.zeros(Lb))
-
-            _, out = lax.scan(slab, None, jnp.arange(n // rows))
-            return out.reshape(n, Q[1], Q[2])[:, :n, :n]
-
-        return blocked
-
-    u = jnp.asarray(np.random.default_rng(0).standard_normal((3, n, n, n)))
-    return whole, make_blocked, u, n**3 * half.shape[0], half.shape[0], 8 * 3 * Ltot
+def sums_profile(sc, tuning, repeats=5):
+    """Seconds of one continuity and one momentum sum (fixed particles), medians."""
+    model = make_model(sc)
+    R = make_rates(sc, model.pairs, default_effects(sc), tuning)
+    p = default_params(sc)
+    n = model.pairs.n
+    rng = np.random.default_rng(0)
+    u = jnp.asarray(1e-4 * rng.standard_normal((n, sc.dim)))
+    d = jnp.asarray(1e-6 * rng.standard_normal(n))
+    opts = compiler_options(pipeline=tuning.pipeline)
+    out = {}
+    for name, f in (("continuity", lambda u, d: R.continuity(R.geometry(None), u)),
+                    ("momentum", lambda u, d: R.acceleration(R.geometry(None), d, u, p))):
+        exe = jax.jit(f, compiler_options=opts).lower(u, d).compile()
+        jax.block_until_ready(exe(u, d))
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(exe(u, d))
+            ts.append(time.perf_counter() - t0)
+        out[name] = statistics.median(ts)
+    return out
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=45)
-    ap.add_argument("--radius", type=float, default=3.1)
-    ap.add_argument("--rows", default="1,3,5,9")
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default="blocked_sums")
-    ap.add_argument("--quiet", action="store_true")
-    a = ap.parse_args(argv)
-    n, rows = (15, (1, 3)) if a.quick else (a.n, tuple(int(r) for r in a.rows.split(",")))
-    whole, make_blocked, u, pairs, n_half, field_bytes = lattice_sums(n, a.radius)
-    progs = {"whole lattice, unordered offsets": whole}
-    progs.update({f"slabs of {r} plane(s), ordered offsets": make_blocked(r) for r in rows})
-    ref = np.asarray(whole(u))
-    scale = float(np.max(np.abs(ref)))
-    diff = {k: float(np.max(np.abs(np.asarray(f(u)) - ref))) / scale for k, f in progs.items()}
-    times = {k: [] for k in progs}
-    for _ in range(max(1, a.rounds)):
-        for k, f in progs.items():                        # interleaved, round by round
-            jax.block_until_ready(f(u))
-            ts = []
-            for _ in range(3):
-                t0 = time.perf_counter()
-                jax.block_until_ready(f(u))
-                ts.append(time.perf_counter() - t0)
-            times[k].append(min(ts))
-        if not a.quiet:
-            print("round done", file=sys.stderr, flush=True)
-    base = statistics.median(times["whole lattice, unordered offsets"])
-    rows_out = [dict(layout=k, ms=1e3 * statistics.median(v), pairs_per_s=pairs / statistics.median(v),
-                     speedup=base / statistics.median(v), max_rel_diff=diff[k]) for k, v in times.items()]
-    md = [f"n = {n} ({n**3} particles), radius {a.radius:g} spacings ({n_half} unordered offsets); the padded "
-          f"vector field is {field_bytes / 1e6:.1f} MB (float64); medians of {a.rounds} rounds", "",
-          "| layout | ms per sum | pairs/s | speed-up | max relative difference |", "|---|---|---|---|---|"]
-    md += [f"| {r['layout']} | {r['ms']:.1f} | {r['pairs_per_s']:.3e} | {r['speedup']:.2f}x | {r['max_rel_diff']:.1e} |"
-           for r in rows_out]
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "blocked_sums.json", json.dumps(rows_out, indent=1))
-    atomic_write_text(out / "blocked_sums.md", "\n".join(md) + "\n")
-    print("\n".join(md))
+    a, show = report_args(__doc__, "blocked_sums", argv, repeats=3, extra=_extra)
+    blocks = (256, 4096) if a.quick else tuple(int(b) for b in a.blocks.split(","))
+    rows = []
+    for label, sc in scenes(a.quick):
+        sc = sc.replace(snapshots=(), sensors=())
+        P = make_model(sc).pairs
+        p = default_params(sc)
+        base = default_tuning(sc)
+        variants = {"default": base, "whole-lattice loop": base.replace(unrolled_offsets=False, block_sites=None)}
+        variants.update({f"blocks of {b}": base.replace(unrolled_offsets=False, block_sites=b) for b in blocks})
+        progs, compile_s = {}, {}
+        for k, t in variants.items():
+            exe, compile_s[k] = compile_fn(compiled(sc, None, t).fn, (p,))
+            progs[k] = (exe, (p,))
+        ref = np.asarray(jax.block_until_ready(progs["whole-lattice loop"][0](p)).final.p)
+        diff = {k: float(np.max(np.abs(np.asarray(e(*args).final.p) - ref)) / np.max(np.abs(ref)))
+                for k, (e, args) in progs.items()}
+        times, _ = time_interleaved(progs, repeats=a.repeats)
+        work = P.n_pairs * sc.n_steps
+        for k, v in times.items():
+            t = variants[k]
+            prof = sums_profile(sc, t)
+            rows.append(dict(scene=label, program=k, particles=P.n, offsets=len(P.offsets), steps=sc.n_steps,
+                             ms_per_step=1e3 * statistics.median(v) / sc.n_steps, pairs_per_s=work / statistics.median(v),
+                             vs_loop=paired_ratio(times, "whole-lattice loop", k), compile_s=compile_s[k],
+                             continuity_ms=1e3 * prof["continuity"], momentum_ms=1e3 * prof["momentum"],
+                             max_rel_diff=diff[k]))
+            show(f"{label}, {k}: {rows[-1]['ms_per_step']:.1f} ms a step, x{rows[-1]['vs_loop']:.2f} the loop")
+    lines = [f"Machine: {machine()}. Fixed, viscous, float64; medians of {a.repeats} interleaved rounds; the sums "
+             "of one rates evaluation timed apart (medians of 5).", "",
+             "| scene | program | ms a step | pairs/s | × the loop | continuity ms | momentum ms | compile s | "
+             "max rel. diff |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['program']} | {r['ms_per_step']:.1f} | {r['pairs_per_s']:.3g} | "
+                     f"{r['vs_loop']:.2f} | {r['continuity_ms']:.1f} | {r['momentum_ms']:.1f} | {r['compile_s']:.1f} | "
+                     f"{r['max_rel_diff']:.1e} |")
+    print(write_report(a.out, "blocked_sums", lines, dict(rows=rows, machine=machine())))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

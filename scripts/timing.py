@@ -77,11 +77,11 @@ def progress_printer(quiet: bool):
     return lambda label: print(f"  {label} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
 
-def report_args(doc: str, default_out: str, argv=None, repeats: int | None = None):
+def report_args(doc: str, default_out: str, argv=None, repeats: int | None = None, extra=None):
     """The report scripts' common command line (``--out DIR``, ``--quick``,
-    ``--quiet``, and ``--repeats N`` when ``repeats`` gives its default):
-    returns ``(args, show)`` with ``args.out`` created and ``show`` from
-    :func:`progress_printer`."""
+    ``--quiet``, and ``--repeats N`` when ``repeats`` gives its default;
+    ``extra(parser)`` adds a script's own options): returns ``(args, show)``
+    with ``args.out`` created and ``show`` from :func:`progress_printer`."""
     import argparse
 
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
@@ -90,6 +90,8 @@ def report_args(doc: str, default_out: str, argv=None, repeats: int | None = Non
     ap.add_argument("--quiet", action="store_true")
     if repeats is not None:
         ap.add_argument("--repeats", type=int, default=repeats, help="interleaved rounds timed")
+    if extra is not None:
+        extra(ap)
     a = ap.parse_args(argv)
     if repeats is not None and a.repeats < 1:
         ap.error(f"--repeats: got {a.repeats}; expected an integer >= 1")

@@ -233,7 +233,7 @@ class Grid:
     Past a wall the padding holds the particles' mirror images instead
     (:func:`_images`), which are pairs like any other."""
 
-    def __init__(self, pairs: Pairs, mirrors=None):
+    def __init__(self, pairs: Pairs, mirrors=None, block_sites: int | None = None):
         self.shape = shape = tuple(int(n) for n in pairs.shape)
         self.d = d = len(shape)
         self.n = self.n_real = pairs.n
@@ -253,12 +253,60 @@ class Grid:
         assert min(self.ks) > 0 and self.first >= max(self.ks) and self.first + self.span <= self.L
         self.groups = tuple(range(len(self.ks)))
         self.r0 = [np.asarray(r, np.float64).reshape(d, 1) for r in pairs.r0]
+        self.blocks = None
+        if block_sites is not None:
+            self._cut(block_sites)
         if all(p or all(m) for p, m in zip(self.periodic, self.mirrors)):
             self.valid = None
             self._ind = None
         else:
             self._ind = True  # 1 at particles and their images: :meth:`_ind_of`
             self.valid = list(self.groups)  # per offset: built from the indicator in the traced program
+
+    def _cut(self, block_sites: int):
+        """The sums in blocks of the flat range that holds the particles
+        (issue 40; docs/performance.md): ``block_sites`` consecutive padded
+        sites each (the whole range where it is shorter), every *ordered*
+        offset of a block before the next.  Each pair is then computed once
+        for each of its particles (the offset ``-o`` gives the second
+        particle's term: ``r0 -> -r0``, ``g -> -g``), so a block's sums read
+        its fields and their halo, which stay in cache, and are written once,
+        never added back at a shift: ``to_second`` is nothing.  The frame is
+        one block, a pair group ``(b, g)``: block ``b``, ordered offset ``g``;
+        the padded fields gain zeros at their end up to the last block's
+        halo (:meth:`pad`)."""
+        self.frame = min(int(block_sites), self.span)
+        self.blocks = -(-self.span // self.frame)
+        self.extra = self.blocks * self.frame - self.span
+        self.ks = self.ks + [-k for k in self.ks]
+        self.r0 = self.r0 + [-r for r in self.r0]
+        self.groups = tuple(range(len(self.ks)))
+
+    def fold(self, body, init):
+        """``body((b, g), acc)`` over every ordered offset ``g`` of each block
+        ``b`` (a loop over blocks, in it a loop over offsets: the program's
+        size depends on neither count), the blocks' sums laid end to end over
+        the sums' range (``init``'s array leaves: zeros of one block's sums;
+        its Python numbers stay as they are)."""
+        G = len(self.groups)
+
+        def block(_, b):
+            return None, lax.fori_loop(0, G, lambda g, acc: body((b, g), acc), init)
+
+        _, out = lax.scan(block, None, jnp.arange(self.blocks))
+
+        def joined(o, z):
+            if not isinstance(z, jax.Array):
+                return z
+            o = jnp.moveaxis(o, 0, -2)
+            return o.reshape(o.shape[:-2] + (self.blocks * self.frame,))[..., : self.span]
+
+        return jax.tree.map(joined, out, init)
+
+    @staticmethod
+    def group_of(grp):
+        """The offset of a pair group: the group itself, or a slab's ``(b, g)``'s ``g``."""
+        return grp[1] if isinstance(grp, tuple) else grp
 
     def pad_np(self, f, vector=False, uniform=False):
         """The padded, flattened field of ``f`` (shape ``(..., n_0, .., n_{d-1})``;
@@ -334,8 +382,8 @@ class Grid:
         it multiplies the pair's scalar terms, never a stored gradient."""
         if valid is None:
             return None
-        ind = self._ind_of(dtype)
-        return ind[: self.L] * _slice(ind, _shift(self.ks, valid), self.L)
+        ind_i, ind_j = self.pick(valid, self._ind_of(dtype))
+        return ind_i * ind_j
 
     def _ind_of(self, dtype):
         """The padded indicator, built in the traced program from a field of
@@ -347,21 +395,36 @@ class Grid:
         (d, Ltot); ``uniform`` as :meth:`pad_np`."""
         if any(any(m) for m in self.mirrors):
             with jax.named_scope("walls"):
-                return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector, uniform)
-        return self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector, uniform)
+                out = self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector, uniform)
+        else:
+            out = self.pad_np(f.reshape(f.shape[:-1] + self.shape), vector, uniform)
+        if self.blocks is not None and self.extra:  # the last block's reach past the box
+            out = jnp.concatenate([out, jnp.zeros(out.shape[:-1] + (self.extra,), out.dtype)], axis=-1)
+        return out
 
     def pick(self, g, fpad):
+        if self.blocks is not None:  # g = (slab, ordered offset)
+            b, k = g
+            start = self.first + b * self.frame
+            return (lax.dynamic_slice_in_dim(fpad, start, self.frame, axis=fpad.ndim - 1),
+                    lax.dynamic_slice_in_dim(fpad, start + _shift(self.ks, k), self.frame, axis=fpad.ndim - 1))
         return fpad[..., : self.L], _slice(fpad, _shift(self.ks, g), self.L)
 
     def to_first(self, g, q):
+        if self.blocks is not None:
+            return q
         return q[..., self.first : self.first + self.span]
 
     def to_second(self, g, q):
+        if self.blocks is not None:  # the offset -o brings the second particle's term
+            return 0.0
         return _slice(q, self.first - _shift(self.ks, g), self.span)
 
     def sum_zeros(self, vector, dtype):
-        """Zeros of a particle sum's shape before :meth:`mask_out`: (span,) or (d, span)."""
-        return jnp.zeros(((self.d,) if vector else ()) + (self.span,), dtype)
+        """Zeros of a particle sum's shape before :meth:`mask_out`: (span,) or
+        (d, span); in slabs, of one slab's sums."""
+        size = self.span if self.blocks is None else self.frame
+        return jnp.zeros(((self.d,) if vector else ()) + (size,), dtype)
 
     def mask_out(self, f, dtype):
         """A sum over the flat range back to the particles, (..., n)."""
@@ -397,11 +460,12 @@ class SlabGrid(Grid):
     never the whole box.  The indicator of the particles (open faces) is the
     same on every slab: it is padded from the slab's own planes, unsent."""
 
-    def __init__(self, pairs: Pairs, slabs: int, mirrors=None):
+    def __init__(self, pairs: Pairs, slabs: int, mirrors=None, block_sites: int | None = None):
         shape = tuple(int(n) for n in pairs.shape)
         check_slabs(shape[0], slabs, "slabs")
         self.slabs = slabs
-        super().__init__(dataclasses.replace(pairs, shape=(shape[0] // slabs, *shape[1:]), n=pairs.n // slabs), mirrors)
+        super().__init__(dataclasses.replace(pairs, shape=(shape[0] // slabs, *shape[1:]), n=pairs.n // slabs), mirrors,
+                         block_sites)
         if self.shape[0] < self.K[0] + 1:
             raise ValueError(f"slabs: {slabs} slabs of {self.shape[0]} planes each; the kernel reaches "
                              f"{self.K[0]} planes along axis 0, so a slab needs at least {self.K[0] + 1}")
@@ -457,12 +521,16 @@ def _take(f, axis, lo, hi):
     return f[tuple(idx)]
 
 
-def make_backend(scene: Scene, pairs: Pairs, pad_multiple: int = 1, slabs: int | None = None):
+def make_backend(scene: Scene, pairs: Pairs, pad_multiple: int = 1, slabs: int | None = None,
+                 block_sites: int | None = None):
     """The backend that runs ``scene``: :class:`Stencil` (1D) or :class:`Grid`
     (2D, 3D) on the lattice path, :class:`PairList` on the general one;
-    ``slabs``: one device's slab of the 2D/3D lattice (:class:`SlabGrid`)."""
+    ``slabs``: one device's slab of the 2D/3D lattice (:class:`SlabGrid`);
+    ``block_sites``: a 2D/3D lattice's sums in slabs of at most this many
+    padded sites (:meth:`Grid._cut`; None: over the whole lattice)."""
     if slabs is not None:
-        return SlabGrid(pairs, slabs, scene.mirrors)
+        return SlabGrid(pairs, slabs, scene.mirrors, block_sites)
     if uses_stencil(scene):
-        return Stencil(pairs, pad_multiple, scene.mirrors) if scene.dim == 1 else Grid(pairs, scene.mirrors)
+        return (Stencil(pairs, pad_multiple, scene.mirrors) if scene.dim == 1
+                else Grid(pairs, scene.mirrors, block_sites))
     return PairList(pairs)

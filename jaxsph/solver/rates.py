@@ -62,12 +62,13 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
     dtype = dtype_of(scene)
     kern = scene.kernel_obj
     dim, h, m, c0, rho0 = scene.dim, scene.h, scene.mass, scene.c0, scene.rho0
-    B = make_backend(scene, pairs, tuning.pad_multiple, slabs)
+    # the offsets as a loop inside the program (compile time independent of the kernel's reach), or
+    # unrolled in Python (a tuning device: :attr:`Tuning.unrolled_offsets`); a 2D/3D loop in slabs of
+    # the lattice that stay in cache (:attr:`Tuning.block_sites`)
+    blocked = dim > 1 and not tuning.unrolled_offsets and tuning.block_sites is not None
+    B = make_backend(scene, pairs, tuning.pad_multiple, slabs, tuning.block_sites if blocked else None)
     stencil = isinstance(B, Stencil)
     lattice = stencil or isinstance(B, Grid)
-
-    # the offsets as a loop inside the program (compile time independent of the kernel's reach), or
-    # unrolled in Python (a tuning device: :attr:`Tuning.unrolled_offsets`)
     looped = lattice and not tuning.unrolled_offsets
     valid = B.valid or [None] * len(B.groups)  # pairs past a free end: gradient masked to 0
 
@@ -79,15 +80,16 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
 
         def at_table(geo, grp):
             """(r, g, w) of offset ``grp`` (traced): fixed from the tables, displaced from ``geo``."""
+            k = B.group_of(grp) if not stencil else grp
             if geo is None:
-                r, g = R_t[grp], G_t[grp]
+                r, g = R_t[k], G_t[k]
             else:
                 with jax.named_scope("kernel_evaluation"):
                     xi_i, xi_j = B.pick(grp, geo)
-                    r = R_t[grp] + (xi_i - xi_j)
+                    r = R_t[k] + (xi_i - xi_j)
                     g = B.grad(kern, r, h, dim)
             if stencil:
-                return r, (g if V_t is None else g * V_t[grp]), None
+                return r, (g if V_t is None else g * V_t[k]), None
             return r, g, B.weight(None if B.valid is None else grp, dtype)
 
         if scene.moving:
@@ -169,6 +171,8 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             for grp in B.groups:
                 acc = body(grp, acc)
             return acc
+        if blocked:
+            return B.fold(body, init)
         return lax.fori_loop(0, len(B.groups), body, init)
 
     def zero(vector=False):

@@ -149,6 +149,10 @@ class Tuning:
       the platform's :data:`PIPELINE`); "loop" (XLA:CPU's loop emitters) for 3D
       runs: 0.30-0.50 of the run time per step (room3d, pulse3d, a 22³ mode)
       and 0.5-0.8 of the compile time (python scripts/pipelines.py).
+    block_sites: a 2D/3D lattice's offset loop runs in slabs of axis 0 of at
+      most this many padded sites, every ordered offset of a slab before the
+      next, so a slab's fields stay in cache (:meth:`~.backends.Grid._cut`);
+      None: each offset over the whole lattice.
     """
 
     store_rates: bool = True
@@ -164,6 +168,7 @@ class Tuning:
     unrolled_offsets: bool = True
     halo_exchange: bool = True
     pipeline: str | None = None
+    block_sites: int | None = None
 
     def replace(self, **changes) -> "Tuning":
         return dataclasses.replace(self, **changes)
