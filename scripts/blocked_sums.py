@@ -74,6 +74,76 @@ def sums_profile(sc, tuning, repeats=5):
     return out
 
 
+def standalone(sc, block: int, repeats=5):
+    """The momentum sum of ``sc`` (fixed, viscous, a division for 1/ρ̄) over blocks of ``block``
+    sites written as two small programs outside the solver, on the solver's own padded layout
+    (:class:`~jaxsph.solver.backends.Grid`): *one kernel* — each (block, ordered offset) iteration
+    one fused pair term added to the block's (d, block) sums; *rows* — the pair coefficients of
+    every offset of a block stored as rows of a (G, block) array and contracted with the (G, d)
+    table of kernel gradients in one matrix product.  Returns (ms one kernel, ms rows, their
+    largest relative difference)."""
+    from jax import lax
+
+    from jaxsph.solver.backends import Grid
+
+    model = make_model(sc)
+    B = Grid(model.pairs, sc.mirrors, block_sites=block)
+    d, h, c0, rho0, m = sc.dim, sc.h, sc.c0, sc.rho0, sc.mass
+    rng = np.random.default_rng(0)
+    n = model.pairs.n
+    U = B.pad(jnp.asarray(1e-4 * rng.standard_normal((d, n))), vector=True)
+    drho = jnp.asarray(1e-6 * rng.standard_normal(n))
+    D, A, W = B.pad(drho), B.pad(c0**2 * drho / (rho0 + drho) ** 2), B._ind_of(jnp.float64)
+    R = np.concatenate([np.asarray(r).reshape(1, d) for r in B.r0])
+    ks = jnp.asarray(np.asarray(B.ks, np.int32))
+    Rt = jnp.asarray(R)
+    Gt = jnp.asarray(np.asarray(sc.kernel_obj.grad_W(R, h, d)).reshape(-1, d))
+    hk = jnp.asarray(h / (np.sum(R**2, axis=1) + (0.1 * h) ** 2))
+    G, L, alpha, beta = len(B.ks), B.frame, 0.1, 0.5
+
+    def coef(s, g, ui, ai, di, wi):
+        k = s + ks[g]
+        uj = lax.dynamic_slice_in_dim(U, k, L, 1)
+        x = jnp.sum((ui - uj) * Rt[g][:, None], axis=0) * hk[g]
+        mu = jnp.where(x < 0.0, x, 0.0)
+        pi = (-alpha * c0 * mu + beta * mu * mu) / (rho0 + 0.5 * (di + lax.dynamic_slice_in_dim(D, k, L)))
+        w = wi * lax.dynamic_slice_in_dim(W, k, L)
+        return m * (ai + lax.dynamic_slice_in_dim(A, k, L) + pi) * w
+
+    def blocks(per_block):
+        def one(_, b):
+            s = B.first + b * L
+            own = (lax.dynamic_slice_in_dim(U, s, L, 1),) + tuple(lax.dynamic_slice_in_dim(f, s, L) for f in (A, D, W))
+            return None, per_block(s, own)
+
+        out = lax.scan(one, None, jnp.arange(B.blocks))[1]
+        return jnp.moveaxis(out, 0, -2).reshape(d, -1)[:, : B.span]
+
+    def one_kernel():
+        return blocks(lambda s, own: lax.fori_loop(
+            0, G, lambda g, acc: acc - coef(s, g, *own)[None] * Gt[g][:, None], jnp.zeros((d, L))))
+
+    def rows():
+        def per_block(s, own):
+            C = lax.fori_loop(0, G, lambda g, C: lax.dynamic_update_slice_in_dim(C, coef(s, g, *own)[None], g, 0),
+                              jnp.zeros((G, L)))
+            return -jnp.einsum("gl,gc->cl", C, Gt)
+        return blocks(per_block)
+
+    opts = compiler_options(pipeline="loop" if d == 3 else None)
+    ms, outs = [], []
+    for f in (one_kernel, rows):
+        exe = jax.jit(f, compiler_options=opts).lower().compile()
+        outs.append(np.asarray(exe()))
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(exe())
+            ts.append(time.perf_counter() - t0)
+        ms.append(1e3 * statistics.median(ts))
+    return ms[0], ms[1], float(np.max(np.abs(outs[1] - outs[0])) / np.max(np.abs(outs[0])))
+
+
 def main(argv=None):
     a, show = report_args(__doc__, "blocked_sums", argv, repeats=3, extra=_extra)
     blocks = (256, 4096) if a.quick else tuple(int(b) for b in a.blocks.split(","))
@@ -111,7 +181,19 @@ def main(argv=None):
         lines.append(f"| {r['scene']} | {r['program']} | {r['ms_per_step']:.1f} | {r['pairs_per_s']:.3g} | "
                      f"{r['vs_loop']:.2f} | {r['continuity_ms']:.1f} | {r['momentum_ms']:.1f} | {r['compile_s']:.1f} | "
                      f"{r['max_rel_diff']:.1e} |")
-    print(write_report(a.out, "blocked_sums", lines, dict(rows=rows, machine=machine())))
+    alone = []
+    for label, sc in scenes(a.quick):
+        for b in blocks:
+            one, rows_ms, diff = standalone(sc, b)
+            alone.append(dict(scene=label, block=b, one_kernel_ms=one, rows_ms=rows_ms, max_rel_diff=diff))
+            show(f"{label}, standalone blocks of {b}: one kernel {one:.1f} ms, rows {rows_ms:.1f} ms")
+    lines += ["", "The momentum sum alone, outside the solver, on its padded layout (random fields, a division "
+              "for 1/ρ̄; medians of 5):", "",
+              "| scene | block | one kernel a (block, offset): ms | coefficient rows and one matrix product: ms | "
+              "max rel. diff |", "|---|---|---|---|---|"]
+    lines += [f"| {r['scene']} | {r['block']} | {r['one_kernel_ms']:.1f} | {r['rows_ms']:.1f} | {r['max_rel_diff']:.1e} |"
+              for r in alone]
+    print(write_report(a.out, "blocked_sums", lines, dict(rows=rows, standalone=alone, machine=machine())))
     return 0
 
 

@@ -7,7 +7,8 @@ interleaved in one process (medians of ``--repeats`` rounds).
 Scenarios: the propagation preset (a ``--length`` fraction of its end time),
 viscous, fixed and moving particles, float64 and float32, the forward run and
 the forward-mode value + gradient in α_Π and β_Π; the general pair path on
-the same scene.  A ratio above 1 is the device's gain (time without it / time
+the same scene; pulse3d fixed and moving (its offsets as the loop) for the
+devices that act on it.  A ratio above 1 is the device's gain (time without it / time
 with it).  Writes OUT/tuning_ab.md and .json.
 """
 from __future__ import annotations
@@ -34,7 +35,8 @@ DEVICES = {
     "literal_separations": (False, ("fixed f64", "fixed f32", "grad fixed")),
     "pad_multiple": (1, ("fixed f64", "fixed f32", "moving f64", "grad fixed")),
     "unroll": (1, ("fixed f64", "fixed f32")),
-    "newton_reciprocal": (False, ("fixed f64", "fixed f32", "moving f64", "grad fixed")),
+    "newton_reciprocal": (False, ("fixed f64", "fixed f32", "moving f64", "grad fixed", "3D fixed f64",
+                                  "3D moving f64")),
     "dense_drive_max": (0, ("fixed f64", "fixed f32", "moving f64", "interference f64")),
     "polynomial_gradients": (False, ("moving f64", "grad moving")),
 }
@@ -52,6 +54,10 @@ def scenarios(length: float):
         "general f64": (base.replace(moving=False, pair_path="general"), "run"),
         "interference f64": (js.interference(alpha=0.03, beta=0.5, moving=False, snapshots=(),
                                              end_time=0.15 * length), "run"),
+        # pulse3d (91,125 particles, 61 offsets: the offsets as the loop), 14 steps at --length 0.25
+        "3D fixed f64": (js.pulse3d(alpha=0.1, beta=0.5, snapshots=(), end_time=max(0.0024 * length, 5e-5)), "run"),
+        "3D moving f64": (js.pulse3d(alpha=0.1, beta=0.5, snapshots=(), moving=True,
+                                     end_time=max(0.0024 * length, 5e-5)), "run"),
     }
 
 

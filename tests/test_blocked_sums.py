@@ -50,7 +50,11 @@ def _close(a, b):
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale)
 
 
-@pytest.mark.parametrize("name", list(CASES))
+# two cases in the default suite, the rest with the slow tests
+FAST = ("2D pulse, fixed, viscous, sensors", "3D pulse, moving, viscous")
+
+
+@pytest.mark.parametrize("name", [n if n in FAST else pytest.param(n, marks=pytest.mark.slow) for n in CASES])
 def test_blocks_give_the_whole_lattice_numbers(name):
     sc = CASES[name]
     ref, blk = _run(sc, **WHOLE), _run(sc, **BLOCKS)

@@ -46,10 +46,10 @@ def _commands(body):
                 yield part
 
 
-# a Python block that tabulates the cost, reruns the study or advises runs with the slow tests,
+# a Python block that tabulates the cost, reruns the study, advises or calibrates runs with the slow tests,
 # as those commands' shell examples do (each has its own tests); the page's other blocks run in
 # the default suite without it, and the whole page, in order, with the slow tests
-HEAVY = ("accuracy_cost(", "run_study(", "advise(")
+HEAVY = ("accuracy_cost(", "run_study(", "advise(", "calibrate(")
 
 
 def _heavy(body):
@@ -72,7 +72,9 @@ def _cases(kind):
                     if (kind == "script") == cmd.startswith("python scripts/"):
                         # scripts, and the study, cost and advise commands (each has its own test in
                         # the default suite: test_study.py, test_cost.py, test_advise.py), run with the slow tests
-                        slow = kind == "script" or cmd.startswith(("jaxsph study", "jaxsph cost", "jaxsph advise"))
+                        # (and calibrate and map: test_calibrate.py, test_viscosity_map.py, test_cli_gas.py)
+                        slow = kind == "script" or cmd.startswith(("jaxsph study", "jaxsph cost", "jaxsph advise",
+                                                                   "jaxsph calibrate", "jaxsph map"))
                         marks = [pytest.mark.slow] if slow else []
                         yield pytest.param(cmd, id=f"{page.name}:{cmd[:60]}", marks=marks)
 

@@ -198,6 +198,7 @@ def test_the_energy_equation_is_compiled_only_for_the_ideal_gas():
     assert r.e is None and np.all(np.isfinite(np.asarray(r.p)))
 
 
+@pytest.mark.slow
 def test_the_gradient_through_a_shock_is_central_differences():
     """d J / d(alpha, beta) through 420 steps with shocks, against central differences in
     float64: both ways of differentiating agree with them to 1e-4 relative."""

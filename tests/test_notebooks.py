@@ -23,7 +23,7 @@ def test_every_notebook_has_both_halves_of_its_pair():
         assert p.stem.split("_", 1)[1].replace("_", " ") in readme.lower().replace("-", " "), p.stem
 
 
-@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if "accuracy_cost" in p.stem else p
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if "accuracy_cost" in p.stem or "calibration" in p.stem else p
                                   for p in NB], ids=[p.stem for p in NB])
 def test_notebook_runs_top_to_bottom_small(path, tmp_path):
     root = str(Path(__file__).parent.parent)

@@ -80,6 +80,7 @@ def test_default_tuning_loops_past_the_offset_limit():
     assert default_tuning(js.propagation()).unrolled_offsets  # 1D: unrolled (x5-6 per step)
 
 
+@pytest.mark.slow
 def test_forward_gradient_through_the_loop_equals_the_unrolled():
     from jaxsph.gradients import make_loss
 

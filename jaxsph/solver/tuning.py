@@ -249,8 +249,8 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
     every size, one step per iteration, the offsets unrolled up to
     :data:`UNROLL_MAX_OFFSETS` of them and a loop in the program beyond.  General pair path: no storing conditional (its gathers and
     scatters already write their arrays: storing the rates there measured
-    0.96-1.01x) and no padding; Newton's reciprocal and the dense source drive
-    act on both paths.
+    0.96-1.01x) and no padding; Newton's reciprocal (but in 3D, where it loses)
+    and the dense source drive act on both paths.
     """
     from .backends import uses_stencil
 
@@ -265,8 +265,10 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
         few = len(make_model(scene).pairs.offsets) <= UNROLL_MAX_OFFSETS
         # 3D compiles with XLA:CPU's loop emitters: x2.5-3.3 per step on pulse3d and room3d, x2 on a
         # 22^3 mode (1D and 2D runs 5-15% slower with them: python scripts/pipelines.py)
+        # Newton's reciprocal loses in 3D (the loop emitters): without it pulse3d runs 0.98x (fixed) and
+        # 0.89x (moving) the time a step (python scripts/tuning_ab.py, the 3D rows)
         return Tuning(unroll=1, store_pairs_max=2**62, unrolled_offsets=few,
-                      pipeline="loop" if scene.dim == 3 else None)
+                      pipeline="loop" if scene.dim == 3 else None, newton_reciprocal=scene.dim < 3)
     if uses_stencil(scene):
         # two steps per iteration pay with fixed particles from about a thousand of them (x1.44 viscous at
         # 2501); below, the doubled body costs more than the iteration it saves (one step per iteration
