@@ -68,6 +68,26 @@ def test_blocks_give_the_whole_lattice_numbers(name):
     assert int(blk.first_bad_step) == int(ref.first_bad_step)
 
 
+def test_fixed_particles_meet_their_gradients_in_one_product_per_block():
+    # the blocked momentum sum of fixed particles is the coefficient rows' product with the
+    # gradient table (Grid.fold_rows): its numbers are the one-kernel fold's
+    sc = CASES["2D pulse, fixed, viscous, sensors"]
+    pairs = js.make_model(sc).pairs
+    B = Grid(pairs, block_sites=300)
+    rng = np.random.default_rng(1)
+    f = B.pad(jnp.asarray(rng.standard_normal(pairs.n)))
+    table = jnp.asarray(rng.standard_normal((len(B.groups), 2)))
+
+    def row(grp):
+        a, b = B.pick(grp, f)
+        return a * b - b
+
+    rows = B.fold_rows(row, table)
+    one = B.fold(lambda grp, acc: acc + row(grp)[None] * table[B.group_of(grp)][:, None], jnp.zeros((2, B.frame)))
+    assert rows.shape == (2, B.span)
+    np.testing.assert_allclose(np.asarray(rows), np.asarray(one), rtol=0, atol=1e-12 * float(np.abs(one).max()))
+
+
 def test_the_blocks_cover_the_lattice_with_every_ordered_offset():
     sc = CASES["3D pulse, moving, viscous"]
     pairs = js.make_model(sc).pairs
@@ -79,8 +99,9 @@ def test_the_blocks_cover_the_lattice_with_every_ordered_offset():
     assert one.blocks == 1 and one.frame == one.span
 
 
-def test_a_forward_mode_gradient_through_the_blocks():
-    sc = js.mode2d(end_time=0.0005, alpha=0.1, beta=0.5, moving=True)
+@pytest.mark.parametrize("moving", [False, True], ids=["fixed: coefficient rows", "moving"])
+def test_a_forward_mode_gradient_through_the_blocks(moving):
+    sc = js.mode2d(end_time=0.0005, alpha=0.1, beta=0.5, moving=moving)
     p0 = js.default_params(sc)
     out = {}
     for name, kw in (("whole", WHOLE), ("blocks", BLOCKS)):
@@ -118,7 +139,7 @@ SHARDED = textwrap.dedent('''
     import jaxsph as js
     from jaxsph.solver.tuning import default_tuning
     worst = 0.0
-    for sc in (js.pulse2d(end_time=0.3 / 340, alpha=0.1, beta=0.5, domain=((-4.0, 3.95), (-4.0, 4.0)), moving=True),
+    for sc in (js.pulse2d(end_time=0.3 / 340, alpha=0.1, beta=0.5, domain=((-6.0, 5.9), (-6.0, 6.0)), moving=True),
                js.pulse3d(end_time=0.1 / 340, alpha=0.1, beta=0.5, domain=((-2.2, 2.1),) + ((-2.2, 2.2),) * 2)):
         t = default_tuning(sc)
         ref = js.simulate(sc, tuning=t.replace(unrolled_offsets=False, block_sites=None))

@@ -12,7 +12,7 @@ import jaxsph as js
 from jaxsph.solver.api import _params, compiled
 from jaxsph.solver.tuning import UNROLL_MAX_OFFSETS, default_tuning
 
-LOOP = dict(unrolled_offsets=False)
+LOOP = dict(unrolled_offsets=False, block_sites=None)  # the loop over the whole lattice
 UNROLLED = dict(unrolled_offsets=True)
 
 

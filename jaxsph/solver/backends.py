@@ -303,6 +303,25 @@ class Grid:
 
         return jax.tree.map(joined, out, init)
 
+    def fold_rows(self, row, table):
+        """``Σ_g row((b, g)) table[g]`` over every ordered offset ``g`` of each
+        block ``b``: a block's ``row`` values (one per site, (frame,)) of all
+        ``G`` offsets stored as the rows of a (G, frame) array, which stays in
+        cache, and contracted with ``table`` (G, d) in one matrix product;
+        the blocks' (d, frame) sums laid end to end, (d, span)."""
+        G = len(self.groups)
+
+        def block(_, b):
+            def put(g, C):
+                return lax.dynamic_update_slice_in_dim(C, row((b, g))[None].astype(C.dtype), g, 0)
+
+            C = lax.fori_loop(0, G, put, jnp.zeros((G, self.frame), table.dtype))
+            return None, jnp.einsum("gl,gc->cl", C, table)
+
+        _, out = lax.scan(block, None, jnp.arange(self.blocks))
+        out = jnp.moveaxis(out, 0, -2)
+        return out.reshape(out.shape[:-2] + (self.blocks * self.frame,))[..., : self.span]
+
     @staticmethod
     def group_of(grp):
         """The offset of a pair group: the group itself, or a slab's ``(b, g)``'s ``g``."""

@@ -271,8 +271,10 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
                     out = correction_of(geom, corr) * out
         return out + local_rates(drho, None, params)[0] if local else out
 
-    def momentum_pair_term(geom, grp, upad, Ppad, dpad, params):
-        """Of group ``grp``: m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij."""
+    def momentum_coefficient(geom, grp, upad, Ppad, dpad, params):
+        """Of group ``grp``: ``(m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) w_ij, g_ij)``, the
+        pair's scalar momentum coefficient (m/s², times m, per 1/m of gradient)
+        and its kernel gradient."""
         r, g, w = at(geom, grp)
         u_i, u_j = B.pick(grp, upad)
         P_i, P_j = B.pick(grp, Ppad)
@@ -281,7 +283,11 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             with jax.named_scope(name):
                 d_i, d_j = B.pick(grp, dpad)
                 coef = coef + term(B.dot(u_i - u_j, r), B.r2(r), d_i, d_j, params)
-        return B.times(m * coef if w is None else (m * coef) * w, g)
+        return (m * coef if w is None else (m * coef) * w), g
+
+    def momentum_pair_term(geom, grp, upad, Ppad, dpad, params):
+        """Of group ``grp``: m (p_i/ρ_i² + p_j/ρ_j² + Π_ij) g_ij."""
+        return B.times(*momentum_coefficient(geom, grp, upad, Ppad, dpad, params))
 
     def momentum_pair_terms(geom, upad, Ppad, dpad, params):
         """Per group (unrolled offsets): :func:`momentum_pair_term`."""
@@ -332,6 +338,14 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
             Ppad = B.pad(c0**2 * drho / (rho0 + drho) ** 2)  # p / ρ²
             dpad = B.pad(drho) if pair_terms_of_effects else None
         args = (geom, upad, Ppad, dpad, params)
+        if blocked and geom is None:
+            # fixed particles on their sites, in blocks: each offset's gradient is a constant, so a
+            # block's coefficients of every offset, stored as rows, meet the gradients in one product
+            def row(grp):
+                return momentum_coefficient(geom, grp, upad, Ppad, dpad, params)[0]
+
+            out = -B.vector(B.mask_out(B.fold_rows(row, G_t[:, :, 0]), dtype))
+            return out + local_rates(None, u, params)[1] if local else out
         if store_pairs and keep is not None:
             A = store(tuning, momentum_pair_terms, keep, args, fixed=not scene.moving)
 

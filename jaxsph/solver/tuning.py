@@ -33,7 +33,8 @@ except ImportError:  # jax before jax.extend.core named it
 
 from ..scene.fields import MAX_UNROLLED_OFFSETS
 
-__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS", "MEASURED_PLATFORMS",
+__all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS", "BLOCK_SITES",
+           "MEASURED_PLATFORMS",
            "PIPELINES", "PIPELINE", "compiler_options", "jit"]
 
 #: fixed 1D lattice runs with fewer particles take one step per loop iteration (measured, default_tuning)
@@ -43,6 +44,12 @@ UNROLL_MIN_PARTICLES = 1000
 #: compile exceeds about 6 s (fixed) / 10 s (moving) from 61-68 offsets (python scripts/compile_offsets.py);
 #: the scene's memory estimate knows it too
 UNROLL_MAX_OFFSETS = MAX_UNROLLED_OFFSETS
+
+
+#: padded sites a block of the 2D/3D pair sums where they run in blocks (fixed particles, the offsets as
+#: the loop): pulse3d x2.0-2.35 a step at 512-2048 against the whole-lattice loop, pulse2d at h = 3 dx
+#: x1.14-1.21 (python scripts/blocked_sums.py; docs/performance.md)
+BLOCK_SITES = 2048
 
 
 #: the XLA compiler options of each pipeline a platform can compile jaxsph's programs with
@@ -149,10 +156,14 @@ class Tuning:
       the platform's :data:`PIPELINE`); "loop" (XLA:CPU's loop emitters) for 3D
       runs: 0.30-0.50 of the run time per step (room3d, pulse3d, a 22³ mode)
       and 0.5-0.8 of the compile time (python scripts/pipelines.py).
-    block_sites: a 2D/3D lattice's offset loop runs in slabs of axis 0 of at
-      most this many padded sites, every ordered offset of a slab before the
-      next, so a slab's fields stay in cache (:meth:`~.backends.Grid._cut`);
-      None: each offset over the whole lattice.
+    block_sites: a 2D/3D lattice's offset loop runs in blocks of this many
+      padded sites, every ordered offset of a block before the next, so a
+      block's fields stay in cache (:meth:`~.backends.Grid._cut`); with fixed
+      particles on their sites the momentum coefficients of a block's offsets
+      are stored as rows and meet the gradients in one matrix product
+      (:meth:`~.backends.Grid.fold_rows`): pulse3d x2.0-2.35 a step (on by
+      default there, :data:`BLOCK_SITES`); None: each offset over the whole
+      lattice.
     """
 
     store_rates: bool = True
@@ -267,8 +278,12 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
         # 22^3 mode (1D and 2D runs 5-15% slower with them: python scripts/pipelines.py)
         # Newton's reciprocal loses in 3D (the loop emitters): without it pulse3d runs 0.98x (fixed) and
         # 0.89x (moving) the time a step (python scripts/tuning_ab.py, the 3D rows)
+        # fixed particles on their sites with the offsets as the loop: the sums in blocks, the momentum
+        # coefficients of a block as rows meeting the gradients in one product (python scripts/blocked_sums.py)
+        rows = not few and not scene.moving and not scene.jitter and scene.kernel_correction == "off"
         return Tuning(unroll=1, store_pairs_max=2**62, unrolled_offsets=few,
-                      pipeline="loop" if scene.dim == 3 else None, newton_reciprocal=scene.dim < 3)
+                      pipeline="loop" if scene.dim == 3 else None, newton_reciprocal=scene.dim < 3,
+                      block_sites=BLOCK_SITES if rows else None)
     if uses_stencil(scene):
         # two steps per iteration pay with fixed particles from about a thousand of them (x1.44 viscous at
         # 2501); below, the doubled body costs more than the iteration it saves (one step per iteration
