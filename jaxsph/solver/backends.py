@@ -282,6 +282,18 @@ class Grid:
         self.r0 = self.r0 + [-r for r in self.r0]
         self.groups = tuple(range(len(self.ks)))
 
+    def _over_blocks(self, per_block):
+        """``per_block(b)`` for every block ``b`` (one scan: the program's size
+        does not depend on their count) and each array it returns, (..., frame),
+        laid end to end over the sums' range, (..., span)."""
+        _, out = lax.scan(lambda _, b: (None, per_block(b)), None, jnp.arange(self.blocks))
+
+        def joined(o):
+            o = jnp.moveaxis(o, 0, -2)
+            return o.reshape(o.shape[:-2] + (self.blocks * self.frame,))[..., : self.span]
+
+        return jax.tree.map(joined, out)
+
     def fold(self, body, init):
         """``body((b, g), acc)`` over every ordered offset ``g`` of each block
         ``b`` (a loop over blocks, in it a loop over offsets: the program's
@@ -289,19 +301,14 @@ class Grid:
         the sums' range (``init``'s array leaves: zeros of one block's sums;
         its Python numbers stay as they are)."""
         G = len(self.groups)
+        arrays = [isinstance(z, jax.Array) for z in jax.tree.leaves(init)]
 
-        def block(_, b):
-            return None, lax.fori_loop(0, G, lambda g, acc: body((b, g), acc), init)
+        def per_block(b):
+            acc = lax.fori_loop(0, G, lambda g, acc: body((b, g), acc), init)
+            return [a for a, keep in zip(jax.tree.leaves(acc), arrays) if keep]
 
-        _, out = lax.scan(block, None, jnp.arange(self.blocks))
-
-        def joined(o, z):
-            if not isinstance(z, jax.Array):
-                return z
-            o = jnp.moveaxis(o, 0, -2)
-            return o.reshape(o.shape[:-2] + (self.blocks * self.frame,))[..., : self.span]
-
-        return jax.tree.map(joined, out, init)
+        summed = iter(self._over_blocks(per_block))
+        return jax.tree.map(lambda z: next(summed) if isinstance(z, jax.Array) else z, init)
 
     def fold_rows(self, row, table):
         """``Σ_g row((b, g)) table[g]`` over every ordered offset ``g`` of each
@@ -311,16 +318,14 @@ class Grid:
         the blocks' (d, frame) sums laid end to end, (d, span)."""
         G = len(self.groups)
 
-        def block(_, b):
+        def per_block(b):
             def put(g, C):
                 return lax.dynamic_update_slice_in_dim(C, row((b, g))[None].astype(C.dtype), g, 0)
 
             C = lax.fori_loop(0, G, put, jnp.zeros((G, self.frame), table.dtype))
-            return None, jnp.einsum("gl,gc->cl", C, table)
+            return jnp.einsum("gl,gc->cl", C, table)
 
-        _, out = lax.scan(block, None, jnp.arange(self.blocks))
-        out = jnp.moveaxis(out, 0, -2)
-        return out.reshape(out.shape[:-2] + (self.blocks * self.frame,))[..., : self.span]
+        return self._over_blocks(per_block)
 
     @staticmethod
     def group_of(grp):

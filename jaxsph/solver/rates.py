@@ -63,7 +63,7 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
     kern = scene.kernel_obj
     dim, h, m, c0, rho0 = scene.dim, scene.h, scene.mass, scene.c0, scene.rho0
     # the offsets as a loop inside the program (compile time independent of the kernel's reach), or
-    # unrolled in Python (a tuning device: :attr:`Tuning.unrolled_offsets`); a 2D/3D loop in slabs of
+    # unrolled in Python (a tuning device: :attr:`Tuning.unrolled_offsets`); a 2D/3D loop in blocks of
     # the lattice that stay in cache (:attr:`Tuning.block_sites`)
     blocked = dim > 1 and not tuning.unrolled_offsets and tuning.block_sites is not None
     B = make_backend(scene, pairs, tuning.pad_multiple, slabs, tuning.block_sites if blocked else None)
