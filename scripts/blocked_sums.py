@@ -1,7 +1,7 @@
 """The 2D/3D pair sums in blocks that stay in cache against the whole-lattice loop (issue 40;
 docs/performance.md "Pair sums in blocks").
 
-    python scripts/blocked_sums.py [--blocks 256,1024,4096,16384] [--repeats 3] [--quick] [--out blocked_sums] [--quiet]
+    python scripts/blocked_sums.py [--blocks 256,1024,4096,16384] [--scenes 3d,2d] [--repeats 3] [--quick] [--out blocked_sums] [--quiet]
 
 For pulse3d (91,125 particles, 61 offsets) and pulse2d at h = 3 dx (56 offsets, past the unrolling
 limit), fixed, viscous, float64, one process: the compiled run with ``Tuning.block_sites`` at each
@@ -38,16 +38,19 @@ from timing import compile_fn, machine, paired_ratio, report_args, time_interlea
 
 def _extra(ap):
     ap.add_argument("--blocks", default="256,1024,4096,16384", help="block sizes (padded sites), comma-separated")
+    ap.add_argument("--scenes", default="3d,2d", help="which of pulse3d (3d) and pulse2d at h = 3 dx (2d)")
 
 
-def scenes(quick: bool):
+def scenes(quick: bool, which=("3d", "2d")):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the 3D preset's box grows at a coarse dx
         if quick:
             yield "pulse3d dx 0.2", js.pulse3d(dx=0.2, h=0.3, end_time=0.0004, alpha=0.1, beta=0.5)
             return
-        yield "pulse3d", js.pulse3d(end_time=0.0006, alpha=0.1, beta=0.5)
-        yield "pulse2d, h = 3 dx", js.pulse2d(dx=0.05, h=0.15, end_time=0.002, alpha=0.1, beta=0.5)
+        if "3d" in which:
+            yield "pulse3d", js.pulse3d(end_time=0.0006, alpha=0.1, beta=0.5)
+        if "2d" in which:
+            yield "pulse2d, h = 3 dx", js.pulse2d(dx=0.05, h=0.15, end_time=0.002, alpha=0.1, beta=0.5)
 
 
 def sums_profile(sc, tuning, repeats=5):
@@ -148,7 +151,12 @@ def main(argv=None):
     a, show = report_args(__doc__, "blocked_sums", argv, repeats=3, extra=_extra)
     blocks = (256, 4096) if a.quick else tuple(int(b) for b in a.blocks.split(","))
     rows = []
-    for label, sc in scenes(a.quick):
+    which = tuple(a.scenes.split(","))
+    bad = set(which) - {"3d", "2d"}
+    if bad:
+        print(f"--scenes: got {sorted(bad)}; valid: 3d, 2d", file=sys.stderr)
+        return 2
+    for label, sc in scenes(a.quick, which):
         sc = sc.replace(snapshots=(), sensors=())
         P = make_model(sc).pairs
         p = default_params(sc)
@@ -182,7 +190,7 @@ def main(argv=None):
                      f"{r['vs_loop']:.2f} | {r['continuity_ms']:.1f} | {r['momentum_ms']:.1f} | {r['compile_s']:.1f} | "
                      f"{r['max_rel_diff']:.1e} |")
     alone = []
-    for label, sc in scenes(a.quick):
+    for label, sc in scenes(a.quick, which):
         for b in blocks:
             one, rows_ms, diff = standalone(sc, b)
             alone.append(dict(scene=label, block=b, one_kernel_ms=one, rows_ms=rows_ms, max_rel_diff=diff))

@@ -157,3 +157,26 @@ def test_blocks_on_each_devices_slab_give_the_one_device_numbers():
     out = subprocess.run([sys.executable, "-c", SHARDED], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
     assert float(out.stdout.split()[-1]) < 1e-12, out.stdout
+
+
+def test_the_default_sums_in_blocks_only_where_they_were_measured_to_pay():
+    """default_tuning: blocks for a 3D lattice with fixed particles whose offsets are the
+    loop (pulse3d 2.4x a step, scripts/blocked_sums.py); the whole-lattice loop in 2D (0.86-1.08x
+    there), with moving particles, and the offsets unrolled where they are few."""
+    from jaxsph.solver.tuning import BLOCK_SITES
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fixed3d = js.pulse3d(dx=0.2, h=0.3, end_time=0.0003)
+        chosen = {
+            "3D fixed, 61 offsets": default_tuning(fixed3d),
+            "3D moving": default_tuning(fixed3d.replace(moving=True)),
+            "3D jitter": default_tuning(fixed3d.replace(jitter=0.01)),
+            "2D fixed, h = 3 dx": default_tuning(js.pulse2d(dx=0.1, h=0.3, end_time=0.0005)),
+            "2D fixed, h = 2 dx": default_tuning(js.pulse2d(dx=0.1, h=0.2, end_time=0.0005)),
+        }
+    assert chosen["3D fixed, 61 offsets"].block_sites == BLOCK_SITES
+    assert not chosen["3D fixed, 61 offsets"].unrolled_offsets
+    for name in ("3D moving", "3D jitter", "2D fixed, h = 3 dx", "2D fixed, h = 2 dx"):
+        assert chosen[name].block_sites is None, name
+    assert chosen["2D fixed, h = 2 dx"].unrolled_offsets and not chosen["2D fixed, h = 3 dx"].unrolled_offsets

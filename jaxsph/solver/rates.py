@@ -358,6 +358,12 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
         out = B.vector(B.mask_out(pairsum(body, zero(True)), dtype))
         return out + local_rates(None, u, params)[1] if local else out
 
+    if blocked and not scene.moving and not scene.jitter and not corrected:
+        # fixed particles on their sites: continuity over the whole lattice, which is faster than in
+        # blocks (pulse3d 26 ms against 50 ms a sum: python scripts/blocked_sums.py); its fields are
+        # padded by the same rules, so the sums are the same
+        continuity = make_rates(scene, pairs, effects, tuning.replace(block_sites=None), slabs).continuity
+
     def rates(geom, drho, u, params, keep=None):
         corr = correction(geom) if corrected and scene.moving else None  # once for both sums
         return continuity(geom, u, drho, params, corr), acceleration(geom, drho, u, params, keep, corr)

@@ -46,9 +46,9 @@ UNROLL_MIN_PARTICLES = 1000
 UNROLL_MAX_OFFSETS = MAX_UNROLLED_OFFSETS
 
 
-#: padded sites a block of the 2D/3D pair sums where they run in blocks (fixed particles, the offsets as
-#: the loop): pulse3d x2.0-2.35 a step at 512-2048 against the whole-lattice loop, pulse2d at h = 3 dx
-#: x1.14-1.21 (python scripts/blocked_sums.py; docs/performance.md)
+#: padded sites a block of the 3D pair sums where they run in blocks (fixed particles, the offsets as
+#: the loop): pulse3d x2.4 a step against the whole-lattice loop; pulse2d at h = 3 dx 0.86-1.08x, so 2D
+#: keeps the whole-lattice loop (python scripts/blocked_sums.py; docs/performance.md)
 BLOCK_SITES = 2048
 
 
@@ -161,9 +161,9 @@ class Tuning:
       block's fields stay in cache (:meth:`~.backends.Grid._cut`); with fixed
       particles on their sites the momentum coefficients of a block's offsets
       are stored as rows and meet the gradients in one matrix product
-      (:meth:`~.backends.Grid.fold_rows`): pulse3d x2.0-2.35 a step (on by
-      default there, :data:`BLOCK_SITES`); None: each offset over the whole
-      lattice.
+      (:meth:`~.backends.Grid.fold_rows`): pulse3d x2.4 a step (on by
+      default in 3D, :data:`BLOCK_SITES`; in 2D 0.86-1.08x, off); None: each
+      offset over the whole lattice.
     """
 
     store_rates: bool = True
@@ -278,9 +278,11 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
         # 22^3 mode (1D and 2D runs 5-15% slower with them: python scripts/pipelines.py)
         # Newton's reciprocal loses in 3D (the loop emitters): without it pulse3d runs 0.98x (fixed) and
         # 0.89x (moving) the time a step (python scripts/tuning_ab.py, the 3D rows)
-        # fixed particles on their sites with the offsets as the loop: the sums in blocks, the momentum
-        # coefficients of a block as rows meeting the gradients in one product (python scripts/blocked_sums.py)
-        rows = not few and not scene.moving and not scene.jitter and scene.kernel_correction == "off"
+        # 3D, fixed particles on their sites with the offsets as the loop: the momentum sum in blocks, the
+        # coefficients of a block as rows meeting the gradients in one product, x2.4 a step on pulse3d; in 2D
+        # (pulse2d at h = 3 dx) 0.86-1.08x, so the whole-lattice loop (python scripts/blocked_sums.py)
+        rows = (scene.dim == 3 and not few and not scene.moving and not scene.jitter
+                and scene.kernel_correction == "off")
         return Tuning(unroll=1, store_pairs_max=2**62, unrolled_offsets=few,
                       pipeline="loop" if scene.dim == 3 else None, newton_reciprocal=scene.dim < 3,
                       block_sites=BLOCK_SITES if rows else None)
