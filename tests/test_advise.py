@@ -115,3 +115,38 @@ def test_eps_pre_targets_follow_the_particle_count():
     assert adv.met and adv.winner.eps_pre <= 2e-4
     sc = adv.winner.candidate.scene(BASE)
     assert abs(evaluate(sc, simulate(sc))["eps_pre"] - adv.winner.eps_pre) < 1e-12
+
+
+def test_the_cost_model_fits_a_pair_per_path_and_knows_which_path_a_candidate_takes(monkeypatch):
+    """2D at h/dx = 1.5 and 2 (12 and 24 offsets: unrolled) and 3 (56: the loop, in blocks): the
+    model's path is the program's (default_tuning), and from run times that
+    cost a pair differently on the two paths the fit recovers both costs
+    (a model with one cost a pair could not: its residual is 10% of a run)."""
+    from jaxsph.advise import fit_cost_model
+    from jaxsph.advise import predict as P
+    from jaxsph.solver.tuning import default_tuning
+
+    base = S.mode2d(end_time=0.002)
+    space = Space(dx_factors=(1.0, 2.0, 4.0), ratios=(1.5, 2.0, 3.0), kernels=("cubic",), integrators=("symplectic",),
+                  courant_fractions=(0.5,), motions=(False,), dtypes=("float64",))
+    for c in candidates(base, space):
+        assert P._looped(c, 2) == (not default_tuning(c.scene(base)).unrolled_offsets), c.label()
+    truth = (2e-4, 3e-9, 1e-9, 4e-9)  # t_call, a particle-step, a pair unrolled, a pair in the loop
+
+    def timed(scene, repeats):
+        c = Candidate(scene.dx, round(scene.h / scene.dx, 9), scene.kernel, scene.integrator, scene.courant, False,
+                      "float64")
+        n, steps = P._size(base, c)
+        b = truth[3] if P._looped(c, 2) else truth[2]
+        return None, None, None, truth[0] + steps * n * (truth[1] + b * P._offsets(c, 2))
+
+    monkeypatch.setattr(P, "_compile_and_time", timed)
+    model, rows = fit_cost_model(base, space)
+    assert {P._looped(Candidate(r["dx"], r["h_over_dx"], "cubic", "symplectic", r["courant"], False, "float64"), 2)
+            for r in rows} == {False, True}
+    np.testing.assert_allclose(model.coef[(False, "float64")], truth, rtol=1e-6)
+    for c in candidates(base, space):
+        n, steps = P._size(base, c)
+        b = truth[3] if P._looped(c, 2) else truth[2]
+        assert model.predict(base, c, n, steps) == pytest.approx(truth[0] + steps * n * (truth[1] + b * _offsets(c, 2)),
+                                                                 rel=1e-6)

@@ -15,6 +15,7 @@ from .. import scene as S
 from ..analysis import amplification, effective_wavenumber, effective_wavevector, stability_limit
 from ..analytic import source_distance, theory_at
 from ..cost import time_compiled
+from ..scene.fields import MAX_UNROLLED_OFFSETS
 from ..solver import compiled, default_params
 from .search import Candidate, Space, _liu_limit, _ratios
 from ..solver.tuning import jit as _jit
@@ -165,6 +166,14 @@ def _offsets(cand: Candidate, dim: int) -> int:
     return len(lattice_offsets(cand.kernel, cand.ratio, dim)) // 2
 
 
+def _looped(cand: Candidate, dim: int) -> bool:
+    """Whether the candidate's program sums its offsets as the loop (2D/3D past
+    :data:`~jaxsph.scene.fields.MAX_UNROLLED_OFFSETS`; in blocks with fixed
+    particles, :func:`~jaxsph.solver.tuning.default_tuning`) rather than
+    unrolled: a pair costs differently on the two paths."""
+    return dim > 1 and _offsets(cand, dim) > MAX_UNROLLED_OFFSETS
+
+
 def _compile_and_time(scene, repeats: int):
     """(executable, params, result, median run s) of one scene, compile apart (:func:`~jaxsph.cost.time_compiled`)."""
     p = default_params(scene)
@@ -194,10 +203,13 @@ def _errors(scene, res) -> dict:
 @dataclasses.dataclass(frozen=True)
 class CostModel:
     """Run time of a candidate: ``t = c0 + steps N (a + b K f_kernel) f_integrator``
-    per (moving, dtype), with N particles and K pair offsets per particle;
-    ``coef[(moving, dtype)] = (c0, a, b)``; ``kernel_factor[kernel]`` (moving
-    particles evaluate the kernel every step; fixed ones store the pair terms)
-    and ``integrator_factor[integrator]`` relative to the cubic kernel and the
+    per (moving, dtype), with N particles and K pair offsets per particle, and
+    ``b`` the cost of a pair on the path the candidate's program takes (its
+    offsets unrolled, or the loop: :func:`_looped`), each measured;
+    ``coef[(moving, dtype)] = (c0, a, b_unrolled, b_loop)``;
+    ``kernel_factor[kernel]`` (moving particles evaluate the kernel every
+    step; fixed ones store the pair terms) and
+    ``integrator_factor[integrator]`` relative to the cubic kernel and the
     symplectic scheme."""
 
     coef: dict
@@ -205,7 +217,8 @@ class CostModel:
     integrator_factor: dict
 
     def predict(self, base: S.Scene, cand: Candidate, n: int, steps: int) -> float:
-        c0, a, b = self.coef[(cand.moving, cand.dtype)]
+        c0, a, b_unrolled, b_loop = self.coef[(cand.moving, cand.dtype)]
+        b = b_loop if _looped(cand, base.dim) else b_unrolled
         kf = self.kernel_factor.get(cand.kernel, 1.0) if cand.moving else 1.0
         return c0 + steps * n * (a + b * _offsets(cand, base.dim) * kf) * self.integrator_factor.get(cand.integrator, 1.0)
 
@@ -224,7 +237,10 @@ def fit_cost_model(base: S.Scene, space: Space, repeats: int = 3, progress=None)
     dtype) four programs (the smallest and a middle Δx at the least and the
     largest h/Δx, the largest Δx), cubic, symplectic at half its limit; then
     one quintic and one Gaussian run with moving particles and one liu run.
-    Returns the model and the timed rows."""
+    A pair's cost is fitted per path (unrolled offsets, the loop) from the
+    runs on it (where the largest h/Δx takes the loop, a fifth run at the
+    largest h/Δx still unrolled); a path none of the runs takes gets the
+    other's.  Returns the model and the timed rows."""
     facs = sorted(space.dx_factors)
     ratios = sorted(_ratios(space, base.dim))
     picks = [(facs[0], ratios[0]), (facs[0], ratios[-1]), (facs[len(facs) // 2], ratios[0]), (facs[-1], ratios[0])]
@@ -246,6 +262,9 @@ def fit_cost_model(base: S.Scene, space: Space, repeats: int = 3, progress=None)
         c = 0.5 * lim if integ == "symplectic" else min(0.04, _liu_limit(base, kernel, r, round(f * base.dx, 9)))
         return Candidate(round(f * base.dx, 9), r, kernel, integ, round(c, 6), moving, dtype)
 
+    unrolled = [r for r in ratios if not _looped(cand_at(facs[0], r), base.dim)]
+    if _looped(cand_at(facs[0], ratios[-1]), base.dim) and len(unrolled) > 1:
+        picks.append((facs[0], unrolled[-1]))  # two reaches unrolled: a particle's cost apart from a pair's
     for mv, dt in itertools.product(space.motions, space.dtypes):
         X, y = [], []
         for f, r in picks:
@@ -254,9 +273,14 @@ def fit_cost_model(base: S.Scene, space: Space, repeats: int = 3, progress=None)
                 n, steps, t = timed(cand)
             except ValueError:
                 continue
-            X.append([1.0, steps * n, steps * n * _offsets(cand, base.dim)])
+            pairs = steps * n * _offsets(cand, base.dim)
+            X.append([1.0, steps * n] + ([0.0, pairs] if _looped(cand, base.dim) else [pairs, 0.0]))
             y.append(t)
-        sol = _nonneg_lstsq(np.asarray(X), np.asarray(y))
+        X = np.asarray(X)
+        taken = X[:, 2:].any(axis=0)  # the paths some run took
+        sol = np.zeros(4)
+        sol[np.r_[True, True, taken]] = _nonneg_lstsq(X[:, np.r_[True, True, taken]], np.asarray(y))
+        sol[2:][~taken] = sol[2:][taken][0]
         coef[(mv, dt)] = tuple(float(v) for v in sol)
     model = CostModel(coef, {"cubic": 1.0}, {"symplectic": 1.0})
     ref = (facs[len(facs) // 2], ratios[0])
@@ -268,7 +292,8 @@ def fit_cost_model(base: S.Scene, space: Space, repeats: int = 3, progress=None)
                 n, steps, t = timed(cand)
             except ValueError:
                 continue
-            c0, a, b = coef[(True, dt0)]
+            c0, a, b_unrolled, b_loop = coef[(True, dt0)]
+            b = b_loop if _looped(cand, base.dim) else b_unrolled
             K = _offsets(cand, base.dim)
             model.kernel_factor[kern] = max(0.5, (t - c0 - steps * n * a) / max(steps * n * b * K, 1e-30))
     if "liu" in space.integrators:

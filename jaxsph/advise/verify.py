@@ -319,7 +319,9 @@ def advice_dict(adv: Advice, scene_name: str) -> dict:
         verified=[_run_dict(adv, r) for r in adv.verified],
         calibration=dataclasses.asdict(adv.calibration),
         prediction_error=adv.prediction_error,
-        cost_model=dict(coefficients={f"{'moving' if m else 'fixed'} {d}": v for (m, d), v in adv.cost_model.coef.items()},
+        cost_model=dict(coefficients={f"{'moving' if m else 'fixed'} {d}": dict(zip(
+                            ("call_s", "particle_step_s", "pair_unrolled_s", "pair_loop_s"), v))
+                            for (m, d), v in adv.cost_model.coef.items()},
                         kernel_factor=adv.cost_model.kernel_factor, integrator_factor=adv.cost_model.integrator_factor),
         searched=adv.searched, predicted=adv.predicted, seconds=adv.seconds,
     )
