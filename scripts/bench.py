@@ -4,6 +4,9 @@ float64/float32, and the general pair path against the 1D lattice fast path.
 
     python scripts/bench.py [--repeats 3] [--out bench] [--quick] [--quiet]
 
+The 3D presets pulse3d (91,125 particles, 61 offsets) and room3d (64,821, 128) run viscous in float64,
+fixed and moving.
+
 Writes ``OUT/bench.json`` and ``OUT/bench.md`` (atomically) and prints the table.
 """
 from __future__ import annotations
@@ -127,6 +130,9 @@ def main(argv=None):
                 for dtype in ("float64", "float32"):
                     cases.append((preset, moving, visc, dtype, "auto"))
     cases.append(("propagation", False, True, "float64", "general"))
+    for preset in ("pulse3d", "room3d"):  # 3D: the offsets as the loop, fixed particles' sums in blocks
+        for moving in (False, True):
+            cases.append((preset, moving, True, "float64", "auto"))
     rows = []
     t_start = time.perf_counter()
     for k, (preset, moving, visc, dtype, path) in enumerate(cases):
@@ -147,10 +153,11 @@ def main(argv=None):
     machine = machine_name()
     lines = [f"Machine: {machine}; median of {a.repeats} runs (absolute seconds follow the machine's speed "
              "of the moment; the ratios below are interleaved).", "",
-             "| scene | particles | viscosity | dtype | pairs | compile s | run s | particle-steps/s | pair interactions/s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| scene | particles | steps | motion | viscosity | dtype | pairs | compile s | run s | particle-steps/s | "
+             "pair interactions/s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['scene']} | {'moving' if r['moving'] else 'fixed'} | {r['viscosity']} | {r['dtype']} | "
+        lines.append(f"| {r['scene']} | {r['n_particles']} | {r['n_steps']} | {'moving' if r['moving'] else 'fixed'} | "
+                     f"{r['viscosity']} | {r['dtype']} | "
                      f"{r['pair_path']} | {r['compile_s']:.2f} | {r['run_s']:.3f} | {r['particle_steps_per_s']:.3g} | "
                      f"{r['pair_interactions_per_s']:.3g} |")
     lat = js.propagation(alpha=0.05, beta=0.5, moving=False)

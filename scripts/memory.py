@@ -60,6 +60,8 @@ def cases(quick: bool):
         yield "1D propagation", "propagation", dict(dx=dx, h=3.25 * dx, moving=False, end_time=0.0005)
     for dx in ((0.05, 0.035) if quick else (0.1, 0.05, 0.035)):
         yield "2D pulse2d", "pulse2d", dict(dx=dx, h=2 * dx, end_time=0.0005)
+    for dx, r in (((0.05, 3),) if quick else ((0.05, 3), (0.035, 3), (0.05, 4))):  # past 48 offsets: the loop
+        yield f"2D pulse2d, h = {r} dx", "pulse2d", dict(dx=dx, h=r * dx, end_time=0.0005)
     for dx in ((0.1,) if quick else (0.1, 0.07, 0.055)):
         yield "3D pulse3d, h = 1.5 dx", "pulse3d", dict(dx=dx, h=1.5 * dx, end_time=0.0001)
     if not quick:

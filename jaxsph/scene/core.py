@@ -379,7 +379,7 @@ class Scene:
         """Peak memory of the run (compile and run), before anything is built:
         ``bytes = fixed + per_offset_squared K² + per_pair * pairs`` with the
         dimension's :data:`~jaxsph.scene.fields.MEMORY_MODEL`, measured against
-        real runs (``scripts/memory.py``, docs/performance.md, "Memory"); a 3D
+        real runs (``scripts/memory.py``, docs/performance.md, "Memory"); a 2D/3D
         scene past :data:`~jaxsph.scene.fields.MAX_UNROLLED_OFFSETS` offsets runs
         them as a loop, with :data:`~jaxsph.scene.fields.MEMORY_MODEL_LOOP`'s."""
         w = self.work_estimate(n_particles)

@@ -38,11 +38,14 @@ MAX_RUN_BYTES = 16 * 2**30
 MAX_UNROLLED_OFFSETS = 48
 MEMORY_MODEL = MappingProxyType({1: (47 * 2**20, 105.0, 0.0), 2: (103 * 2**20, 25.0, 0.0),
                                  3: (0.0, 30.0, 0.0313 * 2**20)})
-#: (fixed bytes, bytes per pair, bytes per offset²) of 3D programs whose offsets are a loop: fitted to
-#: six fresh-process peaks, 91k-1M particles at 61 and 128 offsets, within 7% (scripts/memory.py,
-#: scripts/million3d.py); 2D past 48 offsets keeps MEMORY_MODEL's (not measured there), as does 3D
-#: below 49 offsets (h under 1.5 dx; its model is from an earlier form of scripts/memory.py)
-MEMORY_MODEL_LOOP = MappingProxyType({3: (181 * 2**20, 7.7, 0.0185 * 2**20)})
+#: (fixed bytes, bytes per pair, bytes per offset²) of 2D/3D programs whose offsets are a loop (the
+#: momentum sum in blocks for fixed 3D particles: the same peaks to the MiB): 3D fitted to six
+#: fresh-process peaks, 91k-1M particles at 61 and 128 offsets, within 7% (scripts/memory.py,
+#: scripts/million3d.py); 2D to three, 114k-231k particles at h = 3 and 4 dx (57 and 101 offsets;
+#: scripts/memory.py). 3D below 49 offsets (h under 1.5 dx) keeps MEMORY_MODEL's, from an earlier form
+#: of scripts/memory.py
+MEMORY_MODEL_LOOP = MappingProxyType({2: (85 * 2**20, 10.0, 0.0099 * 2**20),
+                                      3: (181 * 2**20, 7.7, 0.0185 * 2**20)})
 
 
 def _bad(field_name: str, value: Any, valid: str) -> ValueError:

@@ -362,10 +362,12 @@ def make_rates(scene: Scene, pairs: Pairs, effects=(), tuning: Tuning = Tuning()
         # fixed particles on their sites: continuity over the whole lattice, which is faster than in
         # blocks (pulse3d 26 ms against 50 ms a sum: python scripts/blocked_sums.py); its fields are
         # padded by the same rules, so the sums are the same
-        continuity = make_rates(scene, pairs, effects, tuning.replace(block_sites=None), slabs).continuity
+        drho_rate = make_rates(scene, pairs, effects, tuning.replace(block_sites=None), slabs).continuity
+    else:
+        drho_rate = continuity
 
     def rates(geom, drho, u, params, keep=None):
         corr = correction(geom) if corrected and scene.moving else None  # once for both sums
-        return continuity(geom, u, drho, params, corr), acceleration(geom, drho, u, params, keep, corr)
+        return drho_rate(geom, u, drho, params, corr), acceleration(geom, drho, u, params, keep, corr)
 
-    return Rates(geometry, continuity, acceleration, rates, B.n)
+    return Rates(geometry, drho_rate, acceleration, rates, B.n)
