@@ -65,6 +65,7 @@ def cases(quick: bool):
     for dx in ((0.1,) if quick else (0.1, 0.07, 0.055)):
         yield "3D pulse3d, h = 1.5 dx", "pulse3d", dict(dx=dx, h=1.5 * dx, end_time=0.0001)
     if not quick:
+        yield "3D pulse3d, h = 1.25 dx", "pulse3d", dict(dx=0.07, h=0.0875, end_time=0.0001)
         yield "3D pulse3d, h = 2 dx", "pulse3d", dict(dx=0.08, h=0.16, end_time=0.0001)
         yield "3D pulse, 65^3, h = 2 dx", "pulse3d", dict(dx=0.08, h=0.16, end_time=0.0001,
                                                           domain=((-2.56, 2.56),) * 3)

@@ -160,23 +160,36 @@ def test_blocks_on_each_devices_slab_give_the_one_device_numbers():
 
 
 def test_the_default_sums_in_blocks_only_where_they_were_measured_to_pay():
-    """default_tuning: blocks for a 3D lattice with fixed particles whose offsets are the
-    loop (pulse3d 2.4x a step, scripts/blocked_sums.py); the whole-lattice loop in 2D (0.86-1.08x
-    there), with moving particles, and the offsets unrolled where they are few."""
+    """default_tuning: 3D sums its offsets as the loop at every reach (1.0-1.7x faster a step than
+    unrolled at 16-40 offsets), in blocks with fixed particles (pulse3d 2.4x a step,
+    scripts/blocked_sums.py); the whole-lattice loop in 2D (0.86-1.08x there) and with moving
+    particles; 2D unrolls its offsets where they are few. The memory and cost models take the
+    same path (offsets_as_loop)."""
+    from jaxsph.advise.predict import _looped
+    from jaxsph.advise.search import Candidate
+    from jaxsph.scene.fields import offsets_as_loop
     from jaxsph.solver.tuning import BLOCK_SITES
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fixed3d = js.pulse3d(dx=0.2, h=0.3, end_time=0.0003)
+        few3d = js.pulse3d(dx=0.2, h=0.22, end_time=0.0003)
         chosen = {
             "3D fixed, 61 offsets": default_tuning(fixed3d),
+            "3D fixed, 16 offsets": default_tuning(few3d),
             "3D moving": default_tuning(fixed3d.replace(moving=True)),
             "3D jitter": default_tuning(fixed3d.replace(jitter=0.01)),
             "2D fixed, h = 3 dx": default_tuning(js.pulse2d(dx=0.1, h=0.3, end_time=0.0005)),
             "2D fixed, h = 2 dx": default_tuning(js.pulse2d(dx=0.1, h=0.2, end_time=0.0005)),
         }
-    assert chosen["3D fixed, 61 offsets"].block_sites == BLOCK_SITES
-    assert not chosen["3D fixed, 61 offsets"].unrolled_offsets
+    assert len(js.make_model(few3d).pairs.offsets) == 16
+    for name in ("3D fixed, 61 offsets", "3D fixed, 16 offsets"):
+        assert chosen[name].block_sites == BLOCK_SITES and not chosen[name].unrolled_offsets, name
+    assert not chosen["3D moving"].unrolled_offsets
+    for sc in (few3d, fixed3d, js.pulse2d(dx=0.1, h=0.3), js.pulse2d(dx=0.1, h=0.2)):
+        looped = not default_tuning(sc).unrolled_offsets
+        assert offsets_as_loop(sc.dim, len(js.make_model(sc).pairs.offsets)) == looped
+        assert _looped(Candidate(sc.dx, round(sc.h / sc.dx, 9), "cubic", "liu", 0.04, False, "float64"), sc.dim) == looped
     for name in ("3D moving", "3D jitter", "2D fixed, h = 3 dx", "2D fixed, h = 2 dx"):
         assert chosen[name].block_sites is None, name
     assert chosen["2D fixed, h = 2 dx"].unrolled_offsets and not chosen["2D fixed, h = 3 dx"].unrolled_offsets

@@ -15,7 +15,7 @@ from .. import scene as S
 from ..analysis import amplification, effective_wavenumber, effective_wavevector, stability_limit
 from ..analytic import source_distance, theory_at
 from ..cost import time_compiled
-from ..scene.fields import MAX_UNROLLED_OFFSETS
+from ..scene.fields import offsets_as_loop
 from ..solver import compiled, default_params
 from .search import Candidate, Space, _liu_limit, _ratios
 from ..solver.tuning import jit as _jit
@@ -167,11 +167,11 @@ def _offsets(cand: Candidate, dim: int) -> int:
 
 
 def _looped(cand: Candidate, dim: int) -> bool:
-    """Whether the candidate's program sums its offsets as the loop (2D/3D past
-    :data:`~jaxsph.scene.fields.MAX_UNROLLED_OFFSETS`; in blocks with fixed
-    particles, :func:`~jaxsph.solver.tuning.default_tuning`) rather than
-    unrolled: a pair costs differently on the two paths."""
-    return dim > 1 and _offsets(cand, dim) > MAX_UNROLLED_OFFSETS
+    """Whether the candidate's program sums its offsets as the loop (2D past
+    48 offsets, 3D always: :func:`~jaxsph.scene.fields.offsets_as_loop`; in
+    blocks with fixed 3D particles, :func:`~jaxsph.solver.tuning.default_tuning`)
+    rather than unrolled: a pair costs differently on the two paths."""
+    return offsets_as_loop(dim, _offsets(cand, dim))
 
 
 def _compile_and_time(scene, repeats: int):

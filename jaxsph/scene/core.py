@@ -17,9 +17,10 @@ import math
 from dataclasses import dataclass
 
 from ..kernels import KERNELS, get_kernel
-from .fields import (_CHOICES, _TOL, MAX_PARTICLES, MAX_REACH, MAX_RUN_BYTES, MAX_STEPS, MAX_UNROLLED_OFFSETS,
+from .fields import (_CHOICES, _TOL, MAX_PARTICLES, MAX_REACH, MAX_RUN_BYTES, MAX_STEPS,
                      MEMORY_MODEL, MEMORY_MODEL_LOOP, RUNAWAY_FACTOR, WALL_KINDS,
                      Absorber, Pulse, RadialPulse, Source, StandingMode, _bad, _bool, _choice, _interval, _point,
+                     offsets_as_loop,
                      _real)
 
 @dataclass(frozen=True)
@@ -380,11 +381,11 @@ class Scene:
         ``bytes = fixed + per_offset_squared K² + per_pair * pairs`` with the
         dimension's :data:`~jaxsph.scene.fields.MEMORY_MODEL`, measured against
         real runs (``scripts/memory.py``, docs/performance.md, "Memory"); a 2D/3D
-        scene past :data:`~jaxsph.scene.fields.MAX_UNROLLED_OFFSETS` offsets runs
-        them as a loop, with :data:`~jaxsph.scene.fields.MEMORY_MODEL_LOOP`'s."""
+        scene whose offsets run as a loop (:func:`~jaxsph.scene.fields.offsets_as_loop`)
+        with :data:`~jaxsph.scene.fields.MEMORY_MODEL_LOOP`'s."""
         w = self.work_estimate(n_particles)
         d, K = len(self.domain), w["offsets"]
-        looped = d in MEMORY_MODEL_LOOP and K > MAX_UNROLLED_OFFSETS
+        looped = d in MEMORY_MODEL_LOOP and offsets_as_loop(d, K)
         fixed, per_pair, per_k2 = (MEMORY_MODEL_LOOP if looped else MEMORY_MODEL)[d]
         return dict(w, bytes=fixed + per_k2 * K**2 + per_pair * w["pairs"])
 

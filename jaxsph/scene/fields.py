@@ -27,23 +27,31 @@ MAX_STEPS = 10**9
 #: the 24 GiB machine the project is built on).
 MAX_REACH = 64
 MAX_RUN_BYTES = 16 * 2**30
-#: The peak memory of a run (compile and run) by dimension, as
+#: The peak memory of a run (compile and run) with unrolled offsets (1D, 2D) by dimension, as
 #: ``(fixed, per_pair, per_offset_squared)``: ``fixed + per_offset_squared K² +
 #: per_pair * pairs``, K the lattice offsets of the program, fitted to the peak
 #: resident memory of real runs (scripts/memory.py; within 1.5x of each,
-#: docs/performance.md "Memory").  The K² term is the compilation's: in 3D the
-#: unrolled offsets cost 0.1 GiB at K = 56 and 0.55 GiB at K = 134.
-#: the solver unrolls at most this many lattice offsets in 2D/3D (``jaxsph.solver.tuning``: beyond,
-#: one loop in the program, whose memory is :data:`MEMORY_MODEL_LOOP`'s)
+#: docs/performance.md "Memory").  The K² term is the compilation's.
+#: the solver unrolls at most this many lattice offsets in 2D (``jaxsph.solver.tuning``: beyond,
+#: one loop in the program, whose memory is :data:`MEMORY_MODEL_LOOP`'s; 3D loops at every reach)
 MAX_UNROLLED_OFFSETS = 48
-MEMORY_MODEL = MappingProxyType({1: (47 * 2**20, 105.0, 0.0), 2: (103 * 2**20, 25.0, 0.0),
-                                 3: (0.0, 30.0, 0.0313 * 2**20)})
+
+
+def offsets_as_loop(dim: int, n_offsets: float) -> bool:
+    """Whether a lattice program of ``dim`` dimensions sums its ``n_offsets``
+    pair offsets as one loop in the program rather than unrolled (the rule
+    :func:`~jaxsph.solver.tuning.default_tuning` applies, and the memory and
+    cost models follow): 1D never; 2D past :data:`MAX_UNROLLED_OFFSETS`;
+    3D always, where the loop (fixed particles in blocks) ran 1.0-1.23x
+    faster a step than unrolled at 16-40 offsets, 1.7x moving, and 2x at 61
+    (python scripts/compile_offsets.py; docs/performance.md)."""
+    return dim == 3 or (dim == 2 and n_offsets > MAX_UNROLLED_OFFSETS)
+MEMORY_MODEL = MappingProxyType({1: (47 * 2**20, 105.0, 0.0), 2: (103 * 2**20, 25.0, 0.0)})
 #: (fixed bytes, bytes per pair, bytes per offset²) of 2D/3D programs whose offsets are a loop (the
 #: momentum sum in blocks for fixed 3D particles: the same peaks to the MiB): 3D fitted to six
 #: fresh-process peaks, 91k-1M particles at 61 and 128 offsets, within 7% (scripts/memory.py,
 #: scripts/million3d.py); 2D to three, 114k-231k particles at h = 3 and 4 dx (57 and 101 offsets;
-#: scripts/memory.py). 3D below 49 offsets (h under 1.5 dx) keeps MEMORY_MODEL's, from an earlier form
-#: of scripts/memory.py
+#: scripts/memory.py); 3D programs loop at every reach (:func:`offsets_as_loop`)
 MEMORY_MODEL_LOOP = MappingProxyType({2: (85 * 2**20, 10.0, 0.0099 * 2**20),
                                       3: (181 * 2**20, 7.7, 0.0185 * 2**20)})
 

@@ -31,7 +31,7 @@ try:
 except ImportError:  # jax before jax.extend.core named it
     from jax.core import jaxpr_as_fun
 
-from ..scene.fields import MAX_UNROLLED_OFFSETS
+from ..scene.fields import MAX_UNROLLED_OFFSETS, offsets_as_loop
 
 __all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_MAX_OFFSETS", "BLOCK_SITES",
            "MEASURED_PLATFORMS",
@@ -40,9 +40,10 @@ __all__ = ["Tuning", "default_tuning", "store", "UNROLL_MIN_PARTICLES", "UNROLL_
 #: fixed 1D lattice runs with fewer particles take one step per loop iteration (measured, default_tuning)
 UNROLL_MIN_PARTICLES = 1000
 
-#: 2D/3D lattice scenes with more offsets in the support run them as a loop in the program: unrolled,
+#: 2D lattice scenes with more offsets in the support run them as a loop in the program: unrolled,
 #: compile exceeds about 6 s (fixed) / 10 s (moving) from 61-68 offsets (python scripts/compile_offsets.py);
-#: the scene's memory estimate knows it too
+#: 3D runs them as the loop at every reach (scene.fields.offsets_as_loop, which the memory estimate and
+#: advise's cost model follow)
 UNROLL_MAX_OFFSETS = MAX_UNROLLED_OFFSETS
 
 
@@ -257,8 +258,9 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
     1D lattice path: everything, two steps per loop iteration with fixed
     particles from :data:`UNROLL_MIN_PARTICLES` of them, the offsets unrolled
     (at most MAX_REACH = 64 in 1D).  2D/3D lattice path: everything, the pair terms stored at
-    every size, one step per iteration, the offsets unrolled up to
-    :data:`UNROLL_MAX_OFFSETS` of them and a loop in the program beyond.  General pair path: no storing conditional (its gathers and
+    every size, one step per iteration, in 2D the offsets unrolled up to
+    :data:`UNROLL_MAX_OFFSETS` of them and a loop in the program beyond, in 3D
+    a loop at every reach (:func:`~jaxsph.scene.fields.offsets_as_loop`).  General pair path: no storing conditional (its gathers and
     scatters already write their arrays: storing the rates there measured
     0.96-1.01x) and no padding; Newton's reciprocal (but in 3D, where it loses)
     and the dense source drive act on both paths.
@@ -269,11 +271,13 @@ def default_tuning(scene, platform: str | None = None) -> Tuning:
         return Tuning.plain()
     if uses_stencil(scene) and scene.dim > 1:
         # 2D/3D lattice: storing the pair terms pays at every size measured (x2.1-2.2 at 1e4-1e5
-        # particles, fixed and moving); two steps per iteration do not (0.98-1.07x); past
-        # UNROLL_MAX_OFFSETS the offsets are a loop (compile time independent of the reach)
+        # particles, fixed and moving); two steps per iteration do not (0.98-1.07x); in 2D past
+        # UNROLL_MAX_OFFSETS the offsets are a loop (compile time independent of the reach), in 3D at
+        # every reach: pulse3d at h = 1.1 / 1.25 dx (16 / 40 offsets) ran 1.00x / 1.23x faster a step as
+        # the loop (fixed, in blocks) and 1.70x / 1.71x moving, interleaved
         from .model import make_model
 
-        few = len(make_model(scene).pairs.offsets) <= UNROLL_MAX_OFFSETS
+        few = not offsets_as_loop(scene.dim, len(make_model(scene).pairs.offsets))
         # 3D compiles with XLA:CPU's loop emitters: x2.5-3.3 per step on pulse3d and room3d, x2 on a
         # 22^3 mode (1D and 2D runs 5-15% slower with them: python scripts/pipelines.py)
         # Newton's reciprocal loses in 3D (the loop emitters): without it pulse3d runs 0.98x (fixed) and
