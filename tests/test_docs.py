@@ -46,10 +46,12 @@ def _commands(body):
                 yield part
 
 
-# a Python block that tabulates the cost, reruns the study, advises or calibrates runs with the slow tests,
-# as those commands' shell examples do (each has its own tests); the page's other blocks run in
-# the default suite without it, and the whole page, in order, with the slow tests
-HEAVY = ("accuracy_cost(", "run_study(", "advise(", "calibrate(")
+# a Python block that tabulates the cost, reruns the study, advises, calibrates (from several starts
+# too) or maps the viscosity runs with the slow tests, as those commands' shell examples do (each has
+# its own tests: test_lanes.py, test_viscosity_map.py); the page's other blocks run in the default
+# suite without it, and the whole page, in order, with the slow tests (the default suite measured
+# 9:33 in CI with calibration.md's lanes and map blocks in it, 45-51 s of one worker)
+HEAVY = ("accuracy_cost(", "run_study(", "advise(", "calibrate(", "calibrate_starts(", "viscosity_map(")
 
 
 def _heavy(body):
