@@ -27,11 +27,6 @@ MAX_STEPS = 10**9
 #: the 24 GiB machine the project is built on).
 MAX_REACH = 64
 MAX_RUN_BYTES = 16 * 2**30
-#: The peak memory of a run (compile and run) with unrolled offsets (1D, 2D) by dimension, as
-#: ``(fixed, per_pair, per_offset_squared)``: ``fixed + per_offset_squared K² +
-#: per_pair * pairs``, K the lattice offsets of the program, fitted to the peak
-#: resident memory of real runs (scripts/memory.py; within 1.5x of each,
-#: docs/performance.md "Memory").  The K² term is the compilation's.
 #: the solver unrolls at most this many lattice offsets in 2D (``jaxsph.solver.tuning``: beyond,
 #: one loop in the program, whose memory is :data:`MEMORY_MODEL_LOOP`'s; 3D loops at every reach)
 MAX_UNROLLED_OFFSETS = 48
@@ -46,6 +41,13 @@ def offsets_as_loop(dim: int, n_offsets: float) -> bool:
     faster a step than unrolled at 16-40 offsets, 1.7x moving, and 2x at 61
     (python scripts/compile_offsets.py; docs/performance.md)."""
     return dim == 3 or (dim == 2 and n_offsets > MAX_UNROLLED_OFFSETS)
+
+
+#: The peak memory of a run (compile and run) with unrolled offsets (1D, 2D) by dimension, as
+#: ``(fixed, per_pair, per_offset_squared)``: ``fixed + per_offset_squared K² +
+#: per_pair * pairs``, K the lattice offsets of the program, fitted to the peak
+#: resident memory of real runs (scripts/memory.py; within 1.5x of each,
+#: docs/performance.md "Memory").  The K² term is the compilation's.
 MEMORY_MODEL = MappingProxyType({1: (47 * 2**20, 105.0, 0.0), 2: (103 * 2**20, 25.0, 0.0)})
 #: (fixed bytes, bytes per pair, bytes per offset²) of 2D/3D programs whose offsets are a loop (the
 #: momentum sum in blocks for fixed 3D particles: the same peaks to the MiB): 3D fitted to six
